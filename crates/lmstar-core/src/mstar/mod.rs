@@ -1,0 +1,182 @@
+//! The M* family: M*, rM*, ODM* and ODrM* (subdimensional expansion).
+//!
+//! One engine ([`search`]) runs all four variants: `recursive` selects rM*'s grouped collision
+//! sets and sub-planners, `od` selects operator decomposition for the coupled agents.
+//! [`solve`] is the one entry point.
+
+mod cset;
+mod search;
+mod store;
+
+use std::time::Duration;
+
+use crate::error::{CoreError, Result};
+use crate::grid::{Cell, NO_CELL};
+use crate::instance::Instance;
+use crate::policy::{IndividualPolicy, OptimalPolicy};
+use crate::solution::{self, Costs};
+
+/// Which member of the M* family to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PlannerKind {
+    /// M*: one flat collision set, full joint expansion of its agents.
+    MStar,
+    /// rM*: disjoint collision-set groups planned by recursive sub-planners.
+    RMStar,
+    /// ODM*: M* with operator decomposition for the coupled agents.
+    ODMStar,
+    /// ODrM*: rM* with operator decomposition at the recursion base.
+    ODRMStar,
+}
+
+impl PlannerKind {
+    /// All variants, in the order of their names.
+    pub const ALL: [PlannerKind; 4] = [PlannerKind::MStar, PlannerKind::RMStar, PlannerKind::ODMStar, PlannerKind::ODRMStar];
+
+    /// Parses `mstar`, `rmstar`, `odmstar` or `odrmstar`.
+    pub fn from_name(name: &str) -> Result<PlannerKind> {
+        match name {
+            "mstar" => Ok(PlannerKind::MStar),
+            "rmstar" => Ok(PlannerKind::RMStar),
+            "odmstar" => Ok(PlannerKind::ODMStar),
+            "odrmstar" => Ok(PlannerKind::ODRMStar),
+            other => Err(CoreError::InvalidArgument(format!(
+                "unknown planner '{other}' (expected mstar, rmstar, odmstar or odrmstar)"
+            ))),
+        }
+    }
+    /// The planner's name as accepted by [`PlannerKind::from_name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerKind::MStar => "mstar",
+            PlannerKind::RMStar => "rmstar",
+            PlannerKind::ODMStar => "odmstar",
+            PlannerKind::ODRMStar => "odrmstar",
+        }
+    }
+    /// Whether the variant is recursive (rM*, ODrM*).
+    pub fn recursive(self) -> bool {
+        matches!(self, PlannerKind::RMStar | PlannerKind::ODRMStar)
+    }
+    /// Whether the variant uses operator decomposition (ODM*, ODrM*).
+    pub fn od(self) -> bool {
+        matches!(self, PlannerKind::ODMStar | PlannerKind::ODRMStar)
+    }
+}
+
+/// Options of one search.
+#[derive(Clone, Debug)]
+pub struct SolveOptions {
+    /// The variant.
+    pub planner: PlannerKind,
+    /// The heuristic inflation `eps >= 1` (`f = g + eps * h`).
+    pub inflation: f64,
+    /// Wall-clock limit; `None` for none.
+    pub time_limit: Option<Duration>,
+    /// Limit on the number of nodes generated (all sub-planners together); `None` for none.
+    pub node_limit: Option<u64>,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions { planner: PlannerKind::ODRMStar, inflation: 1.0, time_limit: Some(Duration::from_secs(60)), node_limit: None }
+    }
+}
+
+/// How a search ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Status {
+    /// A solution was found.
+    Solved,
+    /// The time limit ran out.
+    Timeout,
+    /// The node limit ran out.
+    NodeLimit,
+    /// Proven infeasible: the open list was exhausted.
+    Infeasible,
+}
+
+impl Status {
+    /// `solved`, `timeout`, `node_limit` or `infeasible`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Solved => "solved",
+            Status::Timeout => "timeout",
+            Status::NodeLimit => "node_limit",
+            Status::Infeasible => "infeasible",
+        }
+    }
+}
+
+/// Statistics of one search (all sub-planners included).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Nodes taken off an open list and expanded.
+    pub expanded: u64,
+    /// Distinct nodes created.
+    pub generated: u64,
+    /// The size of the largest collision-set group seen at the top level.
+    pub max_collision_set: u32,
+    /// Conflicts detected between agents that were not yet coupled.
+    pub conflicts: u64,
+    /// `(cell, count)`: where conflicts were detected, ascending by cell.
+    pub conflict_cells: Vec<(Cell, u32)>,
+    /// Wall-clock time of the search.
+    pub runtime_s: f64,
+    /// Time spent inside the individual policy (the model, for LM*); 0 for the optimal policy.
+    pub policy_time_s: f64,
+    /// Number of sub-planners created (rM*, ODrM*).
+    pub subplanners: u64,
+    /// Approximate memory held by the search graph at the end, in bytes.
+    pub memory_bytes: u64,
+}
+
+/// The result of [`solve`].
+#[derive(Clone, Debug)]
+pub struct SolveOutput {
+    /// How the search ended.
+    pub status: Status,
+    /// `paths[i]`: agent i's cells from t = 0 to the makespan (empty unless solved).
+    pub paths: Vec<Vec<Cell>>,
+    /// The costs of the solution (`None` unless solved).
+    pub costs: Option<Costs>,
+    /// `soc_lb` of the instance (always known).
+    pub soc_lb: u64,
+    /// Search statistics.
+    pub stats: Stats,
+}
+
+/// Solves `instance` with the chosen M* variant. `policy` is the individual policy of the
+/// uncoupled agents; `None` means the individual optimal policy `phi_i`.
+///
+/// Running out of time or nodes, and proven infeasibility, are statuses of the output; errors
+/// are reserved for bad options and for a failing policy.
+pub fn solve(instance: &Instance, opts: &SolveOptions, policy: Option<&mut dyn IndividualPolicy>) -> Result<SolveOutput> {
+    if !(opts.inflation.is_finite() && opts.inflation >= 1.0) {
+        return Err(CoreError::InvalidArgument(format!("inflation must be a finite number >= 1, got {}", opts.inflation)));
+    }
+    if let Some(t) = opts.time_limit {
+        if t.is_zero() {
+            return Err(CoreError::InvalidArgument("time limit must be positive".into()));
+        }
+    }
+    let tables = instance.dist_tables();
+    let mut optimal = OptimalPolicy::new(&tables);
+    let policy: &mut dyn IndividualPolicy = match policy {
+        Some(p) => p,
+        None => &mut optimal,
+    };
+    let raw = search::run(instance, &tables, opts, policy)?;
+    let soc_lb = solution::soc_lb_from_tables(instance, &tables);
+    let (paths, costs) = match &raw.joint_path {
+        Some(configs) => {
+            let n = instance.num_agents();
+            let paths: Vec<Vec<Cell>> = (0..n).map(|i| configs.iter().map(|c| c[i]).collect()).collect();
+            debug_assert!(paths.iter().all(|p| p.iter().all(|&c| c != NO_CELL)));
+            let costs = solution::costs(instance, &paths);
+            (paths, Some(costs))
+        }
+        None => (Vec::new(), None),
+    };
+    Ok(SolveOutput { status: raw.status, paths, costs, soc_lb, stats: raw.stats })
+}
