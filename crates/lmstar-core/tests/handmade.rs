@@ -1,0 +1,213 @@
+//! Hand-made instances, limits, determinism on a real benchmark, and the policy interface.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use lmstar_core::io;
+use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, Status};
+use lmstar_core::policy::IndividualPolicy;
+use lmstar_core::solution::validate;
+use lmstar_core::{Cell, CoreError, Grid, Instance};
+
+mod common;
+use common::reference_optimum;
+
+fn instance(rows: &[&str], starts: &[(i64, i64)], goals: &[(i64, i64)]) -> Instance {
+    Instance::new(Arc::new(Grid::from_ascii(rows).unwrap()), starts, goals).unwrap()
+}
+
+fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(20)), node_limit: None }
+}
+
+fn optimum(inst: &Instance) -> Option<u64> {
+    let g = inst.grid();
+    let s: Vec<usize> = inst.starts().iter().map(|&c| c as usize).collect();
+    let t: Vec<usize> = inst.goals().iter().map(|&c| c as usize).collect();
+    reference_optimum(g.height(), g.width(), g.free_mask(), &s, &t)
+}
+
+/// Solves with every variant at eps = 1 and checks status, validity and optimality.
+fn check_all(inst: &Instance, want: Option<u64>) {
+    assert_eq!(optimum(inst), want, "the reference disagrees with the hand computation");
+    for planner in PlannerKind::ALL {
+        let out = solve(inst, &opts(planner, 1.0), None).unwrap();
+        match want {
+            Some(cost) => {
+                assert_eq!(out.status, Status::Solved, "{planner:?}");
+                let report = validate(inst, &out.paths);
+                assert!(report.is_valid(), "{planner:?}: {report}");
+                assert_eq!(out.costs.unwrap().sum_of_loss, cost, "{planner:?}");
+            }
+            None => {
+                assert_eq!(out.status, Status::Infeasible, "{planner:?}");
+                assert!(out.paths.is_empty());
+            }
+        }
+    }
+}
+
+#[test]
+fn corridor_swap_through_a_side_pocket() {
+    // Two agents swap ends of a corridor; one must step into the pocket below the middle.
+    // Agent 1 reaches the pocket at t = 3 ((0,3), (0,2), (1,2)) and is home at t = 6; agent 0
+    // waits one step at (0,1) and is home at t = 5: 6 + 5 = 11 is the optimum.
+    let inst = instance(&[".....", "@@.@@"], &[(0, 0), (0, 4)], &[(0, 4), (0, 0)]);
+    check_all(&inst, Some(11));
+}
+
+#[test]
+fn two_cells_swap_is_infeasible() {
+    let inst = instance(&[".."], &[(0, 0), (0, 1)], &[(0, 1), (0, 0)]);
+    check_all(&inst, None);
+    // Also as a 2x1 column.
+    let inst = instance(&[".", "."], &[(0, 0), (1, 0)], &[(1, 0), (0, 0)]);
+    check_all(&inst, None);
+}
+
+#[test]
+fn corner_exchanges_on_an_open_3x3() {
+    let rows = ["...", "...", "..."];
+    // Diagonal corners swap pairwise: each agent needs 4 steps; they can rotate around the centre.
+    let inst = instance(&rows, &[(0, 0), (2, 2), (0, 2), (2, 0)], &[(2, 2), (0, 0), (2, 0), (0, 2)]);
+    let opt = optimum(&inst).unwrap();
+    assert!(opt >= 16, "soc_lb is 16");
+    check_all(&inst, Some(opt));
+    // Adjacent corners exchange along the top and bottom rows.
+    let inst = instance(&rows, &[(0, 0), (0, 2), (2, 0), (2, 2)], &[(0, 2), (0, 0), (2, 2), (2, 0)]);
+    let opt = optimum(&inst).unwrap();
+    check_all(&inst, Some(opt));
+}
+
+#[test]
+fn agents_already_on_their_goals_cost_nothing() {
+    let inst = instance(&["...", "..."], &[(0, 0), (1, 2)], &[(0, 0), (1, 2)]);
+    for planner in PlannerKind::ALL {
+        let out = solve(&inst, &opts(planner, 1.0), None).unwrap();
+        assert_eq!(out.status, Status::Solved);
+        assert_eq!(out.paths, vec![vec![inst.starts()[0]], vec![inst.starts()[1]]]);
+        let c = out.costs.unwrap();
+        assert_eq!((c.sum_of_loss, c.soc, c.makespan, c.soc_lb), (0, 0, 0, 0));
+    }
+}
+
+fn benchmark_instance(n: usize) -> Instance {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/movingai");
+    let grid = Arc::new(io::read_map(format!("{dir}/random-32-32-20.map")).unwrap());
+    let scen = format!("{dir}/random-32-32-20-random-1.scen");
+    let entries = io::read_scen(&scen).unwrap();
+    io::scen_instance(grid, &entries, n, scen.as_ref()).unwrap()
+}
+
+#[test]
+fn benchmark_runs_are_deterministic() {
+    let inst = benchmark_instance(20);
+    for planner in [PlannerKind::ODRMStar, PlannerKind::RMStar, PlannerKind::ODMStar] {
+        let a = solve(&inst, &opts(planner, 1.1), None).unwrap();
+        let b = solve(&inst, &opts(planner, 1.1), None).unwrap();
+        assert_eq!(a.status, Status::Solved, "{planner:?}");
+        assert!(validate(&inst, &a.paths).is_valid());
+        assert_eq!(a.paths, b.paths);
+        assert_eq!((a.stats.expanded, a.stats.generated), (b.stats.expanded, b.stats.generated));
+        assert_eq!(a.stats.conflict_cells, b.stats.conflict_cells);
+        assert!(a.stats.expanded > 0 && a.stats.conflicts > 0);
+    }
+}
+
+#[test]
+fn time_limit_is_honoured() {
+    // 40 agents at eps = 1 is far beyond what ODrM* solves in a second.
+    let inst = benchmark_instance(40);
+    for limit in [0.2, 1.0] {
+        let o = SolveOptions { time_limit: Some(Duration::from_secs_f64(limit)), ..opts(PlannerKind::ODRMStar, 1.0) };
+        let t0 = Instant::now();
+        let out = solve(&inst, &o, None).unwrap();
+        let wall = t0.elapsed().as_secs_f64();
+        assert_eq!(out.status, Status::Timeout);
+        let slack = (0.05f64).max(0.05 * limit);
+        assert!(wall >= limit && wall <= limit + slack, "limit {limit}s, returned after {wall:.3}s");
+        assert!(out.paths.is_empty() && out.costs.is_none());
+    }
+    // Plain M* spends long stretches inside one full joint expansion: the limit must hold there too.
+    let o = SolveOptions { time_limit: Some(Duration::from_secs_f64(0.3)), ..opts(PlannerKind::MStar, 1.0) };
+    let t0 = Instant::now();
+    let out = solve(&inst, &o, None).unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    assert_eq!(out.status, Status::Timeout);
+    assert!(wall <= 0.35, "M* returned after {wall:.3}s");
+}
+
+#[test]
+fn node_limit_gives_node_limit() {
+    let inst = benchmark_instance(40);
+    let o = SolveOptions { node_limit: Some(5_000), ..opts(PlannerKind::ODRMStar, 1.0) };
+    let out = solve(&inst, &o, None).unwrap();
+    assert_eq!(out.status, Status::NodeLimit);
+    assert_eq!(out.stats.generated, 5_000);
+}
+
+#[test]
+fn bad_options_are_errors() {
+    let inst = benchmark_instance(5);
+    for eps in [0.5, f64::NAN, f64::INFINITY] {
+        let err = solve(&inst, &opts(PlannerKind::MStar, eps), None).unwrap_err();
+        assert!(matches!(err, CoreError::InvalidArgument(_)), "{err}");
+    }
+    assert!(PlannerKind::from_name("astar").is_err());
+}
+
+/// A policy that fails after a number of calls, or answers with an illegal move.
+struct Faulty {
+    calls: usize,
+    fail_after: usize,
+    illegal: bool,
+}
+
+impl IndividualPolicy for Faulty {
+    fn next_cells(&mut self, _agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
+        self.calls += 1;
+        if self.calls > self.fail_after {
+            return Err(CoreError::Policy("model crashed".into()));
+        }
+        for (o, &j) in out.iter_mut().zip(need) {
+            *o = if self.illegal { config[j as usize] + 2 } else { config[j as usize] };
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn policy_errors_stop_the_search() {
+    let inst = benchmark_instance(10);
+    let mut p = Faulty { calls: 0, fail_after: 0, illegal: false };
+    let err = solve(&inst, &opts(PlannerKind::ODRMStar, 1.0), Some(&mut p)).unwrap_err();
+    assert!(matches!(&err, CoreError::Policy(m) if m == "model crashed"), "{err}");
+    let mut p = Faulty { calls: 0, fail_after: usize::MAX, illegal: true };
+    let err = solve(&inst, &opts(PlannerKind::MStar, 1.0), Some(&mut p)).unwrap_err();
+    assert!(matches!(&err, CoreError::Policy(m) if m.contains("not a legal move")), "{err}");
+}
+
+/// The optimal policy through the trait (timed path) gives exactly the built-in run.
+struct Phi(Vec<lmstar_core::dist::DistTable>);
+impl IndividualPolicy for Phi {
+    fn next_cells(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
+        for (o, &j) in out.iter_mut().zip(need) {
+            *o = self.0[agents[j as usize] as usize].phi(config[j as usize]);
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn an_external_optimal_policy_reproduces_the_builtin_one() {
+    let inst = benchmark_instance(20);
+    for planner in PlannerKind::ALL {
+        let base = solve(&inst, &opts(planner, 1.1), None).unwrap();
+        let mut phi = Phi(inst.dist_tables());
+        let ext = solve(&inst, &opts(planner, 1.1), Some(&mut phi)).unwrap();
+        assert_eq!(base.status, ext.status, "{planner:?}");
+        assert_eq!(base.paths, ext.paths);
+        assert_eq!((base.stats.expanded, base.stats.generated), (ext.stats.expanded, ext.stats.generated));
+        assert!(ext.stats.policy_time_s > 0.0 && base.stats.policy_time_s == 0.0);
+    }
+}
