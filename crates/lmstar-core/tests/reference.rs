@@ -143,3 +143,49 @@ fn same_input_gives_same_paths_and_counts() {
         }
     }
 }
+
+/// Always waits.
+struct Wait;
+impl lmstar_core::policy::IndividualPolicy for Wait {
+    fn next_cells(&mut self, _: &[u32], config: &[lmstar_core::Cell], need: &[u32], out: &mut [lmstar_core::Cell]) -> lmstar_core::Result<()> {
+        for (o, &j) in out.iter_mut().zip(need) {
+            *o = config[j as usize];
+        }
+        Ok(())
+    }
+}
+
+/// A legal random move (deterministic stream).
+struct RandomMoves(Lcg, Arc<Grid>);
+impl lmstar_core::policy::IndividualPolicy for RandomMoves {
+    fn next_cells(&mut self, _: &[u32], config: &[lmstar_core::Cell], need: &[u32], out: &mut [lmstar_core::Cell]) -> lmstar_core::Result<()> {
+        for (o, &j) in out.iter_mut().zip(need) {
+            let legal: Vec<u32> = self.1.moves(config[j as usize]).iter().copied().filter(|&c| c != lmstar_core::grid::NO_CELL).collect();
+            *o = legal[self.0.below(legal.len() as u64) as usize];
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn poor_policies_still_solve_what_mstar_solves() {
+    for (k, case) in random_cases(150, 5).iter().enumerate() {
+        let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
+        let inst = case.instance();
+        for planner in PlannerKind::ALL {
+            let grid = Arc::new(inst.grid().clone());
+            let mut policies: Vec<Box<dyn lmstar_core::policy::IndividualPolicy>> =
+                vec![Box::new(Wait), Box::new(RandomMoves(Lcg(k as u64), grid))];
+            for policy in policies.iter_mut() {
+                let out = solve(&inst, &opts(planner, 1.0), Some(policy.as_mut())).unwrap();
+                match want {
+                    Some(_) => {
+                        assert_eq!(out.status, Status::Solved, "case {k} {planner:?}");
+                        assert!(validate(&inst, &out.paths).is_valid(), "case {k} {planner:?}");
+                    }
+                    None => assert_eq!(out.status, Status::Infeasible, "case {k} {planner:?}"),
+                }
+            }
+        }
+    }
+}

@@ -129,6 +129,9 @@ struct Planner {
     epoch: u32,
     seq: u64,
     top: bool,
+    /// Nodes whose individual-policy successors differ from the optimal ones (external
+    /// policies only), best first; expanded again with `phi_i` when the open list runs dry.
+    fallback: BinaryHeap<HeapEntry>,
     /// Scratch: the configuration being expanded.
     cfg: Vec<Cell>,
 }
@@ -146,6 +149,7 @@ impl Planner {
             epoch: 0,
             seq: 0,
             top,
+            fallback: BinaryHeap::new(),
             cfg: Vec::with_capacity(n),
         }
     }
@@ -355,28 +359,37 @@ impl Ctx<'_> {
         }
     }
 
-    /// Expands node `v` of planner `p`.
-    fn expand(&mut self, p: &mut Planner, v: u32) -> SResult<()> {
+    /// Expands node `v` of planner `p`; with `use_phi` the uncoupled agents take `phi_i`
+    /// instead of the individual policy (the completeness fallback).
+    fn expand(&mut self, p: &mut Planner, v: u32, use_phi: bool) -> SResult<()> {
         let mut cfg = std::mem::take(&mut p.cfg);
         cfg.clear();
         cfg.extend_from_slice(p.store.config(v));
         let r = if p.store.nodes[v as usize].has(INTERMEDIATE) {
             self.expand_od_step(p, v, &cfg)
         } else {
-            self.expand_standard(p, v, &cfg)
+            self.expand_standard(p, v, &cfg, use_phi)
         };
         p.cfg = cfg;
         r
     }
 
-    fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell]) -> SResult<()> {
+    fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell], use_phi: bool) -> SResult<()> {
         let n = p.n();
         let cs = p.store.nodes[v as usize].cset;
         let full = p.csets.max_group(cs) as usize == n;
         let mut pending = cs;
         let free: Vec<u32> = (0..n as u32).filter(|&j| !p.csets.contains(cs, j as usize)).collect();
         let mut free_next = Vec::new();
-        self.policy_moves(p, cfg, &free, &mut free_next)?;
+        let mut departs = false;
+        if use_phi {
+            free_next.extend(free.iter().map(|&j| self.tables[p.agents[j as usize] as usize].phi(cfg[j as usize])));
+        } else {
+            self.policy_moves(p, cfg, &free, &mut free_next)?;
+            departs = self.timed_policy
+                && free.iter().zip(&free_next).any(|(&j, &c)| self.tables[p.agents[j as usize] as usize].phi(cfg[j as usize]) != c);
+        }
+        let seq_before = p.seq;
         let mut next = vec![NO_CELL; n];
         for (&j, &c) in free.iter().zip(&free_next) {
             next[j as usize] = c;
@@ -438,6 +451,19 @@ impl Ctx<'_> {
         }
         if pending != cs {
             self.backprop(p, v, pending);
+        }
+        if departs {
+            // Completeness fallback for external policies: where the policy's moves led nowhere
+            // new (a cycle, a known node, a dead end), expand at once with phi_i; otherwise keep
+            // the phi_i expansion for when the open list runs dry, so that running out of
+            // nodes never claims infeasibility that M* would not.
+            if p.seq == seq_before {
+                self.stats.expanded += 1;
+                return self.expand_standard(p, v, cfg, true);
+            }
+            let node = p.store.nodes[v as usize];
+            p.seq += 1;
+            p.fallback.push(HeapEntry { f: self.f_of(&node).to_bits(), h: node.h, node: v, seq: p.seq });
         }
         Ok(())
     }
@@ -612,6 +638,7 @@ impl Ctx<'_> {
     fn search(&mut self, p: &mut Planner, root: &[Cell]) -> SResult<QueryEnd> {
         p.epoch += 1;
         p.heap.clear();
+        p.fallback.clear();
         let h = self.heuristic(&p.agents, root);
         let (r, created) = p.store.find_or_insert(root, || Node::new(h, EMPTY, false));
         if created {
@@ -628,7 +655,20 @@ impl Ctx<'_> {
             self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(p.store.nodes[r as usize].cset));
         }
         self.push(p, r);
-        while let Some(e) = p.heap.pop() {
+        loop {
+            let Some(e) = p.heap.pop() else {
+                // Open list empty: expand the nodes where the policy departed from phi_i with
+                // phi_i, so the search covers at least M*'s graph before it gives up.
+                let Some(fb) = p.fallback.pop() else { break };
+                let node = p.store.nodes[fb.node as usize];
+                if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
+                    continue;
+                }
+                self.stats.expanded += 1;
+                self.tick()?;
+                self.expand(p, fb.node, true)?;
+                continue;
+            };
             let node = p.store.nodes[e.node as usize];
             if !node.has(IN_OPEN) || node.epoch != p.epoch || self.f_of(&node).to_bits() != e.f {
                 continue;
@@ -644,7 +684,7 @@ impl Ctx<'_> {
             }
             self.stats.expanded += 1;
             self.tick()?;
-            self.expand(p, e.node)?;
+            self.expand(p, e.node, false)?;
         }
         Ok(QueryEnd::Exhausted)
     }
