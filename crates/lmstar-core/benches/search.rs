@@ -1,1 +1,57 @@
-fn main() {}
+//! Criterion benchmarks of the search, asserting the cost of every timed run.
+//!
+//! `cargo bench -p lmstar-core --bench search`. Each instance is solved once before timing to
+//! get its cost (checked with the validator and, across inflations, against the bound); every
+//! timed run must return the same status and cost.
+
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, Status};
+use lmstar_core::solution::validate;
+use lmstar_core::Instance;
+
+mod common;
+
+fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(60)), node_limit: None }
+}
+
+/// Solves once, validates, and returns the sum of loss.
+fn reference_cost(inst: &Instance, o: &SolveOptions) -> u64 {
+    let out = solve(inst, o, None).unwrap();
+    assert_eq!(out.status, Status::Solved);
+    let report = validate(inst, &out.paths);
+    assert!(report.is_valid(), "{report}");
+    out.costs.unwrap().sum_of_loss
+}
+
+fn bench_instances(c: &mut Criterion) {
+    let mut cases: Vec<(String, Instance)> = Vec::new();
+    for n in [10, 20] {
+        cases.push((format!("random-32-32-20/N={n}"), common::movingai("random-32-32-20", 1, n)));
+        cases.push((format!("seeded-random-20%/N={n}"), common::seeded_random(1, n)));
+    }
+    let mut group = c.benchmark_group("odrmstar");
+    group.sample_size(10).measurement_time(Duration::from_secs(5));
+    for (name, inst) in &cases {
+        let optimal = reference_cost(inst, &opts(PlannerKind::ODRMStar, 1.0));
+        for eps in [1.0, 1.1] {
+            let o = opts(PlannerKind::ODRMStar, eps);
+            let cost = reference_cost(inst, &o);
+            assert!(cost >= optimal && cost as f64 <= eps * optimal as f64, "{name}: {cost} vs optimal {optimal}");
+            group.bench_with_input(BenchmarkId::new(format!("eps={eps}"), name), inst, |b, inst| {
+                b.iter(|| {
+                    let out = solve(inst, &o, None).unwrap();
+                    assert_eq!(out.costs.map(|c| c.sum_of_loss), Some(cost));
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_instances);
+criterion_main!(benches);

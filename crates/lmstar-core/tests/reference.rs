@@ -51,7 +51,7 @@ fn random_cases(count: usize, seed: u64) -> Vec<Case> {
     while cases.len() < count {
         let h = 2 + rng.below(5) as usize;
         let w = 2 + rng.below(5) as usize;
-        let p = rng.below(5) as u64; // 0..40 %
+        let p = rng.below(5); // 0..40 %
         let free: Vec<bool> = (0..h * w).map(|_| rng.below(10) >= p).collect();
         let cells: Vec<usize> = (0..h * w).filter(|&c| free[c]).collect();
         let n = 1 + rng.below(4) as usize;

@@ -292,6 +292,7 @@ impl Ctx<'_> {
 
     /// Adds the transition `v -> cfg` (cost `cost`): creates or finds the node, records the
     /// back-propagation link, gathers its collision set and relaxes its `g`.
+    #[allow(clippy::too_many_arguments)]
     fn add_successor(
         &mut self,
         p: &mut Planner,

@@ -1,0 +1,150 @@
+//! A Python callable as the individual policy of the uncoupled agents.
+//!
+//! The callable is `policy(agents, positions, need) -> actions`:
+//! - `agents`: `int64 (n,)` global agent ids of the (sub)planner asking, ascending;
+//! - `positions`: `int64 (n, 2)` `(row, col)` of those agents;
+//! - `need`: `int64 (k,)` indices into `agents` of the agents that need an action;
+//!
+//! and returns either `(k,)` integer actions (`0 wait, 1 up, 2 down, 3 left, 4 right`) or
+//! `(k, 5)` scores, one column per action. With scores the highest-scored legal action is
+//! taken (ties go to the lower action index; NaN never wins). An integer action that is
+//! blocked or leaves the map becomes a wait.
+//!
+//! The GIL is held only for the call. An exception raised by the callable is stored and the
+//! search is stopped with [`CoreError::Policy`]; the binding then re-raises the original
+//! exception.
+
+use std::sync::Arc;
+
+use lmstar_core::grid::{Cell, NO_CELL};
+use lmstar_core::policy::IndividualPolicy;
+use lmstar_core::{CoreError, Grid};
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyUntypedArray};
+use pyo3::prelude::*;
+
+use crate::convert::{describe, ints_to_py, pairs_to_py, row_col};
+
+/// The number of actions (`0 wait, 1 up, 2 down, 3 left, 4 right`).
+const NUM_ACTIONS: usize = 5;
+
+/// Why one call of the callable failed.
+enum Failure {
+    /// The callable (or numpy on its output) raised: re-raise this exception unchanged.
+    Raised(PyErr),
+    /// It returned something unusable.
+    Unusable(String),
+}
+
+impl From<PyErr> for Failure {
+    fn from(e: PyErr) -> Self {
+        Failure::Raised(e)
+    }
+}
+
+/// A Python callable implementing [`IndividualPolicy`].
+pub struct PyPolicy {
+    callable: Py<PyAny>,
+    grid: Arc<Grid>,
+    raised: Option<PyErr>,
+}
+
+impl PyPolicy {
+    /// Wraps `callable` for a search on `grid`.
+    pub fn new(callable: Py<PyAny>, grid: Arc<Grid>) -> Self {
+        PyPolicy { callable, grid, raised: None }
+    }
+
+    /// The exception the callable raised, if the search was stopped by one.
+    pub fn take_raised(&mut self) -> Option<PyErr> {
+        self.raised.take()
+    }
+
+    fn call(&self, py: Python<'_>, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> Result<(), Failure> {
+        let k = need.len();
+        let ids = ints_to_py(py, agents.iter().map(|&a| a as i64).collect());
+        let positions: Vec<(i64, i64)> = config.iter().map(|&c| row_col(&self.grid, c)).collect();
+        let positions = pairs_to_py(py, &positions).map_err(|_| Failure::Unusable("could not build positions".into()))?;
+        let need_arr = ints_to_py(py, need.iter().map(|&j| j as i64).collect());
+        let result = self.callable.bind(py).call1((ids, positions, need_arr))?;
+        let arr = match result.cast::<PyUntypedArray>() {
+            Ok(a) => a.clone(),
+            Err(_) => py
+                .import("numpy")?
+                .call_method1("asarray", (&result,))
+                .and_then(|a| Ok(a.cast_into::<PyUntypedArray>()?))
+                .map_err(|_| Failure::Unusable(format!("the policy returned a {} that is not array-like", type_name(&result))))?,
+        };
+        let expected = format!("expected ({k},) integer actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ({k}, 5) scores");
+        let kind = arr.dtype().kind();
+        let current = |j: usize| config[need[j] as usize];
+        match arr.shape() {
+            [n] if *n == k && matches!(kind, b'i' | b'u' | b'f') => {
+                let values = arr.call_method1("astype", (numpy::dtype::<f64>(py),))?;
+                let values = values
+                    .cast::<PyArray1<f64>>()
+                    .map_err(|_| Failure::Unusable(format!("the policy returned {}; {expected}", describe(&arr))))?
+                    .to_vec()
+                    .map_err(|_| Failure::Unusable("the policy's actions are not contiguous".into()))?;
+                for (j, (&v, o)) in values.iter().zip(out.iter_mut()).enumerate() {
+                    if !(v.fract() == 0.0 && (0.0..NUM_ACTIONS as f64).contains(&v)) {
+                        return Err(Failure::Unusable(format!(
+                            "the policy returned action {v} for need[{j}]; actions are integers 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)"
+                        )));
+                    }
+                    let here = current(j);
+                    let next = self.grid.step(here, v as usize);
+                    *o = if next == NO_CELL { here } else { next };
+                }
+                Ok(())
+            }
+            [n, NUM_ACTIONS] if *n == k && matches!(kind, b'i' | b'u' | b'f' | b'b') => {
+                let scores = arr.call_method1("astype", (numpy::dtype::<f64>(py),))?;
+                let scores = scores
+                    .cast::<PyArray2<f64>>()
+                    .map_err(|_| Failure::Unusable(format!("the policy returned {}; {expected}", describe(&arr))))?
+                    .to_owned_array();
+                for (j, (row, o)) in scores.rows().into_iter().zip(out.iter_mut()).enumerate() {
+                    let here = current(j);
+                    // Waiting is always legal: the current cell is free.
+                    let mut best = (here, f64::NEG_INFINITY, false);
+                    for (a, &s) in row.iter().enumerate() {
+                        let next = self.grid.step(here, a);
+                        if next == NO_CELL || s.is_nan() {
+                            continue;
+                        }
+                        if !best.2 || s > best.1 {
+                            best = (next, s, true);
+                        }
+                    }
+                    *o = best.0;
+                }
+                Ok(())
+            }
+            _ => Err(Failure::Unusable(format!("the policy returned {}; {expected}", describe(&arr)))),
+        }
+    }
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+}
+
+impl IndividualPolicy for PyPolicy {
+    fn next_cells(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
+        if need.is_empty() {
+            return Ok(());
+        }
+        if self.raised.is_some() {
+            return Err(CoreError::Policy("the policy callable raised an exception".into()));
+        }
+        Python::attach(|py| match self.call(py, agents, config, need, out) {
+            Ok(()) => Ok(()),
+            Err(Failure::Raised(e)) => {
+                self.raised = Some(e);
+                Err(CoreError::Policy("the policy callable raised an exception".into()))
+            }
+            Err(Failure::Unusable(msg)) => Err(CoreError::Policy(msg)),
+        })
+    }
+}

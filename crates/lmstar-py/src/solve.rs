@@ -1,0 +1,132 @@
+//! `solve`: one M*-family search from Python, with the GIL released around it.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use lmstar_core::policy::IndividualPolicy;
+use lmstar_core::{Instance, PlannerKind, SolveOptions, SolveOutput};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use crate::convert::{grid_from_py, pairs_from_py, paths_to_py, row_col};
+use crate::errors::{invalid, Result};
+use crate::policy::PyPolicy;
+
+/// Builds a validated instance from Python values (`(row, col)` coordinates).
+pub fn instance_from_py(grid: &Bound<'_, PyAny>, starts: &Bound<'_, PyAny>, goals: &Bound<'_, PyAny>) -> Result<Instance> {
+    let grid = Arc::new(grid_from_py(grid, "grid")?);
+    let starts = pairs_from_py(starts, "starts")?;
+    let goals = pairs_from_py(goals, "goals")?;
+    Ok(Instance::new(grid, &starts, &goals)?)
+}
+
+/// The time limit in seconds (`None`: no limit) as a duration.
+pub fn time_limit_from(seconds: Option<f64>) -> Result<Option<Duration>> {
+    match seconds {
+        None => Ok(None),
+        Some(s) if s.is_finite() && s > 0.0 => Duration::try_from_secs_f64(s)
+            .map(Some)
+            .map_err(|_| invalid(format!("time_limit {s} is too large"))),
+        Some(s) => Err(invalid(format!("time_limit must be a positive number of seconds or None, got {s}"))),
+    }
+}
+
+/// The node limit (`None`: no limit).
+pub fn node_limit_from(limit: Option<&Bound<'_, PyAny>>) -> Result<Option<u64>> {
+    let Some(obj) = limit.filter(|o| !o.is_none()) else { return Ok(None) };
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(invalid("node_limit must be a positive integer or None, got a bool"));
+    }
+    let value: i128 = obj
+        .extract()
+        .map_err(|_| invalid(format!("node_limit must be a positive integer or None, got {}", obj.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+    if value <= 0 || value > u64::MAX as i128 {
+        return Err(invalid(format!("node_limit must be a positive integer or None, got {value}")));
+    }
+    Ok(Some(value as u64))
+}
+
+fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: &SolveOptions) -> Result<Bound<'py, PyDict>> {
+    let grid = inst.grid();
+    let d = PyDict::new(py);
+    d.set_item("status", out.status.as_str())?;
+    d.set_item("paths", paths_to_py(py, grid, &out.paths)?)?;
+    let costs = out.costs.as_ref();
+    d.set_item("soc", costs.map(|c| c.soc))?;
+    d.set_item("sum_of_loss", costs.map(|c| c.sum_of_loss))?;
+    d.set_item("makespan", costs.map(|c| c.makespan))?;
+    d.set_item("soc_lb", out.soc_lb)?;
+    let s = &out.stats;
+    d.set_item("runtime_s", s.runtime_s)?;
+    d.set_item("expanded", s.expanded)?;
+    d.set_item("generated", s.generated)?;
+    d.set_item("max_collision_set", s.max_collision_set)?;
+    d.set_item("conflicts", s.conflicts)?;
+    let cells = s
+        .conflict_cells
+        .iter()
+        .map(|&(c, n)| {
+            let (r, col) = row_col(grid, c);
+            PyTuple::new(py, [r, col, n as i64])
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    d.set_item("conflict_cells", PyList::new(py, cells)?)?;
+    d.set_item("policy_time_s", s.policy_time_s)?;
+    d.set_item("subplanners", s.subplanners)?;
+    d.set_item("memory_bytes", s.memory_bytes)?;
+    d.set_item("planner", opts.planner.name())?;
+    d.set_item("inflation", opts.inflation)?;
+    Ok(d)
+}
+
+/// Solves a MAPF instance with an M*-family planner.
+///
+/// `grid` is an `(H, W)` bool array indexed `grid[row, col]` (True = free); `starts` and
+/// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
+/// individual optimal policy) or a callable `policy(agents, positions, need)`, see
+/// `lmstar._lmstar.solve`'s stub. Returns a dict of the result; running out of time or nodes
+/// is a status, not an error.
+#[pyfunction]
+#[pyo3(
+    signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None),
+    text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None)"
+)]
+#[allow(clippy::too_many_arguments)]
+pub fn solve<'py>(
+    py: Python<'py>,
+    grid: &Bound<'py, PyAny>,
+    starts: &Bound<'py, PyAny>,
+    goals: &Bound<'py, PyAny>,
+    planner: &str,
+    inflation: f64,
+    time_limit: Option<f64>,
+    node_limit: Option<&Bound<'py, PyAny>>,
+    policy: Option<&Bound<'py, PyAny>>,
+) -> Result<Bound<'py, PyDict>> {
+    let opts = SolveOptions {
+        planner: PlannerKind::from_name(planner)?,
+        inflation,
+        time_limit: time_limit_from(time_limit)?,
+        node_limit: node_limit_from(node_limit)?,
+    };
+    if !(inflation.is_finite() && inflation >= 1.0) {
+        return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));
+    }
+    let inst = instance_from_py(grid, starts, goals)?;
+    let mut py_policy = match policy.filter(|p| !p.is_none()) {
+        None => None,
+        Some(p) if p.is_callable() => Some(PyPolicy::new(p.clone().unbind(), inst.grid_arc().clone())),
+        Some(p) => {
+            let ty = p.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+            return Err(invalid(format!("policy must be None or a callable, got {ty}")));
+        }
+    };
+    let result = py.detach(|| {
+        let p = py_policy.as_mut().map(|p| p as &mut dyn IndividualPolicy);
+        lmstar_core::solve(&inst, &opts, p)
+    });
+    if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
+        return Err(raised.into());
+    }
+    output_to_py(py, &inst, &result?, &opts)
+}

@@ -1,0 +1,61 @@
+"""lmstar: the M* family of multi-agent path finding planners (M*, rM*, ODM*, ODrM*), in Rust.
+
+Coordinates are ``(row, col)`` everywhere in the Python API; grids are numpy bool arrays of
+shape ``(H, W)`` indexed ``grid[row, col]``, ``True`` = free. MovingAI files use ``x = col,
+y = row``; the loaders convert at the file boundary.
+
+    >>> import lmstar
+    >>> grid, starts, goals = lmstar.load_instance(
+    ...     lmstar.data_path("random-32-32-20.map"),
+    ...     lmstar.data_path("random-32-32-20-random-1.scen"), 10)
+    >>> result = lmstar.solve(grid, starts, goals, planner="odrmstar")
+    >>> result.status, result.soc  # doctest: +SKIP
+"""
+
+from ._lmstar import (
+    InvalidInputError,
+    LmstarError,
+    LmstarIOError,
+    PolicyError,
+    __version__,
+    load_instance,
+    parse_map,
+    parse_scen,
+    random_instance,
+    random_map,
+    read_map,
+    read_result,
+    read_scen,
+    validate,
+    write_map,
+    write_result,
+    write_scen,
+)
+from .data import data_path, shipped_maps, shipped_scenarios
+from .planner import PLANNERS, SolveResult, solve
+
+__all__ = [
+    "PLANNERS",
+    "InvalidInputError",
+    "LmstarError",
+    "LmstarIOError",
+    "PolicyError",
+    "SolveResult",
+    "__version__",
+    "data_path",
+    "load_instance",
+    "parse_map",
+    "parse_scen",
+    "random_instance",
+    "random_map",
+    "read_map",
+    "read_result",
+    "read_scen",
+    "shipped_maps",
+    "shipped_scenarios",
+    "solve",
+    "validate",
+    "write_map",
+    "write_result",
+    "write_scen",
+]

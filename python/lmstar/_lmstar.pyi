@@ -1,0 +1,95 @@
+"""Type stubs of the private extension module ``lmstar._lmstar`` (hand-written).
+
+Coordinates are ``(row, col)``; grids are ``(H, W)`` bool arrays indexed ``grid[row, col]``,
+``True`` = free. MovingAI files use ``x = col, y = row``; the functions convert at the file
+boundary.
+"""
+
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "InvalidInputError",
+    "LmstarError",
+    "LmstarIOError",
+    "PolicyError",
+    "__version__",
+    "derive_seed",
+    "load_instance",
+    "parse_map",
+    "parse_scen",
+    "random_instance",
+    "random_map",
+    "read_map",
+    "read_result",
+    "read_scen",
+    "solve",
+    "validate",
+    "write_map",
+    "write_result",
+    "write_scen",
+]
+
+__version__: str
+
+_Grid = npt.NDArray[np.bool_]
+_Pairs = npt.NDArray[np.int64]
+_CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
+_PathsLike = Sequence[_CellsLike]
+_StrPath = Union[str, "os.PathLike[str]"]
+
+class LmstarError(Exception):
+    """Base class of every error raised by lmstar."""
+
+class InvalidInputError(LmstarError, ValueError):
+    """Bad input: a malformed file, an invalid instance, an argument out of range, a wrong shape."""
+
+class PolicyError(LmstarError, RuntimeError):
+    """An individual policy failed or returned something unusable."""
+
+class LmstarIOError(LmstarError, OSError):
+    """A file could not be read or written."""
+
+def solve(
+    grid: _Grid,
+    starts: _CellsLike,
+    goals: _CellsLike,
+    planner: str = "odrmstar",
+    inflation: float = 1.0,
+    time_limit: Optional[float] = 60.0,
+    node_limit: Optional[int] = None,
+    policy: Optional[Callable[[_Pairs, _Pairs, _Pairs], Any]] = None,
+) -> Dict[str, Any]:
+    """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
+
+    ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
+    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores.
+    """
+
+def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:
+    """``{"valid": bool, "violations": [str], "costs": {soc, sum_of_loss, makespan, soc_lb} | None}``."""
+
+def random_map(height: int, width: int, p: float, seed: int, exact: bool = False) -> _Grid: ...
+def random_instance(grid: _Grid, n: int, seed: int) -> Tuple[_Pairs, _Pairs]: ...
+def derive_seed(seed: int, stream: int) -> int: ...
+def read_map(path: _StrPath) -> _Grid: ...
+def parse_map(text: str) -> _Grid: ...
+def write_map(path: _StrPath, grid: _Grid) -> None: ...
+def read_scen(path: _StrPath) -> List[Dict[str, Any]]: ...
+def parse_scen(text: str) -> List[Dict[str, Any]]: ...
+def load_instance(map_path: _StrPath, scen_path: _StrPath, n: int) -> Tuple[_Grid, _Pairs, _Pairs]: ...
+def write_scen(path: _StrPath, map_name: str, grid: _Grid, starts: _CellsLike, goals: _CellsLike) -> None: ...
+def write_result(
+    path: _StrPath,
+    map_file: str,
+    grid: _Grid,
+    starts: _CellsLike,
+    goals: _CellsLike,
+    paths: _PathsLike,
+    solver: str = "lmstar",
+    comp_time_ms: float = 0.0,
+) -> None: ...
+def read_result(path: _StrPath) -> Dict[str, Any]: ...

@@ -1,0 +1,326 @@
+"""The ``lmstar`` command line: ``solve``, ``gen``, ``validate`` and ``demo``.
+
+Bad input (a missing or malformed file, an invalid instance, an argument out of range) exits
+with status 2 and one ``lmstar: error: ...`` line on stderr, never a traceback. Running out of
+time or nodes is a result (exit 0, status reported). ``validate`` exits 1 on an invalid
+solution.
+
+MovingAI files use ``x = col, y = row``; everything printed here is ``(row, col)`` except the
+``result.txt`` file, which keeps the LaCAM ``(x,y)`` convention that mapf-visualizer reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple
+
+
+from . import _lmstar
+from ._lmstar import LmstarError
+from .data import data_path
+from .planner import PLANNERS, SolveResult, solve
+
+__all__ = ["main", "build_parser"]
+
+_PLANNER_CHOICES = PLANNERS + ("lmstar",)
+_DEMO_MAP = "random-32-32-20.map"
+_DEMO_SCEN = "random-32-32-20-random-1.scen"
+
+
+class _UsageError(Exception):
+    """Bad command-line input found after parsing (reported like an argparse error)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one ``lmstar: error: ...`` line and exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        _fail(f"{message} (see '{self.prog} --help')")
+
+
+def _fail(message: str) -> NoReturn:
+    one_line = " ".join(str(message).split())
+    sys.stderr.write(f"lmstar: error: {one_line}\n")
+    sys.exit(2)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _inflation(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 1.0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"the inflation eps must be a finite number >= 1, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2^64), got {text}")
+    return value
+
+
+def _add_search_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--planner", default="odrmstar", choices=_PLANNER_CHOICES, metavar="NAME",
+                   help="mstar, rmstar, odmstar or odrmstar (default: odrmstar); lmstar is LM* "
+                        "(not available in this version)")
+    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=_inflation, default=1.0, metavar="EPS",
+                   help="heuristic inflation eps >= 1; 1 is optimal in sum of loss (default: 1.0)")
+    p.add_argument("-t", "--time-limit", dest="time_limit", type=_positive_float, default=60.0, metavar="SECONDS",
+                   help="wall-clock limit; running out is a 'timeout' result (default: 60)")
+    p.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
+                   help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
+    p.add_argument("--policy", default="optimal", choices=("optimal", "model"),
+                   help="individual policy: optimal (BFS) or model (LM*, not available in this version)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx",
+                   help="model file for --policy model (LM*, not available in this version)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``lmstar`` argument parser."""
+    parser = _Parser(
+        prog="lmstar",
+        description="M*-family multi-agent path finding on grids (M*, rM*, ODM*, ODrM*).",
+        epilog="Cells are printed as (row, col); MovingAI files use x = col, y = row. "
+               "Bad input exits 2 with one error line.",
+    )
+    parser.add_argument("--version", action="version", version=f"lmstar {_lmstar.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("solve", help="solve the first K agents of a MovingAI scenario",
+                       description="Solve the first K agents of a MovingAI scenario and print the result.")
+    p.add_argument("-m", "--map", required=True, metavar="MAP.map", help="MovingAI map file")
+    p.add_argument("-i", "--scen", required=True, metavar="SCEN.scen", help="MovingAI scenario file")
+    p.add_argument("-N", "--agents", required=True, type=_positive_int, metavar="K",
+                   help="number of agents: the first K lines of the scenario")
+    _add_search_options(p)
+    p.add_argument("-o", "--output", default=None, metavar="result.txt",
+                   help="write the LaCAM-style result.txt that mapf-visualizer reads")
+    p.add_argument("--json", action="store_true", help="print one JSON object (paths as [row, col] pairs)")
+    p.set_defaults(run=_cmd_solve)
+
+    p = sub.add_parser("gen", help="generate random maps and scenarios",
+                       description="Write DIR/<name>.map and DIR/<name>.scen for random maps; the "
+                                   "first K lines of each scenario form a K-agent instance.")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--maps", type=_positive_int, default=1, metavar="M", help="number of maps (default: 1)")
+    p.add_argument("--size", type=_positive_int, default=32, help="height and width of the maps (default: 32)")
+    p.add_argument("-p", "--obstacles", dest="p", type=_probability, default=0.2, metavar="P",
+                   help="probability that a cell is blocked (default: 0.2)")
+    p.add_argument("--exact", action="store_true",
+                   help="block exactly round(P * size^2) cells instead of each with probability P")
+    p.add_argument("--agents", type=_positive_int, default=50, metavar="N",
+                   help="scenario entries (agents) per map (default: 50)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed (default: 0)")
+    p.set_defaults(run=_cmd_gen)
+
+    p = sub.add_parser("validate", help="check a result.txt solution",
+                       description="Check the solution in a result.txt independently of the planners: "
+                                   "print its costs, or every violation and exit 1.")
+    p.add_argument("result", metavar="RESULT.txt", help="the result file")
+    p.add_argument("-m", "--map", default=None, metavar="MAP",
+                   help="the map (default: the result's map_file, relative to the result file)")
+    p.add_argument("-i", "--scen", default=None, metavar="SCEN",
+                   help="also check that the starts and goals are the scenario's first N")
+    p.set_defaults(run=_cmd_validate)
+
+    p = sub.add_parser("demo", help=f"solve the shipped {_DEMO_MAP[:-4]} benchmark and print the result",
+                       description=f"Solve the first N agents of the shipped {_DEMO_SCEN} on {_DEMO_MAP}.")
+    p.add_argument("-N", "--agents", type=_positive_int, default=20, metavar="N", help="number of agents (default: 20)")
+    _add_search_options(p)
+    p.set_defaults(run=_cmd_demo)
+    return parser
+
+
+def _check_policy(args: argparse.Namespace) -> None:
+    if args.planner == "lmstar" or args.policy == "model" or args.model is not None:
+        raise _UsageError(
+            "LM* (--planner lmstar, --policy model, --model) is not available in this version of lmstar; "
+            "use --policy optimal"
+        )
+
+
+def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
+    _check_policy(args)
+    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    result = solve(grid, starts, goals, planner=args.planner, inflation=args.eps,
+                   time_limit=args.time_limit, node_limit=args.node_limit)
+    return result, grid, starts, goals
+
+
+def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> None:
+    def fmt(v: Optional[int]) -> str:
+        return "-" if v is None else str(v)
+
+    rows = [
+        ("map", os.path.basename(map_path)),
+        ("scenario", f"{os.path.basename(scen_path)} (first {n} agents)"),
+        ("planner", f"{result.planner} (eps {result.inflation:g})"),
+        ("status", result.status),
+        ("sum of costs", fmt(result.soc)),
+        ("sum of loss", fmt(result.sum_of_loss)),
+        ("makespan", fmt(result.makespan)),
+        ("soc lower bound", str(result.soc_lb)),
+        ("runtime", f"{result.runtime_s:.3f} s"),
+        ("expanded", str(result.expanded)),
+        ("generated", str(result.generated)),
+        ("max collision set", str(result.max_collision_set)),
+        ("conflicts", str(result.conflicts)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for key, value in rows:
+        print(f"  {key:<{width}}  {value}")
+    if result.status in ("timeout", "node_limit"):
+        print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    result, grid, starts, goals = _run_solve(args, args.map, args.scen)
+    if args.output is not None:
+        _lmstar.write_result(args.output, os.path.basename(args.map), grid, starts, goals, result.paths,
+                             solver=f"lmstar-{result.planner}", comp_time_ms=result.runtime_s * 1000.0)
+    if args.json:
+        d: Dict[str, Any] = {"map_file": os.path.basename(args.map), "scen_file": os.path.basename(args.scen),
+                             "agents": args.agents}
+        d.update(result.to_dict())
+        print(json.dumps(d))
+    else:
+        _print_table(result, args.map, args.scen, args.agents)
+        if args.output is not None:
+            print(f"  wrote {args.output}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    map_path, scen_path = str(data_path(_DEMO_MAP)), str(data_path(_DEMO_SCEN))
+    print(f"lmstar demo: {args.agents} agents on the MovingAI map {_DEMO_MAP[:-4]} (32x32, 20% blocked)")
+    result, _, _, _ = _run_solve(args, map_path, scen_path)
+    _print_table(result, map_path, scen_path, args.agents)
+    if result.solved:
+        print(f"  paths of {len(result.paths)} agents, {result.makespan} steps; e.g. agent 0: "
+              f"{_path_text(result.paths[0], 6)}")
+    return 0
+
+
+def _path_text(path: Sequence[Tuple[int, int]], limit: int) -> str:
+    cells = " -> ".join(f"({r},{c})" for r, c in path[:limit])
+    return cells + (" -> ..." if len(path) > limit else "")
+
+
+def _cmd_gen(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise _UsageError(f"cannot create {out}: {e.strerror or e}") from None
+    pct = round(args.p * 100)
+    for m in range(args.maps):
+        name = f"random-{args.size}-{args.size}-{pct}-seed{args.seed}-{m}"
+        grid = _lmstar.random_map(args.size, args.size, args.p, _lmstar.derive_seed(args.seed, 2 * m), args.exact)
+        starts, goals = _lmstar.random_instance(grid, args.agents, _lmstar.derive_seed(args.seed, 2 * m + 1))
+        _lmstar.write_map(str(out / f"{name}.map"), grid)
+        _lmstar.write_scen(str(out / f"{name}.scen"), f"{name}.map", grid, starts, goals)
+        print(f"wrote {out / name}.map and .scen ({int(grid.sum())} free cells, {args.agents} agents)")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    res = _lmstar.read_result(args.result)
+    if args.map is not None:
+        map_path = args.map
+    else:
+        map_file = res.get("map_file")
+        if not map_file:
+            raise _UsageError(f"{args.result} has no map_file; pass the map with -m")
+        map_path = str(Path(args.result).resolve().parent / map_file)
+    grid = _lmstar.read_map(map_path)
+    starts, goals, paths = res["starts"], res["goals"], res["paths"]
+    problems: List[str] = []
+    if args.scen is not None:
+        n = len(starts)
+        entries = _lmstar.read_scen(args.scen)
+        if len(entries) < n:
+            raise _UsageError(f"{args.scen} has {len(entries)} agents but the result has {n}")
+        for i, entry in enumerate(entries[:n]):
+            if tuple(entry["start"]) != tuple(starts[i]) or tuple(entry["goal"]) != tuple(goals[i]):
+                problems.append(f"agent {i}: start {tuple(starts[i])} / goal {tuple(goals[i])} differ from the "
+                                f"scenario's {tuple(entry['start'])} / {tuple(entry['goal'])}")
+    if not paths:
+        problems.append("the result holds no solution")
+        report: Dict[str, Any] = {"valid": False, "violations": [], "costs": None}
+    else:
+        report = _lmstar.validate(grid, starts, goals, paths)
+    problems.extend(report["violations"])
+    costs = report["costs"]
+    if costs is not None:
+        for key in ("soc", "sum_of_loss", "makespan", "soc_lb"):
+            recorded = res.get(key)
+            if recorded is not None and recorded != costs[key]:
+                problems.append(f"the file records {key}={recorded} but the paths give {costs[key]}")
+    if problems:
+        print(f"{args.result}: INVALID, {len(problems)} problem(s)")
+        for p in problems:
+            print(f"  {p}")
+        return 1
+    assert costs is not None
+    print(f"{args.result}: valid ({len(paths)} agents)")
+    for key in ("soc", "sum_of_loss", "makespan", "soc_lb"):
+        print(f"  {key:<12} {costs[key]}")
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Runs the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        status: int = args.run(args)
+        return status
+    except (LmstarError, _UsageError) as e:
+        _fail(str(e))
+    except OSError as e:
+        _fail(str(e))
+    except KeyboardInterrupt:
+        sys.stderr.write("lmstar: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

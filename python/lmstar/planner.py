@@ -1,0 +1,136 @@
+"""``lmstar.solve``: the M* family of planners from Python.
+
+Coordinates are ``(row, col)``; grids are numpy bool arrays of shape ``(H, W)`` indexed
+``grid[row, col]`` with ``True`` = free. (MovingAI files use ``x = col, y = row``; the loaders
+convert at the file boundary.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _lmstar
+from ._lmstar import InvalidInputError
+
+__all__ = ["PLANNERS", "SolveResult", "solve", "PolicyCallable"]
+
+#: The planners of this version (``planner="lmstar"`` is LM*, which is not available yet).
+PLANNERS: Tuple[str, ...] = ("mstar", "rmstar", "odmstar", "odrmstar")
+
+#: A callable individual policy: ``policy(agents, positions, need) -> actions``.
+#: ``agents`` is ``int64 (n,)`` global agent ids, ``positions`` ``int64 (n, 2)`` their
+#: ``(row, col)``, ``need`` ``int64 (k,)`` indices into ``agents``; it returns ``(k,)`` integer
+#: actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores.
+PolicyCallable = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]], Any]
+
+Cell = Tuple[int, int]
+CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
+
+_LM_STAR_UNAVAILABLE = (
+    "LM* (planner='lmstar' or policy='model') is not available in this version of lmstar: "
+    "the learned model is not shipped yet; use policy='optimal' or a callable policy"
+)
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """The result of :func:`solve`.
+
+    ``status`` is ``"solved"``, ``"timeout"``, ``"node_limit"`` or ``"infeasible"`` (proven:
+    the open list was exhausted). ``paths[i]`` is agent ``i``'s list of ``(row, col)`` cells
+    from ``t = 0`` to the makespan (empty unless solved). The costs ``soc`` (MovingAI sum of
+    costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
+    are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always
+    known. ``conflict_cells`` lists ``(row, col, count)`` of the cells where conflicts were
+    detected.
+    """
+
+    status: str
+    paths: List[List[Cell]]
+    soc: Optional[int]
+    sum_of_loss: Optional[int]
+    makespan: Optional[int]
+    soc_lb: int
+    runtime_s: float
+    expanded: int
+    generated: int
+    max_collision_set: int
+    conflicts: int
+    conflict_cells: List[Tuple[int, int, int]]
+    policy_time_s: float
+    subplanners: int
+    memory_bytes: int
+    planner: str
+    inflation: float
+
+    @property
+    def solved(self) -> bool:
+        """Whether a solution was found."""
+        return self.status == "solved"
+
+    def to_dict(self) -> Dict[str, Any]:
+        """A JSON-ready dict of every field (cells as ``[row, col]`` lists)."""
+        d = asdict(self)
+        d["paths"] = [[[r, c] for r, c in path] for path in self.paths]
+        d["conflict_cells"] = [[r, c, n] for r, c, n in self.conflict_cells]
+        return d
+
+
+def solve(
+    grid: npt.NDArray[np.bool_],
+    starts: CellsLike,
+    goals: CellsLike,
+    *,
+    planner: str = "odrmstar",
+    inflation: float = 1.0,
+    time_limit: Optional[float] = 60.0,
+    node_limit: Optional[int] = None,
+    policy: Union[str, PolicyCallable] = "optimal",
+) -> SolveResult:
+    """Solves a MAPF instance with an M*-family planner.
+
+    Args:
+        grid: ``(H, W)`` numpy bool array indexed ``grid[row, col]``, ``True`` = free.
+        starts: ``(N, 2)`` integer array or sequence of ``(row, col)``, pairwise distinct.
+        goals: ``(N, 2)`` integer array or sequence of ``(row, col)``, pairwise distinct.
+        planner: ``"mstar"``, ``"rmstar"``, ``"odmstar"`` or ``"odrmstar"`` (the default).
+        inflation: heuristic inflation ``eps >= 1``; ``1`` is optimal in sum of loss, ``eps > 1``
+            bounds the cost by ``eps`` times the optimum.
+        time_limit: wall-clock limit in seconds (``None``: none). Running out is a status.
+        node_limit: limit on generated nodes (``None``: none). Running out is a status.
+        policy: ``"optimal"`` (the individual optimal policies) or a callable
+            ``policy(agents, positions, need)`` (see :data:`PolicyCallable`). An exception
+            raised by the callable is re-raised unchanged; an unusable return value raises
+            :class:`lmstar.PolicyError`. ``"model"`` (LM*) is not available in this version.
+
+    Raises:
+        InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
+        PolicyError: the callable policy returned the wrong shape, dtype or values.
+    """
+    if planner == "lmstar":
+        raise InvalidInputError(_LM_STAR_UNAVAILABLE)
+    if isinstance(policy, str):
+        if policy == "model":
+            raise InvalidInputError(_LM_STAR_UNAVAILABLE)
+        if policy != "optimal":
+            raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {policy!r}")
+        callable_policy: Optional[PolicyCallable] = None
+    elif callable(policy):
+        callable_policy = policy
+    else:
+        raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {type(policy).__name__}")
+    raw = _lmstar.solve(
+        grid,
+        starts,
+        goals,
+        planner=planner,
+        inflation=inflation,
+        time_limit=time_limit,
+        node_limit=node_limit,
+        policy=callable_policy,
+    )
+    return SolveResult(**raw)

@@ -1,0 +1,125 @@
+"""The lmstar command line, end to end in subprocesses."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pytest
+
+import lmstar
+
+RANDOM_MAP = str(lmstar.data_path("random-32-32-20.map"))
+RANDOM_SCEN = str(lmstar.data_path("random-32-32-20-random-1.scen"))
+
+
+def test_solve_json_on_a_shipped_map(lmstar_cli):
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 5, "--json")
+    assert run.code == 0, run.err
+    d = json.loads(run.out)  # exactly one JSON object
+    assert d["status"] == "solved" and d["agents"] == 5 and d["map_file"] == "random-32-32-20.map"
+    for key in ["paths", "soc", "sum_of_loss", "makespan", "soc_lb", "runtime_s", "expanded", "generated",
+                "max_collision_set", "conflicts"]:
+        assert key in d
+    assert all(isinstance(c, list) and len(c) == 2 for p in d["paths"] for c in p)
+    grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 5)
+    report = lmstar.validate(grid, starts, goals, d["paths"])
+    assert report["valid"] and report["costs"]["soc"] == d["soc"]
+
+
+@pytest.mark.parametrize("planner", ["mstar", "odmstar"])
+def test_solve_prints_a_table(lmstar_cli, planner):
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, "--planner", planner, "-e", "1.5",
+                     "-t", "10", "--node-limit", "1000000")
+    assert run.code == 0, run.err
+    assert "status" in run.out and "solved" in run.out and f"{planner} (eps 1.5)" in run.out
+    assert run.err == ""
+
+
+def test_a_node_limit_is_reported_not_an_error(lmstar_cli):
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 30, "--planner", "mstar",
+                     "--node-limit", 3, "--json")
+    assert run.code == 0, run.err
+    assert json.loads(run.out)["status"] == "node_limit"
+
+
+def test_output_then_validate_round_trip(lmstar_cli, tmp_path):
+    shutil.copy(RANDOM_MAP, tmp_path / "random-32-32-20.map")
+    out = tmp_path / "result.txt"
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 5, "-o", out)
+    assert run.code == 0, run.err
+    text = out.read_text()
+    assert "map_file=random-32-32-20.map" in text and "solved=1" in text and "\nsolution=\n" in text
+    # map_file is resolved relative to the result file
+    run = lmstar_cli("validate", out)
+    assert run.code == 0, run.out + run.err
+    assert "valid" in run.out and "soc" in run.out
+    run = lmstar_cli("validate", out, "-m", RANDOM_MAP, "-i", RANDOM_SCEN)
+    assert run.code == 0, run.out + run.err
+
+    # Move agent 0 onto agent 1's cell at t = 1: a vertex conflict (and likely a jump).
+    lines = text.splitlines()
+    i = lines.index("solution=") + 2
+    cells = lines[i].split(":", 1)[1].rstrip(",").split("),")
+    cells[0] = cells[1]
+    lines[i] = lines[i].split(":", 1)[0] + ":" + "),".join(cells) + ","
+    bad = tmp_path / "bad.txt"
+    bad.write_text("\n".join(lines) + "\n")
+    run = lmstar_cli("validate", bad)
+    assert run.code == 1
+    assert "INVALID" in run.out and "vertex conflict" in run.out
+
+
+def test_validate_checks_the_scenario(lmstar_cli, tmp_path):
+    out = tmp_path / "result.txt"
+    assert lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 3, "-o", out).code == 0
+    other = str(lmstar.data_path("room-32-32-4-random-1.scen"))
+    run = lmstar_cli("validate", out, "-m", RANDOM_MAP, "-i", other)
+    assert run.code == 1 and "differ from the scenario" in run.out
+
+
+def test_gen_then_solve(lmstar_cli, tmp_path):
+    run = lmstar_cli("gen", "-o", tmp_path / "maps", "--maps", 2, "--size", 12, "-p", "0.15", "--agents", 10,
+                     "--seed", 3)
+    assert run.code == 0, run.err
+    maps = sorted((tmp_path / "maps").glob("*.map"))
+    assert len(maps) == 2 and all(m.with_suffix(".scen").is_file() for m in maps)
+    for m in maps:
+        entries = lmstar.read_scen(m.with_suffix(".scen"))
+        assert len(entries) == 10 and entries[0]["map"] == m.name
+        run = lmstar_cli("solve", "-m", m, "-i", m.with_suffix(".scen"), "-N", 4, "--json")
+        assert run.code == 0, run.err
+        d = json.loads(run.out)
+        grid, starts, goals = lmstar.load_instance(m, m.with_suffix(".scen"), 4)
+        assert d["status"] == "solved" and lmstar.validate(grid, starts, goals, d["paths"])["valid"]
+    # the same seed gives the same files; --exact blocks an exact count
+    again = lmstar_cli("gen", "-o", tmp_path / "again", "--maps", 2, "--size", 12, "-p", "0.15", "--agents", 10,
+                       "--seed", 3)
+    assert again.code == 0
+    for m in maps:
+        assert (tmp_path / "again" / m.name).read_text() == m.read_text()
+    assert lmstar_cli("gen", "-o", tmp_path / "exact", "--size", 10, "-p", "0.3", "--exact", "--agents", 5).code == 0
+    grid = lmstar.read_map(next((tmp_path / "exact").glob("*.map")))
+    assert (~grid).sum() == 30
+
+
+def test_demo(lmstar_cli):
+    run = lmstar_cli("demo", "-N", 6)
+    assert run.code == 0, run.err
+    assert "random-32-32-20" in run.out and "solved" in run.out
+
+
+@pytest.mark.parametrize("args", [[], ["solve"], ["gen"], ["validate"], ["demo"]])
+def test_help_everywhere(lmstar_cli, args):
+    run = lmstar_cli(*args, "--help")
+    assert run.code == 0 and run.out.startswith("usage: lmstar")
+    assert run.err == ""
+
+
+def test_the_console_script_is_installed():
+    exe = shutil.which("lmstar")
+    if exe is None:
+        pytest.skip("the lmstar console script is not on PATH")
+    proc = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"lmstar {lmstar.__version__}"

@@ -1,0 +1,197 @@
+"""Callable individual policies: actions, scores, errors raised through the search."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lmstar
+from tests.helpers import assert_valid, grid_from_rows
+
+GRID_ROWS = ["....", ".@..", "....", "..@."]
+STARTS = [(0, 0), (3, 3), (0, 3)]
+MOVES = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)]
+GOALS = [(3, 3), (0, 0), (2, 0)]
+
+
+@pytest.fixture
+def grid():
+    return grid_from_rows(GRID_ROWS)
+
+
+def test_a_policy_that_always_waits_still_solves(grid):
+    def wait(agents, positions, need):
+        return np.zeros(len(need), dtype=np.int64)
+
+    r = lmstar.solve(grid, STARTS, GOALS, planner="mstar", policy=wait)
+    assert_valid(grid, STARTS, GOALS, r)
+
+
+@pytest.mark.parametrize("planner", ["mstar", "rmstar", "odmstar", "odrmstar"])
+def test_a_waiting_policy_solves_in_every_variant(grid, planner):
+    r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=lambda a, p, n: [0] * len(n))
+    assert_valid(grid, STARTS, GOALS, r)
+
+
+def test_the_policy_gets_int64_arrays_of_the_documented_shapes(grid):
+    calls = []
+
+    def spy(agents, positions, need):
+        calls.append((agents.copy(), positions.copy(), need.copy()))
+        return np.zeros(len(need), dtype=np.int64)
+
+    lmstar.solve(grid, STARTS, GOALS, policy=spy)
+    assert calls
+    for agents, positions, need in calls:
+        assert agents.dtype == positions.dtype == need.dtype == np.int64
+        assert agents.ndim == 1 and positions.shape == (len(agents), 2) and need.ndim == 1
+        assert list(agents) == sorted(agents) and set(agents) <= {0, 1, 2}
+        assert len(need) > 0 and all(0 <= j < len(agents) for j in need)
+        assert all(grid[r, c] for r, c in positions)
+
+
+def test_scores_pick_the_best_legal_action(grid):
+    """Scores that always prefer 'up' (illegal on the top row and under blocks) then 'wait'."""
+
+    def scores(agents, positions, need):
+        s = np.zeros((len(need), 5))
+        s[:, 1] = 10.0  # up
+        s[:, 0] = 1.0  # wait
+        return s
+
+    r = lmstar.solve(grid, STARTS, GOALS, policy=scores)
+    assert_valid(grid, STARTS, GOALS, r)
+
+
+def test_illegal_integer_actions_become_waits(grid):
+    # 'up' everywhere: off the map on row 0, blocked under the '@' cells.
+    r = lmstar.solve(grid, STARTS, GOALS, policy=lambda a, p, n: np.full(len(n), 1))
+    assert_valid(grid, STARTS, GOALS, r)
+
+
+def test_a_greedy_policy_solves_and_is_never_better_than_optimal(grid):
+    optimal = lmstar.solve(grid, STARTS, GOALS)
+
+    # Greedy scores from Manhattan distance to the goal: a decent but not BFS policy.
+    goals = np.array(GOALS)
+
+    def greedy(agents, positions, need):
+        out = np.empty((len(need), 5))
+        for k, j in enumerate(need):
+            r, c = positions[j]
+            gr, gc = goals[agents[j]]
+            for a, (dr, dc) in enumerate([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)]):
+                out[k, a] = -(abs(r + dr - gr) + abs(c + dc - gc))
+        return out
+
+    r = lmstar.solve(grid, STARTS, GOALS, policy=greedy)
+    assert_valid(grid, STARTS, GOALS, r)
+    # A policy other than phi_i gives up the optimality guarantee (LM*'s trade-off), never validity.
+    assert r.sum_of_loss >= optimal.sum_of_loss
+    assert r.policy_time_s > 0.0
+
+
+def bfs_dist(grid, goal):
+    """Python BFS distances to goal (-1: unreachable)."""
+    h, w = grid.shape
+    dist = np.full((h, w), -1)
+    dist[goal] = 0
+    frontier = [goal]
+    while frontier:
+        nxt = []
+        for r, c in frontier:
+            for dr, dc in MOVES[1:]:
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < h and 0 <= cc < w and grid[rr, cc] and dist[rr, cc] < 0:
+                    dist[rr, cc] = dist[r, c] + 1
+                    nxt.append((rr, cc))
+        frontier = nxt
+    return dist
+
+
+def python_optimal_policy(grid, goals, scores):
+    """phi_i in Python: the first of up, down, left, right that gets one step closer, else wait
+    (the core's documented tie-break), as integer actions or as scores."""
+    tables = [bfs_dist(grid, tuple(g)) for g in goals]
+    h, w = grid.shape
+
+    def policy(agents, positions, need):
+        out = np.zeros((len(need), 5)) if scores else np.zeros(len(need), dtype=np.int64)
+        for k, j in enumerate(need):
+            dist = tables[agents[j]]
+            r, c = positions[j]
+            for a, (dr, dc) in enumerate(MOVES):
+                rr, cc = r + dr, c + dc
+                d = dist[rr, cc] if 0 <= rr < h and 0 <= cc < w and grid[rr, cc] else 10**6
+                if scores:
+                    out[k, a] = -d
+                elif a > 0 and d == dist[r, c] - 1:
+                    out[k] = a
+                    break
+        return out
+
+    return policy
+
+
+@pytest.mark.parametrize("planner", ["mstar", "rmstar", "odmstar", "odrmstar"])
+@pytest.mark.parametrize("scores", [False, True])
+def test_a_python_copy_of_the_optimal_policy_gives_the_same_search(grid, planner, scores):
+    optimal = lmstar.solve(grid, STARTS, GOALS, planner=planner)
+    r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=python_optimal_policy(grid, GOALS, scores))
+    assert_valid(grid, STARTS, GOALS, r)
+    assert r.paths == optimal.paths
+    assert (r.expanded, r.generated, r.conflicts) == (optimal.expanded, optimal.generated, optimal.conflicts)
+    assert r.policy_time_s > 0.0
+
+
+class Boom(Exception):
+    pass
+
+
+def test_an_exception_from_the_policy_is_reraised_unchanged(grid):
+    def broken(agents, positions, need):
+        raise Boom("the model fell over")
+
+    with pytest.raises(Boom, match="the model fell over"):
+        lmstar.solve(grid, STARTS, GOALS, policy=broken)
+
+
+def test_a_builtin_exception_keeps_its_type(grid):
+    def broken(agents, positions, need):
+        return {}["missing"]
+
+    with pytest.raises(KeyError):
+        lmstar.solve(grid, STARTS, GOALS, policy=broken)
+
+
+@pytest.mark.parametrize(
+    "returned, words",
+    [
+        (lambda n: np.zeros((n, 3)), "shape"),
+        (lambda n: np.zeros(n + 1, dtype=int), "shape"),
+        (lambda n: np.zeros((n, 5), dtype=object), "dtype"),
+        (lambda n: np.full(n, 7), "action 7"),
+        (lambda n: np.full(n, -1), "action -1"),
+        (lambda n: np.full(n, 0.5), "action 0.5"),
+        (lambda n: "up", "shape"),
+        (lambda n: None, "dtype"),
+    ],
+)
+def test_a_wrong_return_value_is_a_policy_error(grid, returned, words):
+    with pytest.raises(lmstar.PolicyError, match=words) as info:
+        lmstar.solve(grid, STARTS, GOALS, policy=lambda a, p, n: returned(len(n)))
+    assert isinstance(info.value, RuntimeError) and isinstance(info.value, lmstar.LmstarError)
+
+
+def test_a_non_callable_policy_is_invalid_input(grid):
+    with pytest.raises(lmstar.InvalidInputError, match="policy"):
+        lmstar.solve(grid, STARTS, GOALS, policy=42)  # type: ignore[arg-type]
+    with pytest.raises(lmstar.InvalidInputError, match="policy"):
+        lmstar.solve(grid, STARTS, GOALS, policy="greedy")
+
+
+def test_lm_star_is_not_available_yet(grid):
+    with pytest.raises(lmstar.InvalidInputError, match="not available"):
+        lmstar.solve(grid, STARTS, GOALS, policy="model")
+    with pytest.raises(lmstar.InvalidInputError, match="not available"):
+        lmstar.solve(grid, STARTS, GOALS, planner="lmstar")

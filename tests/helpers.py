@@ -1,0 +1,74 @@
+"""Helpers shared by the test modules (all cells are (row, col))."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+import lmstar
+
+Cell = Tuple[int, int]
+
+MOVES = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)]  # wait, up, down, left, right
+
+
+def grid_from_rows(rows: Sequence[str]) -> np.ndarray:
+    """'.' free, '@' blocked -> (H, W) bool array, True = free."""
+    return np.array([[ch == "." for ch in row] for row in rows], dtype=bool)
+
+
+def assert_valid(grid: np.ndarray, starts, goals, result: lmstar.SolveResult) -> dict:
+    """Every solver test ends here: the independent validator must accept the paths and agree
+    with the costs the planner reported."""
+    assert result.status == "solved", result.status
+    report = lmstar.validate(grid, starts, goals, result.paths)
+    assert report["valid"], report["violations"]
+    costs = report["costs"]
+    assert costs == {
+        "soc": result.soc,
+        "sum_of_loss": result.sum_of_loss,
+        "makespan": result.makespan,
+        "soc_lb": result.soc_lb,
+    }
+    return costs
+
+
+def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Sequence[Cell]) -> Optional[int]:
+    """Optimal sum of loss by Dijkstra over joint configurations (tiny instances only).
+
+    Each agent-step costs 1 except staying on the own goal; vertex and swap conflicts are
+    forbidden, following is allowed. Returns None when infeasible."""
+    h, w = grid.shape
+    n = len(starts)
+    start = tuple(tuple(map(int, s)) for s in starts)
+    goal = tuple(tuple(map(int, g)) for g in goals)
+
+    def successors(cell: Cell) -> List[Cell]:
+        out = []
+        for dr, dc in MOVES:
+            r, c = cell[0] + dr, cell[1] + dc
+            if 0 <= r < h and 0 <= c < w and grid[r, c]:
+                out.append((r, c))
+        return out
+
+    best: Dict[tuple, int] = {start: 0}
+    heap = [(0, start)]
+    while heap:
+        g, config = heapq.heappop(heap)
+        if g > best[config]:
+            continue
+        if config == goal:
+            return g
+        for nxt in itertools.product(*(successors(c) for c in config)):
+            if len(set(nxt)) < n:
+                continue
+            if any(nxt[i] == config[j] and nxt[j] == config[i] for i in range(n) for j in range(i + 1, n)):
+                continue
+            cost = sum(0 if (config[i] == goal[i] and nxt[i] == goal[i]) else 1 for i in range(n))
+            if g + cost < best.get(nxt, 1 << 60):
+                best[nxt] = g + cost
+                heapq.heappush(heap, (g + cost, nxt))
+    return None
