@@ -132,6 +132,9 @@ struct Planner {
     /// Nodes whose individual-policy successors differ from the optimal ones (external
     /// policies only), best first; expanded again with `phi_i` when the open list runs dry.
     fallback: BinaryHeap<HeapEntry>,
+    /// Nodes expanded in the current query (sub-planners only): their `h` is raised after an
+    /// exact query (see [`Ctx::learn_heuristic`]).
+    expanded_log: Vec<u32>,
     /// Scratch: the configuration being expanded.
     cfg: Vec<Cell>,
 }
@@ -150,6 +153,7 @@ impl Planner {
             seq: 0,
             top,
             fallback: BinaryHeap::new(),
+            expanded_log: Vec::new(),
             cfg: Vec::with_capacity(n),
         }
     }
@@ -640,6 +644,7 @@ impl Ctx<'_> {
         p.epoch += 1;
         p.heap.clear();
         p.fallback.clear();
+        p.expanded_log.clear();
         let h = self.heuristic(&p.agents, root);
         let (r, created) = p.store.find_or_insert(root, || Node::new(h, EMPTY, false));
         if created {
@@ -667,6 +672,9 @@ impl Ctx<'_> {
                 }
                 self.stats.expanded += 1;
                 self.tick()?;
+                if !p.top {
+                    p.expanded_log.push(fb.node);
+                }
                 self.expand(p, fb.node, true)?;
                 continue;
             };
@@ -685,9 +693,26 @@ impl Ctx<'_> {
             }
             self.stats.expanded += 1;
             self.tick()?;
+            if !p.top {
+                p.expanded_log.push(e.node);
+            }
             self.expand(p, e.node, false)?;
         }
         Ok(QueryEnd::Exhausted)
+    }
+
+    /// After an exact (eps = 1) query from `root` whose optimal cost is now cached, raises the
+    /// heuristic of every node expanded in it to `cost(root) - g(s)`. That stays admissible:
+    /// `cost(root) <= g*(s) + h*(s) <= g(s) + h*(s)`. Later queries of the same sub-planner, which
+    /// start from nearby configurations, then expand far fewer nodes (as in real-time adaptive A*).
+    fn learn_heuristic(&mut self, sp: &mut Planner, root: u32) {
+        let total = sp.store.nodes[root as usize].cache_cost;
+        for &s in &sp.expanded_log {
+            let node = &mut sp.store.nodes[s as usize];
+            if node.epoch == sp.epoch && node.g <= total {
+                node.h = node.h.max(total - node.g);
+            }
+        }
     }
 
     /// The standard nodes from the query's root to `end`.
@@ -764,6 +789,9 @@ impl Ctx<'_> {
             node.flags |= CACHED;
             node.cache_next = w[1];
             node.cache_cost = to_go;
+        }
+        if self.eps == 1.0 {
+            self.learn_heuristic(sp, path[0]);
         }
         let root = path[0];
         Ok(Some(sp.store.config(sp.store.nodes[root as usize].cache_next).to_vec()))
