@@ -21,7 +21,7 @@ from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple
 
 from . import _lmstar
 from ._lmstar import LmstarError
-from .data import data_path
+from .data import data_path, shipped_maps
 from .planner import PLANNERS, SolveResult, solve
 
 __all__ = ["main", "build_parser"]
@@ -98,12 +98,12 @@ def _seed(text: str) -> int:
     return value
 
 
-def _add_search_options(p: argparse.ArgumentParser) -> None:
+def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--planner", default="odrmstar", choices=_PLANNER_CHOICES, metavar="NAME",
                    help="mstar, rmstar, odmstar or odrmstar (default: odrmstar); lmstar is LM* "
                         "(not available in this version)")
-    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=_inflation, default=1.0, metavar="EPS",
-                   help="heuristic inflation eps >= 1; 1 is optimal in sum of loss (default: 1.0)")
+    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=_inflation, default=eps, metavar="EPS",
+                   help=f"heuristic inflation eps >= 1; 1 is optimal in sum of loss (default: {eps})")
     p.add_argument("-t", "--time-limit", dest="time_limit", type=_positive_float, default=60.0, metavar="SECONDS",
                    help="wall-clock limit; running out is a 'timeout' result (default: 60)")
     p.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
@@ -165,7 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help=f"solve the shipped {_DEMO_MAP[:-4]} benchmark and print the result",
                        description=f"Solve the first N agents of the shipped {_DEMO_SCEN} on {_DEMO_MAP}.")
     p.add_argument("-N", "--agents", type=_positive_int, default=20, metavar="N", help="number of agents (default: 20)")
-    _add_search_options(p)
+    # The demo runs the expert setting of the data pipeline (ODrM*, eps = 1.1): seconds, not minutes.
+    _add_search_options(p, eps=1.1)
     p.set_defaults(run=_cmd_demo)
     return parser
 
@@ -262,6 +263,20 @@ def _cmd_gen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _find_map(map_file: str, result: Path) -> str:
+    """Resolves a result's ``map_file``: next to the result, then from the working directory,
+    then among the shipped MovingAI maps (by file name)."""
+    candidates = [result.resolve().parent / map_file, Path(map_file)]
+    shipped = Path(map_file).name
+    if shipped.endswith(".map") and shipped[: -len(".map")] in shipped_maps():
+        candidates.append(data_path(shipped))
+    for c in candidates:
+        if c.is_file():
+            return str(c)
+    raise _UsageError(f"{result}: map_file {map_file!r} not found next to the result, in the working "
+                      "directory or among the shipped maps; pass the map with -m")
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     res = _lmstar.read_result(args.result)
     if args.map is not None:
@@ -270,7 +285,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         map_file = res.get("map_file")
         if not map_file:
             raise _UsageError(f"{args.result} has no map_file; pass the map with -m")
-        map_path = str(Path(args.result).resolve().parent / map_file)
+        map_path = _find_map(map_file, Path(args.result))
     grid = _lmstar.read_map(map_path)
     starts, goals, paths = res["starts"], res["goals"], res["paths"]
     problems: List[str] = []
@@ -315,6 +330,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return status
     except (LmstarError, _UsageError) as e:
         _fail(str(e))
+    except BrokenPipeError:
+        # The reader went away (e.g. `lmstar solve --json | head`): not an error of ours.
+        sys.stderr.close()
+        return 0
     except OSError as e:
         _fail(str(e))
     except KeyboardInterrupt:

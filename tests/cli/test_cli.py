@@ -123,3 +123,14 @@ def test_the_console_script_is_installed():
         pytest.skip("the lmstar console script is not on PATH")
     proc = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == f"lmstar {lmstar.__version__}"
+
+
+def test_validate_finds_a_shipped_map_by_name(lmstar_cli, tmp_path):
+    # The result names random-32-32-20.map, which is neither next to it nor in the working
+    # directory: the shipped copy is used.
+    out = tmp_path / "result.txt"
+    assert lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, "-o", out).code == 0
+    run = lmstar_cli("validate", out)
+    assert run.code == 0, run.out + run.err
+    assert "valid (4 agents)" in run.out
+

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 import lmstar
@@ -100,9 +102,14 @@ def test_validate_a_corrupt_result(lmstar_cli, tmp_path):
 
 
 def test_validate_without_the_map(lmstar_cli, tmp_path):
-    out = tmp_path / "result.txt"
-    assert lmstar_cli(*solve_args(RANDOM_MAP, RANDOM_SCEN, 2, "-o", out)).code == 0
-    lmstar_cli("validate", out).assert_bad_input("random-32-32-20.map")  # not next to the result
+    # A user's own map (not a shipped one), and the result written into another folder.
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "results").mkdir()
+    own = tmp_path / "maps" / "own.map"
+    own.write_bytes(Path(RANDOM_MAP).read_bytes())
+    out = tmp_path / "results" / "result.txt"
+    assert lmstar_cli(*solve_args(own, RANDOM_SCEN, 2, "-o", out)).code == 0
+    lmstar_cli("validate", out).assert_bad_input("own.map")  # not next to the result
 
 
 def test_gen_with_too_many_agents(lmstar_cli, tmp_path):

@@ -541,7 +541,7 @@ pub fn write_result(r: &ResultFile) -> String {
     let _ = writeln!(s, "soc_lb={}", r.soc_lb);
     let _ = writeln!(s, "makespan={}", r.makespan);
     let _ = writeln!(s, "sum_of_loss={}", r.sum_of_loss);
-    let _ = writeln!(s, "comp_time={}", r.comp_time_ms);
+    let _ = writeln!(s, "comp_time={:.3}", r.comp_time_ms);
     s.push_str("starts=");
     push_xy_list(&mut s, &r.starts);
     s.push_str("\ngoals=");

@@ -322,7 +322,7 @@ fn sample_result() -> ResultFile {
 }
 
 const SAMPLE_TEXT: &str = "agents=2\nmap_file=small.map\nsolver=odrmstar\nsolved=1\nsoc=3\nsoc_lb=3\nmakespan=2\n\
-sum_of_loss=3\ncomp_time=1.5\nstarts=(4,1),(0,0),\ngoals=(4,0),(2,0),\nsolution=\n0:(4,1),(0,0),\n1:(4,0),(1,0),\n\
+sum_of_loss=3\ncomp_time=1.500\nstarts=(4,1),(0,0),\ngoals=(4,0),(2,0),\nsolution=\n0:(4,1),(0,0),\n1:(4,0),(1,0),\n\
 2:(4,0),(2,0),\n";
 
 #[test]
@@ -359,7 +359,7 @@ fn result_errors() {
     parse_err(parse_result(&replace("soc=3\n", "soc 3\n"), p()), 5, "expected 'key=value'");
     parse_err(parse_result(&replace("soc=3\n", "soc=x\n"), p()), 5, "soc must be a non-negative integer");
     parse_err(parse_result(&replace("solved=1", "solved=yes"), p()), 4, "solved must be 1 or 0");
-    parse_err(parse_result(&replace("comp_time=1.5", "comp_time=-1"), p()), 9, "comp_time must be");
+    parse_err(parse_result(&replace("comp_time=1.500", "comp_time=-1"), p()), 9, "comp_time must be");
     parse_err(parse_result(&replace("starts=(4,1),", "starts=(4;1),"), p()), 10, "malformed coordinate pair");
     parse_err(parse_result(&replace("starts=(4,1),", "starts=4,1),"), p()), 10, "expected '(x,y)'");
     parse_err(parse_result(&replace("goals=(4,0),(2,0),", "goals=(4,0),"), p()), 11, "goals has 1 agents, but agents=2");
