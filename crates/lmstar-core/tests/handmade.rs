@@ -128,13 +128,18 @@ fn time_limit_is_honoured() {
         assert!(wall >= limit && wall <= limit + slack, "limit {limit}s, returned after {wall:.3}s");
         assert!(out.paths.is_empty() && out.costs.is_none());
     }
-    // Plain M* spends long stretches inside one full joint expansion: the limit must hold there too.
-    let o = SolveOptions { time_limit: Some(Duration::from_secs_f64(0.3)), ..opts(PlannerKind::MStar, 1.0) };
-    let t0 = Instant::now();
-    let out = solve(&inst, &o, None).unwrap();
-    let wall = t0.elapsed().as_secs_f64();
-    assert_eq!(out.status, Status::Timeout);
-    assert!(wall <= 0.35, "M* returned after {wall:.3}s");
+    // Plain M* spends long stretches inside one full joint expansion (mostly pruning conflicting
+    // combinations) and in back-propagation: the limit must hold there too.
+    let grid = Arc::new(lmstar_core::gen::unseen_map(1, 0));
+    let seeded = lmstar_core::gen::unseen_instance(1, 0, grid, 40).unwrap();
+    for (inst, limit) in [(&inst, 0.3), (&seeded, 3.0)] {
+        let o = SolveOptions { time_limit: Some(Duration::from_secs_f64(limit)), ..opts(PlannerKind::MStar, 1.0) };
+        let t0 = Instant::now();
+        let out = solve(inst, &o, None).unwrap();
+        let wall = t0.elapsed().as_secs_f64();
+        assert_eq!(out.status, Status::Timeout);
+        assert!(wall <= limit + (0.05f64).max(0.05 * limit), "M* returned after {wall:.3}s, limit {limit}s");
+    }
 }
 
 #[test]

@@ -341,10 +341,11 @@ impl Ctx<'_> {
 
     /// Adds `add` to the collision set of `v` and, when it grows, re-opens `v` and pushes the
     /// larger set through the back-propagation graph.
-    fn backprop(&mut self, p: &mut Planner, v: u32, add: CsetId) {
+    fn backprop(&mut self, p: &mut Planner, v: u32, add: CsetId) -> SResult<()> {
         let mut stack = vec![(v, add)];
         let mut preds = Vec::new();
         while let Some((x, s)) = stack.pop() {
+            self.tick()?;
             let cx = p.store.nodes[x as usize].cset;
             if p.csets.is_subset(s, cx) {
                 continue;
@@ -362,6 +363,7 @@ impl Ctx<'_> {
             p.store.preds_into(x, &mut preds);
             stack.extend(preds.iter().map(|&q| (q, nc)));
         }
+        Ok(())
     }
 
     /// Expands node `v` of planner `p`; with `use_phi` the uncoupled agents take `phi_i`
@@ -455,7 +457,7 @@ impl Ctx<'_> {
             }
         }
         if pending != cs {
-            self.backprop(p, v, pending);
+            self.backprop(p, v, pending)?;
         }
         if departs {
             // Completeness fallback for external policies: where the policy's moves led nowhere
@@ -514,6 +516,8 @@ impl Ctx<'_> {
             if q == NO_CELL {
                 continue;
             }
+            // Large joint expansions may prune for a long time without creating a node.
+            self.tick()?;
             if let Some((b, cells)) = self.conflict(cfg, next, a, q) {
                 self.record(p, cs, pending, b, a, &cells);
                 continue;
@@ -634,7 +638,7 @@ impl Ctx<'_> {
             }
         }
         if pending != cs {
-            self.backprop(p, v, pending);
+            self.backprop(p, v, pending)?;
         }
         Ok(())
     }
