@@ -1,6 +1,7 @@
 //! Throughput and memory of the search, against plain M* run in the same process.
 //!
-//! `cargo bench -p lmstar-core --bench throughput [-- --quick]` prints Markdown tables:
+//! `cargo bench -p lmstar-core --bench throughput [-- --quick] [--memory-only]` prints Markdown
+//! tables:
 //! 1. ODrM* at eps = 1.1 and 1.0 on `random-32-32-20` random-1 (first N = 10..40) and on seeded
 //!    random 32x32 20 % instances: status, time to solve, expansions/s, generated/s, bytes per
 //!    node, and the same for plain M* as the in-process baseline (ratio of times when both
@@ -32,7 +33,13 @@ fn rate(x: u64, s: f64) -> String {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
-    let limit = if quick { 2.0 } else { 10.0 };
+    if !std::env::args().any(|a| a == "--memory-only") {
+        throughput(if quick { 2.0 } else { 10.0 });
+    }
+    memory(if quick { 1_000_000 } else { 10_000_000 });
+}
+
+fn throughput(limit: f64) {
     println!("## Throughput (time limit {limit} s)\n");
     println!("| instance | eps | ODrM* status | time (s) | expanded | exp/s | gen/s | bytes/node | sum of loss | M* status | M* time (s) | M* exp/s | M* time / ODrM* time |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -81,8 +88,9 @@ fn main() {
     let overall = total_exp as f64 / total_time;
     println!("\nODrM* overall: {total_exp} expansions in {total_time:.1} s = {:.0} k expansions/s (target >= 250 k)", overall / 1e3);
     assert!(overall >= 250e3, "below the 250 k expansions/s target");
+}
 
-    let nodes = if quick { 1_000_000 } else { 10_000_000 };
+fn memory(nodes: u64) {
     println!("\n## Memory: 40 agents of random-32-32-20 random-1, eps = 1.0, driven to {nodes} generated nodes\n");
     println!("| planner | status | generated | time (s) | search bytes | bytes/node | peak RSS of the process |");
     println!("|---|---|---|---|---|---|---|");

@@ -232,7 +232,7 @@ impl Ctx<'_> {
     }
 
     fn push(&self, p: &mut Planner, id: u32) {
-        let node = &mut p.store.nodes[id as usize];
+        let node = &mut p.store.nodes[id];
         node.flags |= IN_OPEN;
         let node = *node;
         p.seq += 1;
@@ -318,13 +318,13 @@ impl Ctx<'_> {
             }
         }
         p.store.add_edge(u, v);
-        let cu = p.store.nodes[u as usize].cset;
+        let cu = p.store.nodes[u].cset;
         if cu != EMPTY {
             *pending = p.csets.merge(*pending, cu);
         }
         let epoch = p.epoch;
-        let g_new = p.store.nodes[v as usize].g.saturating_add(cost);
-        let node = &mut p.store.nodes[u as usize];
+        let g_new = p.store.nodes[v].g.saturating_add(cost);
+        let node = &mut p.store.nodes[u];
         if node.epoch != epoch {
             node.epoch = epoch;
             node.g = INF;
@@ -346,7 +346,7 @@ impl Ctx<'_> {
         let mut preds = Vec::new();
         while let Some((x, s)) = stack.pop() {
             self.tick()?;
-            let cx = p.store.nodes[x as usize].cset;
+            let cx = p.store.nodes[x].cset;
             if p.csets.is_subset(s, cx) {
                 continue;
             }
@@ -354,7 +354,7 @@ impl Ctx<'_> {
             if p.top {
                 self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(nc));
             }
-            let node = &mut p.store.nodes[x as usize];
+            let node = &mut p.store.nodes[x];
             node.cset = nc;
             if node.epoch == p.epoch && node.g != INF && !node.has(IN_OPEN) {
                 self.push(p, x);
@@ -372,7 +372,7 @@ impl Ctx<'_> {
         let mut cfg = std::mem::take(&mut p.cfg);
         cfg.clear();
         cfg.extend_from_slice(p.store.config(v));
-        let r = if p.store.nodes[v as usize].has(INTERMEDIATE) {
+        let r = if p.store.nodes[v].has(INTERMEDIATE) {
             self.expand_od_step(p, v, &cfg)
         } else {
             self.expand_standard(p, v, &cfg, use_phi)
@@ -383,7 +383,7 @@ impl Ctx<'_> {
 
     fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell], use_phi: bool) -> SResult<()> {
         let n = p.n();
-        let cs = p.store.nodes[v as usize].cset;
+        let cs = p.store.nodes[v].cset;
         let full = p.csets.max_group(cs) as usize == n;
         let mut pending = cs;
         let free: Vec<u32> = (0..n as u32).filter(|&j| !p.csets.contains(cs, j as usize)).collect();
@@ -468,7 +468,7 @@ impl Ctx<'_> {
                 self.stats.expanded += 1;
                 return self.expand_standard(p, v, cfg, true);
             }
-            let node = p.store.nodes[v as usize];
+            let node = p.store.nodes[v];
             p.seq += 1;
             p.fallback.push(HeapEntry { f: self.f_of(&node).to_bits(), h: node.h, node: v, seq: p.seq });
         }
@@ -586,7 +586,7 @@ impl Ctx<'_> {
     /// each of its actions.
     fn expand_od_step(&mut self, p: &mut Planner, v: u32, enc: &[Cell]) -> SResult<()> {
         let n = p.n();
-        let cs = p.store.nodes[v as usize].cset;
+        let cs = p.store.nodes[v].cset;
         let mut pending = cs;
         // Decode: old and new cells of the agents that moved; unmoved agents are NO_CELL in `next`.
         let mut old = vec![0u32; n];
@@ -655,14 +655,14 @@ impl Ctx<'_> {
             self.stats.generated += 1;
         }
         {
-            let node = &mut p.store.nodes[r as usize];
+            let node = &mut p.store.nodes[r];
             node.epoch = p.epoch;
             node.g = 0;
             node.parent = NONE;
             node.flags &= !IN_OPEN;
         }
         if p.top {
-            self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(p.store.nodes[r as usize].cset));
+            self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(p.store.nodes[r].cset));
         }
         self.push(p, r);
         loop {
@@ -670,7 +670,7 @@ impl Ctx<'_> {
                 // Open list empty: expand the nodes where the policy departed from phi_i with
                 // phi_i, so the search covers at least M*'s graph before it gives up.
                 let Some(fb) = p.fallback.pop() else { break };
-                let node = p.store.nodes[fb.node as usize];
+                let node = p.store.nodes[fb.node];
                 if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
                     continue;
                 }
@@ -682,11 +682,11 @@ impl Ctx<'_> {
                 self.expand(p, fb.node, true)?;
                 continue;
             };
-            let node = p.store.nodes[e.node as usize];
+            let node = p.store.nodes[e.node];
             if !node.has(IN_OPEN) || node.epoch != p.epoch || self.f_of(&node).to_bits() != e.f {
                 continue;
             }
-            p.store.nodes[e.node as usize].flags &= !IN_OPEN;
+            p.store.nodes[e.node].flags &= !IN_OPEN;
             if !node.has(INTERMEDIATE) {
                 if p.store.config(e.node) == &p.goal[..] {
                     return Ok(QueryEnd::Goal(e.node));
@@ -710,9 +710,9 @@ impl Ctx<'_> {
     /// `cost(root) <= g*(s) + h*(s) <= g(s) + h*(s)`. Later queries of the same sub-planner, which
     /// start from nearby configurations, then expand far fewer nodes (as in real-time adaptive A*).
     fn learn_heuristic(&mut self, sp: &mut Planner, root: u32) {
-        let total = sp.store.nodes[root as usize].cache_cost;
+        let total = sp.store.nodes[root].cache_cost;
         for &s in &sp.expanded_log {
-            let node = &mut sp.store.nodes[s as usize];
+            let node = &mut sp.store.nodes[s];
             if node.epoch == sp.epoch && node.g <= total {
                 node.h = node.h.max(total - node.g);
             }
@@ -724,7 +724,7 @@ impl Ctx<'_> {
         let mut path = Vec::new();
         let mut x = end;
         while x != NONE {
-            let node = &p.store.nodes[x as usize];
+            let node = &p.store.nodes[x];
             if !node.has(INTERMEDIATE) {
                 path.push(x);
             }
@@ -755,7 +755,7 @@ impl Ctx<'_> {
 
     fn sub_query(&mut self, sp: &mut Planner, cfg: &[Cell]) -> SResult<Option<Vec<Cell>>> {
         if let Some(id) = sp.store.find(cfg) {
-            let node = &sp.store.nodes[id as usize];
+            let node = &sp.store.nodes[id];
             if node.has(CACHED) {
                 return Ok(Some(sp.store.config(node.cache_next).to_vec()));
             }
@@ -766,12 +766,12 @@ impl Ctx<'_> {
         let end = match self.search(sp, cfg)? {
             QueryEnd::Exhausted => {
                 if let Some(id) = sp.store.find(cfg) {
-                    sp.store.nodes[id as usize].flags |= DEAD_END;
+                    sp.store.nodes[id].flags |= DEAD_END;
                 }
                 return Ok(None);
             }
             QueryEnd::Goal(end) => {
-                let node = &mut sp.store.nodes[end as usize];
+                let node = &mut sp.store.nodes[end];
                 node.flags |= CACHED;
                 node.cache_next = end;
                 node.cache_cost = 0;
@@ -782,14 +782,14 @@ impl Ctx<'_> {
         // Cached costs are summed from the path's own steps (not from g, which may be stale
         // for nodes whose parent improved after they were reached).
         let path = Self::path_to(sp, end);
-        let mut to_go = sp.store.nodes[end as usize].cache_cost;
+        let mut to_go = sp.store.nodes[end].cache_cost;
         for w in path.windows(2).rev() {
             let step: u32 = {
                 let (x, y) = (sp.store.config(w[0]), sp.store.config(w[1]));
                 (0..x.len()).map(|j| step_cost(x[j], y[j], sp.goal[j])).sum()
             };
             to_go += step;
-            let node = &mut sp.store.nodes[w[0] as usize];
+            let node = &mut sp.store.nodes[w[0]];
             node.flags |= CACHED;
             node.cache_next = w[1];
             node.cache_cost = to_go;
@@ -798,7 +798,7 @@ impl Ctx<'_> {
             self.learn_heuristic(sp, path[0]);
         }
         let root = path[0];
-        Ok(Some(sp.store.config(sp.store.nodes[root as usize].cache_next).to_vec()))
+        Ok(Some(sp.store.config(sp.store.nodes[root].cache_next).to_vec()))
     }
 }
 

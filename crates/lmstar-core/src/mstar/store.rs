@@ -46,6 +46,9 @@ pub(crate) struct Node {
     pub epoch: u32,
     pub cache_next: u32,
     pub cache_cost: u32,
+    /// 32-bit hash of the configuration: the index rehashes from it when it grows, instead of
+    /// hashing every stored configuration again (which made growth a long pause).
+    pub hash: u32,
     pub flags: u8,
 }
 
@@ -60,6 +63,7 @@ impl Node {
             epoch: 0,
             cache_next: NONE,
             cache_cost: 0,
+            hash: 0,
             flags: if intermediate { INTERMEDIATE } else { 0 },
         }
     }
@@ -69,80 +73,147 @@ impl Node {
     }
 }
 
-/// Nodes of one planner.
-pub(crate) struct Store {
-    width: usize,
-    configs: Vec<Cell>,
-    pub nodes: Vec<Node>,
-    index: HashTable<u32>,
-    /// Back-propagation edges: `(predecessor, next edge of the same node)`.
-    edges: Vec<(u32, u32)>,
+/// Nodes per storage chunk (a power of two, so locating a node is a shift and a mask).
+const CHUNK_BITS: u32 = 14;
+const CHUNK: usize = 1 << CHUNK_BITS;
+
+/// An append-only sequence of fixed-width slots stored in fixed-size chunks: growing never
+/// copies what is stored, and never holds more than one partly filled chunk of slack (a `Vec`
+/// doubling would hold up to twice the data, and briefly three times during the copy).
+pub(crate) struct Chunked<T> {
+    stride: usize,
+    chunks: Vec<Vec<T>>,
+    len: usize,
 }
 
+impl<T: Copy> Chunked<T> {
+    pub(crate) fn new(stride: usize) -> Chunked<T> {
+        Chunked { stride: stride.max(1), chunks: Vec::new(), len: 0 }
+    }
+    #[inline]
+    pub(crate) fn slot(&self, i: u32) -> &[T] {
+        let (c, o) = ((i >> CHUNK_BITS) as usize, (i as usize & (CHUNK - 1)) * self.stride);
+        &self.chunks[c][o..o + self.stride]
+    }
+    #[inline]
+    pub(crate) fn slot_mut(&mut self, i: u32) -> &mut [T] {
+        let (c, o) = ((i >> CHUNK_BITS) as usize, (i as usize & (CHUNK - 1)) * self.stride);
+        &mut self.chunks[c][o..o + self.stride]
+    }
+    pub(crate) fn push(&mut self, items: &[T]) {
+        debug_assert_eq!(items.len(), self.stride);
+        if self.len % CHUNK == 0 {
+            self.chunks.push(Vec::with_capacity(CHUNK * self.stride));
+        }
+        self.chunks.last_mut().expect("a chunk was just ensured").extend_from_slice(items);
+        self.len += 1;
+    }
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+    pub(crate) fn bytes(&self) -> u64 {
+        (self.chunks.iter().map(|c| c.capacity()).sum::<usize>() * std::mem::size_of::<T>()
+            + self.chunks.capacity() * std::mem::size_of::<Vec<T>>()) as u64
+    }
+}
+
+/// Node data, indexable by node id.
+pub(crate) struct Nodes(Chunked<Node>);
+
+impl std::ops::Index<u32> for Nodes {
+    type Output = Node;
+    #[inline]
+    fn index(&self, i: u32) -> &Node {
+        &self.0.slot(i)[0]
+    }
+}
+impl std::ops::IndexMut<u32> for Nodes {
+    #[inline]
+    fn index_mut(&mut self, i: u32) -> &mut Node {
+        &mut self.0.slot_mut(i)[0]
+    }
+}
+
+/// Nodes of one planner.
+pub(crate) struct Store {
+    configs: Chunked<Cell>,
+    pub nodes: Nodes,
+    index: HashTable<u32>,
+    /// Back-propagation edges: `(predecessor, next edge of the same node)`.
+    edges: Chunked<(u32, u32)>,
+}
+
+/// 32-bit hash of a configuration.
 #[inline]
-fn hash_config(c: &[Cell]) -> u64 {
+fn hash_config(c: &[Cell]) -> u32 {
     let mut h = FxHasher::default();
     for &x in c {
         h.write_u32(x);
     }
-    h.finish()
+    let x = h.finish();
+    (x >> 32) as u32 ^ x as u32
+}
+
+/// Spreads a 32-bit hash over 64 bits (the index uses both the low and the top bits).
+#[inline]
+fn spread(h: u32) -> u64 {
+    (u64::from(h) | u64::from(h) << 32).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 impl Store {
     pub(crate) fn new(width: usize) -> Store {
-        Store { width, configs: Vec::new(), nodes: Vec::new(), index: HashTable::new(), edges: Vec::new() }
+        Store { configs: Chunked::new(width), nodes: Nodes(Chunked::new(1)), index: HashTable::new(), edges: Chunked::new(1) }
     }
 
     /// The (encoded) configuration of node `id`.
     #[inline]
     pub(crate) fn config(&self, id: u32) -> &[Cell] {
-        let s = id as usize * self.width;
-        &self.configs[s..s + self.width]
+        self.configs.slot(id)
     }
 
     /// The node with this configuration, if it exists.
     pub(crate) fn find(&self, cfg: &[Cell]) -> Option<u32> {
-        let (configs, w) = (&self.configs, self.width);
-        self.index
-            .find(hash_config(cfg), |&id| &configs[id as usize * w..(id as usize + 1) * w] == cfg)
-            .copied()
+        let configs = &self.configs;
+        self.index.find(spread(hash_config(cfg)), |&id| configs.slot(id) == cfg).copied()
     }
 
     /// The node with this configuration, created by `make` if new; `true` when created.
     pub(crate) fn find_or_insert(&mut self, cfg: &[Cell], make: impl FnOnce() -> Node) -> (u32, bool) {
-        let hash = hash_config(cfg);
-        let (configs, w) = (&self.configs, self.width);
-        if let Some(&id) = self.index.find(hash, |&id| &configs[id as usize * w..(id as usize + 1) * w] == cfg) {
+        let h32 = hash_config(cfg);
+        let configs = &self.configs;
+        if let Some(&id) = self.index.find(spread(h32), |&id| configs.slot(id) == cfg) {
             return (id, false);
         }
-        let id = self.nodes.len() as u32;
-        self.configs.extend_from_slice(cfg);
-        self.nodes.push(make());
-        let configs = &self.configs;
-        self.index.insert_unique(hash, id, |&i| hash_config(&configs[i as usize * w..(i as usize + 1) * w]));
+        let id = self.configs.len() as u32;
+        self.configs.push(cfg);
+        let mut node = make();
+        node.hash = h32;
+        self.nodes.0.push(&[node]);
+        let nodes = &self.nodes;
+        self.index.insert_unique(spread(h32), id, |&i| spread(nodes[i].hash));
         (id, true)
     }
 
     /// Records `pred` in the back-propagation set of `node` (once).
     pub(crate) fn add_edge(&mut self, node: u32, pred: u32) {
-        let mut e = self.nodes[node as usize].bp_head;
+        let mut e = self.nodes[node].bp_head;
         while e != NONE {
-            let (p, next) = self.edges[e as usize];
+            let (p, next) = self.edges.slot(e)[0];
             if p == pred {
                 return;
             }
             e = next;
         }
-        let head = self.nodes[node as usize].bp_head;
-        self.edges.push((pred, head));
-        self.nodes[node as usize].bp_head = (self.edges.len() - 1) as u32;
+        let head = self.nodes[node].bp_head;
+        self.edges.push(&[(pred, head)]);
+        self.nodes[node].bp_head = (self.edges.len() - 1) as u32;
     }
 
     /// Appends the back-propagation set of `node` to `out`.
     pub(crate) fn preds_into(&self, node: u32, out: &mut Vec<u32>) {
-        let mut e = self.nodes[node as usize].bp_head;
+        let mut e = self.nodes[node].bp_head;
         while e != NONE {
-            let (p, next) = self.edges[e as usize];
+            let (p, next) = self.edges.slot(e)[0];
             out.push(p);
             e = next;
         }
@@ -150,15 +221,11 @@ impl Store {
 
     /// Number of nodes.
     pub(crate) fn len(&self) -> usize {
-        self.nodes.len()
+        self.configs.len()
     }
 
     /// Approximate bytes held.
     pub(crate) fn bytes(&self) -> u64 {
-        (self.configs.capacity() * 4
-            + self.nodes.capacity() * std::mem::size_of::<Node>()
-            + self.index.capacity() * 5
-            + self.edges.capacity() * 8) as u64
+        self.configs.bytes() + self.nodes.0.bytes() + self.edges.bytes() + self.index.capacity() as u64 * 5
     }
 }
-
