@@ -134,3 +134,21 @@ def test_validate_finds_a_shipped_map_by_name(lmstar_cli, tmp_path):
     assert run.code == 0, run.out + run.err
     assert "valid (4 agents)" in run.out
 
+
+
+def test_ctrl_c_stops_a_long_search_at_once():
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    # 40 agents at eps = 1 run into the 120 s limit; SIGINT must end it within a second or so.
+    cmd = [sys.executable, "-m", "lmstar", "solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", "40", "-t", "120"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.5)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 5
+    assert proc.returncode == 130, (out, err)
+    assert "interrupted" in err and "Traceback" not in err

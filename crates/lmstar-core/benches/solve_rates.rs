@@ -35,6 +35,7 @@ fn main() {
                     inflation: 1.1,
                     time_limit: Some(Duration::from_secs_f64(limit)),
                     node_limit: None,
+                    cancel: None,
                 };
                 let out = solve(&inst, &o, None).unwrap();
                 if out.status != Status::Solved {

@@ -27,6 +27,9 @@ pub enum CoreError {
     /// An individual policy (for instance a learned model) failed or returned an illegal move.
     #[error("policy error: {0}")]
     Policy(String),
+    /// The search was stopped through [`crate::mstar::SolveOptions::cancel`].
+    #[error("the search was cancelled")]
+    Cancelled,
     /// An I/O error on a named file.
     #[error("{path}: {source}")]
     Io {

@@ -17,7 +17,7 @@ fn instance(rows: &[&str], starts: &[(i64, i64)], goals: &[(i64, i64)]) -> Insta
 }
 
 fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
-    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(20)), node_limit: None }
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(20)), node_limit: None, cancel: None }
 }
 
 fn optimum(inst: &Instance) -> Option<u64> {
@@ -215,4 +215,21 @@ fn an_external_optimal_policy_reproduces_the_builtin_one() {
         assert_eq!((base.stats.expanded, base.stats.generated), (ext.stats.expanded, ext.stats.generated));
         assert!(ext.stats.policy_time_s > 0.0 && base.stats.policy_time_s == 0.0);
     }
+}
+
+#[test]
+fn cancel_flag_stops_the_search() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let inst = benchmark_instance(40);
+    let flag = Arc::new(AtomicBool::new(false));
+    let o = SolveOptions { time_limit: Some(Duration::from_secs(60)), cancel: Some(flag.clone()), ..opts(PlannerKind::ODRMStar, 1.0) };
+    let setter = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(200));
+        flag.store(true, Ordering::Relaxed);
+    });
+    let t0 = Instant::now();
+    let err = solve(&inst, &o, None).unwrap_err();
+    setter.join().unwrap();
+    assert!(matches!(err, CoreError::Cancelled), "{err}");
+    assert!(t0.elapsed() < Duration::from_millis(400), "took {:?}", t0.elapsed());
 }

@@ -73,7 +73,7 @@ fn random_cases(count: usize, seed: u64) -> Vec<Case> {
 }
 
 fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
-    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(30)), node_limit: None }
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(30)), node_limit: None, cancel: None }
 }
 
 #[test]

@@ -130,6 +130,7 @@ impl Error {
                     PyErr::from_type(t.invalid_input.bind(py).clone(), e.to_string())
                 }
                 CoreError::Policy(_) => PyErr::from_type(t.policy.bind(py).clone(), e.to_string()),
+                CoreError::Cancelled => pyo3::exceptions::PyKeyboardInterrupt::new_err(e.to_string()),
                 CoreError::Io { path, source } => {
                     let ty = t.io.bind(py).clone();
                     let filename = path.display().to_string();

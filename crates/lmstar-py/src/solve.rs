@@ -1,6 +1,7 @@
 //! `solve`: one M*-family search from Python, with the GIL released around it.
 
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 use lmstar_core::policy::IndividualPolicy;
@@ -108,6 +109,7 @@ pub fn solve<'py>(
         inflation,
         time_limit: time_limit_from(time_limit)?,
         node_limit: node_limit_from(node_limit)?,
+        cancel: Some(Arc::new(AtomicBool::new(false))),
     };
     if !(inflation.is_finite() && inflation >= 1.0) {
         return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));
@@ -121,12 +123,57 @@ pub fn solve<'py>(
             return Err(invalid(format!("policy must be None or a callable, got {ty}")));
         }
     };
-    let result = py.detach(|| {
-        let p = py_policy.as_mut().map(|p| p as &mut dyn IndividualPolicy);
-        lmstar_core::solve(&inst, &opts, p)
-    });
+    let result = run_interruptibly(py, &inst, &opts, py_policy.as_mut());
     if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
         return Err(raised.into());
     }
     output_to_py(py, &inst, &result?, &opts)
+}
+
+/// Runs the search on a worker thread while this thread waits without the GIL and checks for
+/// signals every 50 ms: Ctrl-C cancels the search (through `opts.cancel`) and raises
+/// `KeyboardInterrupt` instead of waiting for the time limit.
+fn run_interruptibly(
+    py: Python<'_>,
+    inst: &Instance,
+    opts: &SolveOptions,
+    policy: Option<&mut PyPolicy>,
+) -> Result<SolveOutput> {
+    let done = (Mutex::new(false), Condvar::new());
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            let p = policy.map(|p| p as &mut dyn IndividualPolicy);
+            let out = lmstar_core::solve(inst, opts, p);
+            *done.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
+            done.1.notify_all();
+            out
+        });
+        loop {
+            let finished = py.detach(|| {
+                let guard = done.0.lock().unwrap_or_else(|e| e.into_inner());
+                let (guard, _) = done
+                    .1
+                    .wait_timeout_while(guard, Duration::from_millis(50), |d| !*d)
+                    .unwrap_or_else(|e| e.into_inner());
+                *guard
+            });
+            if finished {
+                break;
+            }
+            if let Err(interrupt) = py.check_signals() {
+                if let Some(c) = &opts.cancel {
+                    c.store(true, Ordering::Relaxed);
+                }
+                // The worker stops at its next limit check; its result is dropped.
+                let _ = py.detach(|| worker.join());
+                return Err(interrupt.into());
+            }
+        }
+        match py.detach(|| worker.join()) {
+            Ok(out) => Ok(out?),
+            Err(_) => Err(crate::errors::Error::Py(pyo3::exceptions::PyRuntimeError::new_err(
+                "lmstar internal error: the search thread panicked (please report this)",
+            ))),
+        }
+    })
 }

@@ -8,6 +8,8 @@ mod cset;
 mod search;
 mod store;
 
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Duration;
 
 use crate::error::{CoreError, Result};
@@ -75,11 +77,20 @@ pub struct SolveOptions {
     pub time_limit: Option<Duration>,
     /// Limit on the number of nodes generated (all sub-planners together); `None` for none.
     pub node_limit: Option<u64>,
+    /// Set to `true` (from another thread) to stop the search; it then returns
+    /// [`CoreError::Cancelled`]. Checked as often as the time limit.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 impl Default for SolveOptions {
     fn default() -> Self {
-        SolveOptions { planner: PlannerKind::ODRMStar, inflation: 1.0, time_limit: Some(Duration::from_secs(60)), node_limit: None }
+        SolveOptions {
+            planner: PlannerKind::ODRMStar,
+            inflation: 1.0,
+            time_limit: Some(Duration::from_secs(60)),
+            node_limit: None,
+            cancel: None,
+        }
     }
 }
 

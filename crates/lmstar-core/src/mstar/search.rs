@@ -19,6 +19,7 @@
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::time::Instant;
 
 use rustc_hash::FxHashMap;
@@ -45,6 +46,7 @@ pub(crate) struct RawOutput {
 /// Why a search stopped early.
 enum Abort {
     Timeout,
+    Cancelled,
     NodeLimit,
     Error(CoreError),
 }
@@ -199,6 +201,7 @@ struct Ctx<'a> {
     eps: f64,
     deadline: Option<Instant>,
     node_limit: u64,
+    cancel: Option<&'a AtomicBool>,
     stats: Stats,
     conflict_counts: Vec<u32>,
     planners: Vec<Option<Box<Planner>>>,
@@ -218,6 +221,9 @@ impl Ctx<'_> {
                 if Instant::now() >= d {
                     return Err(Abort::Timeout);
                 }
+            }
+            if self.cancel.is_some_and(|c| c.load(AtomicOrdering::Relaxed)) {
+                return Err(Abort::Cancelled);
             }
         }
         Ok(())
@@ -819,6 +825,7 @@ pub(crate) fn run(instance: &Instance, tables: &[DistTable], opts: &SolveOptions
         eps: opts.inflation,
         deadline: opts.time_limit.map(|d| t0 + d),
         node_limit: opts.node_limit.unwrap_or(u64::MAX),
+        cancel: opts.cancel.as_deref(),
         stats: Stats::default(),
         conflict_counts: vec![0; grid.num_cells()],
         planners: Vec::new(),
@@ -838,6 +845,7 @@ pub(crate) fn run(instance: &Instance, tables: &[DistTable], opts: &SolveOptions
         Ok(QueryEnd::Exhausted) => (Status::Infeasible, None),
         Err(Abort::Timeout) => (Status::Timeout, None),
         Err(Abort::NodeLimit) => (Status::NodeLimit, None),
+        Err(Abort::Cancelled) => return Err(CoreError::Cancelled),
         Err(Abort::Error(e)) => return Err(e),
     };
     let mut stats = ctx.stats;

@@ -79,7 +79,9 @@ const CHUNK: usize = 1 << CHUNK_BITS;
 
 /// An append-only sequence of fixed-width slots stored in fixed-size chunks: growing never
 /// copies what is stored, and never holds more than one partly filled chunk of slack (a `Vec`
-/// doubling would hold up to twice the data, and briefly three times during the copy).
+/// doubling would hold up to twice the data, and briefly three times during the copy). The
+/// first chunk starts small and doubles up to the chunk size, so the many small sub-planners
+/// of rM* stay small.
 pub(crate) struct Chunked<T> {
     stride: usize,
     chunks: Vec<Vec<T>>,
@@ -103,7 +105,8 @@ impl<T: Copy> Chunked<T> {
     pub(crate) fn push(&mut self, items: &[T]) {
         debug_assert_eq!(items.len(), self.stride);
         if self.len % CHUNK == 0 {
-            self.chunks.push(Vec::with_capacity(CHUNK * self.stride));
+            let slots = if self.chunks.is_empty() { 64 } else { CHUNK };
+            self.chunks.push(Vec::with_capacity(slots * self.stride));
         }
         self.chunks.last_mut().expect("a chunk was just ensured").extend_from_slice(items);
         self.len += 1;
