@@ -144,7 +144,9 @@ def test_ctrl_c_stops_a_long_search_at_once():
 
     # 40 agents at eps = 1 run into the 120 s limit; SIGINT must end it within a second or so.
     cmd = [sys.executable, "-m", "lmstar", "solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", "40", "-t", "120"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # A background job (as CI may be) inherits SIGINT ignored; give the child the default.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(1.5)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
