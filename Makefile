@@ -9,7 +9,7 @@ CARGO_TEST ?= cargo test --workspace --exclude lmstar-py
 .PHONY: help install test test-rust test-python demo lint bench clean
 
 help:
-	@echo "make install      build the extension and install lmstar with its test extras (pip)"
+	@echo "make install      build the extension and install lmstar with its test, train and ray extras (pip)"
 	@echo "make test         install, then the Rust tests and the pytest suite (what CI runs)"
 	@echo "make test-rust    only the Rust tests"
 	@echo "make test-python  only pytest (against the installed package)"
@@ -18,7 +18,7 @@ help:
 	@echo "make bench        criterion benchmarks of lmstar-core"
 
 install:
-	$(PIP) install --quiet --disable-pip-version-check ".[test]"
+	$(PIP) install --quiet --disable-pip-version-check ".[test,train,ray]"
 
 test: install test-rust test-python
 

@@ -12,6 +12,7 @@ MovingAI files use ``x = col, y = row``; everything printed here is ``(row, col)
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
@@ -29,6 +30,8 @@ __all__ = ["main", "build_parser"]
 _PLANNER_CHOICES = PLANNERS + ("lmstar",)
 _DEMO_MAP = "random-32-32-20.map"
 _DEMO_SCEN = "random-32-32-20-random-1.scen"
+#: Modules under ``lmstar`` that add commands (see the end of :func:`build_parser`).
+_COMMAND_MODULES: Tuple[str, ...] = ()
 
 
 class _UsageError(Exception):
@@ -168,6 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
     # The demo runs the expert setting of the data pipeline (ODrM*, eps = 1.1): seconds, not minutes.
     _add_search_options(p, eps=1.1)
     p.set_defaults(run=_cmd_demo)
+
+    # Commands that live in their own modules (data pipeline, training, evaluation): each module
+    # has ``register(sub)``, adding its sub-parsers with ``set_defaults(run=handler)``. They are
+    # imported here so that ``import lmstar`` stays light (torch is imported inside handlers).
+    for name in _COMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{name}").register(sub)
     return parser
 
 
