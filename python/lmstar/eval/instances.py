@@ -1,0 +1,164 @@
+"""The instances of a sweep: test sets resolved to ``(map, scenario, N)`` triples, and chains.
+
+An instance is ``(test set, map, scenario, first N agents)`` run by one planner at one
+inflation. A *chain* is one (test set, map, scenario, planner, eps) over increasing N: with
+``stop_after_failure`` a failure at N skips the larger N of its chain.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Tuple
+
+from .. import _lmstar
+from .._lmstar import InvalidInputError, LmstarError
+from ..data import data_path, shipped_maps, shipped_scenarios
+from .config import EvalConfig, PlannerSpec, TestSetSpec
+
+__all__ = ["Instance", "Scenario", "instance_key", "resolve_test_set", "sweep_instances"]
+
+#: The fields that identify a result row (the resume key).
+KEY_FIELDS: Tuple[str, ...] = ("test_set", "map", "scen", "agents", "planner", "policy", "model", "eps")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario file of a test set and its map. ``map`` is the map's name (no ``.map``),
+    ``scen`` the scenario's path relative to the test set (its file name for shipped data)."""
+
+    test_set: str
+    map: str
+    scen: str
+    map_path: str
+    scen_path: str
+    size: int
+    shipped: bool = False
+
+    def files(self) -> Dict[str, str]:
+        """The map and scenario as recorded in a row: bare file names for the shipped data
+        (found again with :func:`lmstar.data_path`), the paths otherwise."""
+        if self.shipped:
+            return {"map_file": Path(self.map_path).name, "scen_file": Path(self.scen_path).name}
+        return {"map_file": self.map_path, "scen_file": self.scen_path}
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One run of a sweep: a scenario's first ``agents`` agents, one planner, one inflation."""
+
+    scenario: Scenario
+    agents: int
+    spec: PlannerSpec
+    eps: float
+
+    def key(self) -> Tuple[Any, ...]:
+        """The resume key (see :data:`KEY_FIELDS`)."""
+        s = self.scenario
+        return (s.test_set, s.map, s.scen, self.agents, self.spec.planner, self.spec.policy, self.spec.model,
+                float(self.eps))
+
+    def chain(self) -> Tuple[Any, ...]:
+        """The chain this instance belongs to (its key without N)."""
+        k = self.key()
+        return k[:3] + k[4:]
+
+    def fields(self) -> Dict[str, Any]:
+        """The identifying fields of this instance's result row."""
+        s = self.scenario
+        return {"test_set": s.test_set, "map": s.map, "scen": s.scen, "agents": self.agents,
+                "planner": self.spec.planner, "policy": self.spec.policy, "model": self.spec.model,
+                "label": self.spec.label, "eps": float(self.eps), **s.files()}
+
+
+def instance_key(row: Dict[str, Any]) -> Tuple[Any, ...]:
+    """The resume key of a result row (raises ``KeyError`` on a missing field)."""
+    values = [row[f] for f in KEY_FIELDS]
+    values[-1] = float(values[-1])
+    return tuple(values)
+
+
+def _natural(text: str) -> List[Any]:
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", text)]
+
+
+def _scenario(test_set: str, map_name: str, scen: str, map_path: Path, scen_path: Path,
+              shipped: bool = False) -> Scenario:
+    try:
+        size = len(_lmstar.read_scen(str(scen_path)))
+        _lmstar.read_map(str(map_path))
+    except LmstarError as e:
+        raise InvalidInputError(f"test set '{test_set}': {e}") from None
+    return Scenario(test_set, map_name, scen, str(map_path), str(scen_path), size, shipped)
+
+
+def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
+    root = Path(spec.source)
+    if not root.is_dir():
+        raise InvalidInputError(
+            f"test set '{spec.name}': no folder {spec.source!r} (relative paths are taken from the working "
+            "directory; write a test set with 'lmstar gen' or 'lmstar data testsets')")
+    scens = sorted(root.rglob("*.scen"), key=lambda p: _natural(p.relative_to(root).as_posix()))
+    if not scens:
+        raise InvalidInputError(f"test set '{spec.name}': no .scen files under {spec.source!r}")
+    out: List[Scenario] = []
+    for scen_path in scens:
+        try:
+            entries = _lmstar.read_scen(str(scen_path))
+        except LmstarError as e:
+            raise InvalidInputError(f"test set '{spec.name}': {e}") from None
+        column = Path(str(entries[0]["map"])).name if entries else ""
+        candidates = [scen_path.parent / column] if column else []
+        candidates.append(scen_path.with_suffix(".map"))
+        map_path = next((c for c in candidates if c.is_file()), None)
+        if map_path is None:
+            raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} not found next to it")
+        out.append(_scenario(spec.name, map_path.stem, scen_path.relative_to(root).as_posix(), map_path, scen_path))
+    return out
+
+
+def _movingai_scenarios(spec: TestSetSpec) -> List[Scenario]:
+    out: List[Scenario] = []
+    for m in shipped_maps():
+        for scen in sorted(shipped_scenarios(m), key=_natural):
+            out.append(_scenario(spec.name, m, scen, data_path(m + ".map"), data_path(scen), shipped=True))
+    return out
+
+
+def resolve_test_set(spec: TestSetSpec) -> List[Scenario]:
+    """The scenarios of a test set, filtered by its ``maps`` and ``scenarios`` keys.
+
+    Raises :class:`lmstar.InvalidInputError` for a missing folder, unreadable files or a
+    ``maps`` entry that matches nothing.
+    """
+    scenarios = _movingai_scenarios(spec) if spec.source == "movingai" else _folder_scenarios(spec)
+    if spec.maps is not None:
+        known = sorted({s.map for s in scenarios})
+        missing = [m for m in spec.maps if m not in known]
+        if missing:
+            raise InvalidInputError(f"test set '{spec.name}': no map(s) {missing} (maps: {', '.join(known)})")
+        scenarios = [s for s in scenarios if s.map in spec.maps]
+    if spec.scenarios is not None:
+        per_map: Dict[str, int] = {}
+        kept = []
+        for s in scenarios:
+            per_map[s.map] = per_map.get(s.map, 0) + 1
+            if per_map[s.map] <= spec.scenarios:
+                kept.append(s)
+        scenarios = kept
+    return scenarios
+
+
+def sweep_instances(config: EvalConfig) -> List[Instance]:
+    """Every instance of a sweep, chain by chain, N ascending within a chain.
+
+    Agent counts larger than a scenario's number of entries are left out.
+    """
+    out: List[Instance] = []
+    for ts in config.test_sets:
+        for scenario in resolve_test_set(ts):
+            for spec in config.planners:
+                for eps in config.eps:
+                    out.extend(Instance(scenario, n, spec, eps) for n in config.agents if n <= scenario.size)
+    return out

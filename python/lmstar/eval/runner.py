@@ -1,0 +1,276 @@
+"""Runs a sweep: one fresh worker process per instance, chains, resume, progress.
+
+Each instance runs in its own process (``forkserver`` start method: a clean server process
+forks the workers, so threads and libraries of the sweep itself never leak into them). A
+worker that dies (a segfault, ``os._exit``, an allocation failure under its memory cap) or
+outlives ``time_limit + grace_s`` becomes a row (``crashed``, ``memory``, ``timeout``) and
+the sweep goes on. Rows are appended to ``DIR/results.jsonl`` and fsync'ed as they finish;
+with ``resume`` the rows already there are skipped.
+"""
+
+from __future__ import annotations
+
+import datetime
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+from .._lmstar import InvalidInputError, __version__
+from .config import EvalConfig, PlannerSpec
+from .instances import Instance, instance_key, sweep_instances
+from .results import ResultsWriter, read_rows, repair
+from .worker import MEASURES, SolveFn, child_main, machine_info
+
+__all__ = ["SweepSummary", "check_planners", "run_sweep"]
+
+
+@dataclass
+class SweepSummary:
+    """What a sweep did: rows written by status, rows already present, invalid solutions."""
+
+    results: Path
+    written: Dict[str, int] = field(default_factory=dict)
+    already_done: int = 0
+    invalid: List[str] = field(default_factory=list)
+    notes: List[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def check_planners(config: EvalConfig, solve_fn: Optional[SolveFn] = None) -> None:
+    """Runs every planner spec once on a one-agent instance, so that an unusable spec (LM*
+    without a model, a missing model file) is one clear error before the sweep starts."""
+    import numpy as np
+
+    import lmstar
+
+    fn = solve_fn if solve_fn is not None else lmstar.solve
+    grid = np.ones((2, 2), dtype=bool)
+    for i, spec in enumerate(config.planners):
+        try:
+            fn(grid, [(0, 0)], [(1, 1)], inflation=1.0, time_limit=60.0, **spec.solve_kwargs())
+        except (lmstar.LmstarError, TypeError, ValueError, OSError) as e:
+            raise InvalidInputError(f"{config.path}: planners[{i}] ({spec.label}) cannot run: {e}") from None
+
+
+@dataclass
+class _Chain:
+    instances: List[Instance]
+    next: int = 0
+    busy: bool = False
+    failed: bool = False
+
+
+@dataclass
+class _Running:
+    instance: Instance
+    proc: Any
+    conn: Any
+    stderr: Path
+    started: float
+    chain: _Chain
+
+
+def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) -> Dict[str, Any]:
+    return {"time_limit": config.time_limit, "node_limit": config.node_limit,
+            "memory_limit_bytes": config.memory_limit_bytes, "config": config.name, "config_file": config.path,
+            "seed": config.seed, "workers": workers, "lmstar_version": __version__, "machine": machine}
+
+
+def _row(inst: Instance, measured: Dict[str, Any], common: Dict[str, Any], wall_s: Optional[float]) -> Dict[str, Any]:
+    row: Dict[str, Any] = inst.fields()
+    row.update({"status": measured["status"], "message": measured.get("message", ""),
+                "valid": measured.get("valid"), "violations": measured.get("violations", [])})
+    row.update({k: measured.get(k) for k in MEASURES})
+    row["wall_s"] = None if wall_s is None else round(wall_s, 4)
+    row.update(common)
+    row["finished_at"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return row
+
+
+def _death_row(run: _Running, memory_limit: Optional[int]) -> Dict[str, Any]:
+    code = run.proc.exitcode
+    tail = ""
+    try:
+        tail = run.stderr.read_text(encoding="utf-8", errors="replace").strip()[-400:]
+    except OSError:
+        pass
+    how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+    message = f"the worker died ({how}) without a result" + (f"; stderr: {' '.join(tail.split())}" if tail else "")
+    out_of_memory = "memory allocation of" in tail or "MemoryError" in tail or "Cannot allocate memory" in tail
+    status = "memory" if out_of_memory else "crashed"
+    if memory_limit is not None and not out_of_memory and code in (-signal.SIGABRT, -signal.SIGSEGV):
+        message += f" (possibly out of memory under the {memory_limit / (1 << 30):g} GiB cap)"
+    return {"status": status, "message": message}
+
+
+def _load_done(results: Path, resume: bool, config: EvalConfig) -> Tuple[Dict[Tuple[Any, ...], Dict[str, Any]], List[str]]:
+    notes: List[str] = []
+    if not results.exists() or results.stat().st_size == 0:
+        return {}, notes
+    if not resume:
+        raise InvalidInputError(f"{results} already holds results; pass --resume to continue that sweep "
+                                "or choose another --out")
+    note = repair(results)
+    if note:
+        notes.append(note)
+    done: Dict[Tuple[Any, ...], Dict[str, Any]] = {}
+    for row in read_rows(results):
+        if row.get("time_limit") is not None and row["time_limit"] != config.time_limit:
+            raise InvalidInputError(f"{results}:{row['_line']}: row ran with time_limit {row['time_limit']} but "
+                                    f"{config.path} says {config.time_limit}; use another --out")
+        done[instance_key(row)] = row
+    return done, notes
+
+
+def _chains(instances: List[Instance], stop_after_failure: bool) -> List[_Chain]:
+    if not stop_after_failure:
+        return [_Chain([i]) for i in instances]
+    by_chain: Dict[Tuple[Any, ...], _Chain] = {}
+    for inst in instances:
+        by_chain.setdefault(inst.chain(), _Chain([])).instances.append(inst)
+    return list(by_chain.values())
+
+
+def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = None, resume: bool = False,
+              progress: bool = True, solve_fn: Optional[SolveFn] = None, check: bool = True) -> SweepSummary:
+    """Runs (or resumes) a sweep, appending rows to ``out_dir/results.jsonl``.
+
+    ``workers`` defaults to the config's ``workers`` and then to ``os.cpu_count()``.
+    ``solve_fn`` replaces :func:`lmstar.solve` (tests use it to crash workers on purpose); it
+    must be importable by name (a module-level function).
+    """
+    from tqdm import tqdm
+
+    started = time.monotonic()
+    workers = workers or config.workers or os.cpu_count() or 1
+    instances = sweep_instances(config)
+    if check:
+        check_planners(config, solve_fn)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results = out_dir / "results.jsonl"
+    done, notes = _load_done(results, resume, config)
+    summary = SweepSummary(results, notes=notes)
+    common = _common_fields(config, workers, machine_info())
+    chains = _chains(instances, config.stop_after_failure)
+    work_dir = out_dir / ".workers"
+    work_dir.mkdir(exist_ok=True)
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["lmstar", "lmstar.eval.worker"])
+    total = sum(1 for i in instances if i.key() not in done)
+    summary.already_done = len(instances) - total
+    bar = tqdm(total=total, desc=f"lmstar eval {config.name}", unit="inst", disable=not progress,
+               dynamic_ncols=True, file=sys.stderr)
+    for note in notes:
+        bar.write(f"lmstar: {note}")
+    running: List[_Running] = []
+    writer = ResultsWriter(results)
+
+    def record(inst: Instance, chain: _Chain, measured: Dict[str, Any], wall: Optional[float]) -> None:
+        row = _row(inst, measured, common, wall)
+        writer.write(row)
+        summary.written[row["status"]] = summary.written.get(row["status"], 0) + 1
+        bar.update(1)
+        if row["status"] == "invalid":
+            msg = f"INVALID solution: {inst.key()}: {row['message']}"
+            summary.invalid.append(msg)
+            bar.write(f"lmstar: {msg}")
+        if row["status"] != "solved" and config.stop_after_failure:
+            chain.failed = True
+
+    def advance(chain: _Chain) -> Optional[Instance]:
+        """Skips finished instances (and, after a failure, records skipped rows); returns the
+        chain's next instance to run, or None."""
+        while chain.next < len(chain.instances):
+            inst = chain.instances[chain.next]
+            prior = done.get(inst.key())
+            if prior is not None:
+                chain.next += 1
+                if prior["status"] != "solved" and config.stop_after_failure:
+                    chain.failed = True
+                continue
+            if chain.failed:
+                chain.next += 1
+                record(inst, chain, {"status": "skipped", "message": "an earlier N of this chain failed"}, None)
+                continue
+            return inst
+        return None
+
+    def start(inst: Instance, chain: _Chain) -> None:
+        task = {"map_path": inst.scenario.map_path, "scen_path": inst.scenario.scen_path, "agents": inst.agents,
+                "eps": float(inst.eps), "time_limit": config.time_limit, "node_limit": config.node_limit,
+                "solve_kwargs": inst.spec.solve_kwargs()}
+        receive, send = ctx.Pipe(duplex=False)
+        stderr = work_dir / f"worker-{os.getpid()}-{len(running)}-{time.monotonic_ns()}.stderr"
+        proc = ctx.Process(target=child_main, args=(task, send, str(stderr), config.memory_limit_bytes, solve_fn),
+                           daemon=True)
+        proc.start()
+        send.close()
+        chain.busy = True
+        running.append(_Running(inst, proc, receive, stderr, time.monotonic(), chain))
+
+    try:
+        while True:
+            for chain in chains:
+                if len(running) >= workers:
+                    break
+                if not chain.busy:
+                    inst = advance(chain)
+                    if inst is not None:
+                        start(inst, chain)
+            if not running:
+                break
+            wait([r.conn for r in running] + [r.proc.sentinel for r in running], timeout=0.25)
+            hard_limit = config.time_limit + config.grace_s
+            for run in list(running):
+                measured: Optional[Dict[str, Any]] = None
+                alive = run.proc.is_alive()  # before the poll: a worker sends, then exits
+                if run.conn.poll():
+                    try:
+                        measured = run.conn.recv()
+                    except (EOFError, OSError):
+                        measured = None
+                if measured is None and alive:
+                    if time.monotonic() - run.started <= hard_limit:
+                        continue
+                    run.proc.kill()
+                    measured = {"status": "timeout", "message": f"the worker was killed after {hard_limit:g} s "
+                                f"(time limit {config.time_limit:g} s + grace {config.grace_s:g} s)"}
+                run.proc.join()
+                if measured is None:
+                    measured = _death_row(run, config.memory_limit_bytes)
+                run.conn.close()
+                running.remove(run)
+                run.chain.busy = False
+                run.chain.next += 1
+                record(run.instance, run.chain, measured, time.monotonic() - run.started)
+                try:
+                    run.stderr.unlink()
+                except OSError:
+                    pass
+    finally:
+        for run in running:
+            run.proc.kill()
+            run.proc.join()
+        writer.close()
+        bar.close()
+        try:
+            for leftover in work_dir.iterdir():
+                leftover.unlink()
+            work_dir.rmdir()
+        except OSError:
+            pass
+    summary.wall_s = time.monotonic() - started
+    return summary
+
+
+def describe_spec(spec: PlannerSpec) -> str:
+    """``label (planner, policy[, model])`` for messages."""
+    model = f", model {spec.model}" if spec.model else ""
+    return f"{spec.label} ({spec.planner}, policy {spec.policy}{model})"

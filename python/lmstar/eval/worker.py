@@ -1,0 +1,120 @@
+"""What runs inside one worker process: limits, the solve, the independent validation.
+
+Every instance runs in a fresh process (see :mod:`lmstar.eval.runner`) that caps its own
+address space (``RLIMIT_AS``) before doing anything else, redirects its stderr to a file the
+parent reads if it dies, solves, validates a solution with :func:`lmstar.validate`, and sends
+one dict of measurements back through a pipe.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import signal
+import sys
+import traceback
+from typing import Any, Callable, Dict, Optional
+
+__all__ = ["SolveFn", "child_main", "machine_info", "measure"]
+
+#: ``solve_fn(grid, starts, goals, **kwargs) -> SolveResult``; :func:`lmstar.solve` by default.
+SolveFn = Callable[..., Any]
+
+#: The measurement fields of a row (``None`` where a run produced no value).
+MEASURES = ("soc", "sum_of_loss", "makespan", "soc_lb", "runtime_s", "expanded", "generated",
+            "max_collision_set", "conflicts", "conflict_cells", "policy_time_s", "subplanners", "memory_bytes")
+
+
+def machine_info() -> Dict[str, Any]:
+    """The platform, CPU model, core count and Python version of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"platform": platform.platform(), "cpu": cpu, "cpu_count": os.cpu_count(),
+            "python": platform.python_version()}
+
+
+def _empty() -> Dict[str, Any]:
+    return {k: None for k in MEASURES}
+
+
+def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[str, Any]:
+    """Loads, solves and validates one instance; returns the status and measurement fields.
+
+    ``task`` holds ``map_path``, ``scen_path``, ``agents``, ``eps``, ``time_limit``,
+    ``node_limit`` and ``solve_kwargs`` (planner, policy and, when set, model). A solution the
+    validator rejects, or whose costs disagree with the planner's, gets status ``invalid``.
+    """
+    import lmstar
+
+    fn = solve_fn if solve_fn is not None else lmstar.solve
+    grid, starts, goals = lmstar.load_instance(task["map_path"], task["scen_path"], task["agents"])
+    result = fn(grid, starts, goals, inflation=task["eps"], time_limit=task["time_limit"],
+                node_limit=task["node_limit"], **task["solve_kwargs"])
+    d = result.to_dict()
+    row = _empty()
+    row.update({k: d.get(k) for k in MEASURES})
+    row["status"], row["message"], row["valid"], row["violations"] = d["status"], "", None, []
+    if result.status == "solved":
+        report = lmstar.validate(grid, starts, goals, result.paths)
+        problems = list(report["violations"])
+        costs = report["costs"]
+        if costs is not None:
+            problems += [f"planner reports {k}={d[k]} but the paths give {costs[k]}"
+                         for k in ("soc", "sum_of_loss", "makespan", "soc_lb") if d[k] != costs[k]]
+        row["valid"] = not problems
+        if problems:
+            row["violations"] = problems[:20]
+            row["status"] = "invalid"
+            row["message"] = f"the validator rejects the solution: {len(problems)} problem(s), first: {problems[0]}"
+    return row
+
+
+def _set_parent_death_signal() -> None:
+    """Linux: die with the parent (the sweep) instead of running on as an orphan."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def child_main(task: Dict[str, Any], conn: Any, stderr_path: str, memory_limit_bytes: Optional[int],
+               solve_fn: Optional[SolveFn]) -> None:
+    """The entry point of a worker process: set limits, measure, send one dict, exit."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep stops its workers itself
+    _set_parent_death_signal()
+    fd = os.open(stderr_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(fd, 2)
+    os.close(fd)
+    if memory_limit_bytes is not None:
+        import resource
+
+        _, hard = resource.getrlimit(resource.RLIMIT_AS)
+        soft = memory_limit_bytes if hard == resource.RLIM_INFINITY else min(memory_limit_bytes, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+    try:
+        row = measure(task, solve_fn)
+    except MemoryError as e:
+        row = _empty()
+        row.update(status="memory", message=f"MemoryError under the {_gib(memory_limit_bytes)} cap: {e}",
+                   valid=None, violations=[])
+    except Exception as e:  # noqa: BLE001 - any failure of one instance is a row, not a crash
+        traceback.print_exc()
+        row = _empty()
+        row.update(status="error", message=f"{type(e).__name__}: {e}", valid=None, violations=[])
+    conn.send(row)
+    conn.close()
+
+
+def _gib(n: Optional[int]) -> str:
+    return "no" if n is None else f"{n / (1 << 30):g} GiB"
