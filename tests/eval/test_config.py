@@ -1,0 +1,108 @@
+"""Evaluation configs and test sets: parsing, validation, and clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import lmstar
+from lmstar.eval import load_config, parse_config, sweep_instances
+from lmstar.eval.instances import resolve_test_set
+
+from .conftest import tiny_config
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_the_paper_profile_is_the_papers_protocol():
+    c = load_config(ROOT / "configs/eval/paper.toml")
+    assert c.time_limit == 300.0
+    assert c.eps == (1.0, 1.1, 10.0)
+    assert c.agents == tuple(range(5, 61, 5))
+    assert [t.name for t in c.test_sets] == ["seen", "unseen", "movingai"]
+    optimal = [p.planner for p in c.planners if p.policy == "optimal"]
+    learned = [p.planner for p in c.planners if p.policy == "model"]
+    assert optimal == list(lmstar.PLANNERS) and learned == list(lmstar.PLANNERS)
+    assert "lmstar" in [p.label for p in c.planners]
+
+
+def test_the_quick_profile_is_the_m_star_family_on_the_shipped_maps():
+    c = load_config(ROOT / "configs/eval/quick.toml")
+    assert [p.label for p in c.planners] == list(lmstar.PLANNERS)
+    assert [t.source for t in c.test_sets] == ["movingai"]
+    assert len(sweep_instances(c)) > 50
+
+
+def test_planner_specs_and_labels():
+    c = tiny_config(planners=["lmstar", {"planner": "odrmstar", "policy": "model", "model": "m/small.onnx"},
+                              {"planner": "rmstar", "policy": "model"}, {"planner": "mstar", "label": "base"}])
+    assert [(p.planner, p.policy, p.model, p.label) for p in c.planners] == [
+        ("mstar", "model", None, "lmstar"),
+        ("odrmstar", "model", "m/small.onnx", "lm-odrmstar[small]"),
+        ("rmstar", "model", None, "lm-rmstar"),
+        ("mstar", "optimal", None, "base"),
+    ]
+    # model= is passed through only when set
+    assert c.planners[0].solve_kwargs() == {"planner": "mstar", "policy": "model"}
+    assert c.planners[1].solve_kwargs()["model"] == "m/small.onnx"
+
+
+@pytest.mark.parametrize("overrides, words", [
+    ({"time_limt": 3}, ["'time_limt'", "unknown key"]),
+    ({"time_limit": "10"}, ["'time_limit'", "a finite number"]),
+    ({"time_limit": 0}, ["'time_limit'", "> 0"]),
+    ({"eps": [0.5]}, ["'eps'", ">= 1"]),
+    ({"agents": "5..10"}, ["'agents'", "array"]),
+    ({"agents": {"start": 5, "end": 10}}, ["'agents.end'", "unknown key"]),
+    ({"planners": ["astar"]}, ["'planners[0].planner'", "unknown planner 'astar'"]),
+    ({"planners": [{"planner": "mstar", "policy": "learned"}]}, ["'planners[0].policy'"]),
+    ({"planners": [{"planner": "mstar", "model": "x.onnx"}]}, ["'planners[0].model'", "policy = 'model'"]),
+    ({"planners": ["mstar", "mstar"]}, ["'planners'", "distinct"]),
+    ({"test_sets": [{"source": "movingai", "scenario": 1}]}, ["'test_sets[0].scenario'", "unknown key"]),
+    ({"stop_after_failure": 1}, ["'stop_after_failure'", "true or false"]),
+])
+def test_bad_configs_name_the_key_and_the_file(overrides, words):
+    with pytest.raises(lmstar.InvalidInputError) as e:
+        tiny_config(**overrides)
+    assert "tiny.toml" in str(e.value)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_bad_config_on_the_command_line(cli, write_toml):
+    path = write_toml('test_sets = ["movingai"]\nplanners = ["mstar"]\neps = [1.0]\nagents = [5]\nworkers = "two"\n')
+    line = cli("eval", "--config", path).error_line()
+    assert "'workers'" in line and str(path) in line
+    line = cli("eval", "--config", write_toml("eps = [1.0\n", "broken.toml")).error_line()
+    assert "broken.toml" in line and "not valid TOML" in line
+    line = cli("eval", "--config", path.parent / "missing.toml").error_line()
+    assert "missing.toml" in line
+
+
+def test_lm_star_rows_fail_up_front_with_one_clear_error(cli, write_toml, tmp_path):
+    path = write_toml('test_sets = [{ source = "movingai", maps = ["room-32-32-4"], scenarios = 1 }]\n'
+                      'planners = ["mstar", "lmstar"]\neps = [1.0]\nagents = [5]\n')
+    run = cli("eval", "--config", path, "--out", tmp_path / "out")
+    line = run.error_line()
+    assert "planners[1] (lmstar) cannot run" in line and "not available" in line
+    assert not (tmp_path / "out" / "results.jsonl").exists()
+
+
+def test_a_generated_folder_is_a_test_set(cli, tmp_path):
+    assert cli("gen", "-o", tmp_path / "set", "--maps", 2, "--agents", 4, "--seed", 3).code == 0
+    c = tiny_config(test_sets=[{"name": "gen", "source": str(tmp_path / "set")}], planners=["mstar"])
+    scenarios = resolve_test_set(c.test_sets[0])
+    assert len(scenarios) == 2 and all(s.size == 4 for s in scenarios)
+    assert all(Path(s.map_path).name == Path(s.scen).stem + ".map" for s in scenarios)
+    instances = sweep_instances(c)
+    assert sorted({i.agents for i in instances}) == [1, 2, 3, 4]  # N = 5 > 4 entries is left out
+    assert len(instances) == 8
+
+
+def test_a_missing_test_set_folder(tmp_path):
+    c = tiny_config(test_sets=[{"name": "seen", "source": str(tmp_path / "nope")}])
+    with pytest.raises(lmstar.InvalidInputError, match="test set 'seen': no folder"):
+        sweep_instances(c)
+    with pytest.raises(lmstar.InvalidInputError, match="no map"):
+        sweep_instances(tiny_config(test_sets=[{"source": "movingai", "maps": ["room-64"]}]))

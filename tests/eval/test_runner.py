@@ -1,0 +1,159 @@
+"""Sweeps: rows, chains, worker crashes, memory caps, invalid solutions, resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+import lmstar
+from lmstar.eval import instance_key, read_rows, run_sweep, sweep_instances
+
+from . import hooks
+from .conftest import tiny_config
+
+SPEC_FIELDS = ["status", "runtime_s", "soc", "sum_of_loss", "makespan", "soc_lb", "expanded", "generated",
+               "max_collision_set", "conflicts", "conflict_cells", "policy_time_s", "lmstar_version", "machine",
+               "time_limit", "config", "seed", "valid"]
+
+
+def by_n(rows, label="mstar"):
+    return {r["agents"]: r for r in rows if r["label"] == label}
+
+
+def test_a_sweep_records_every_instance_and_validates_solutions(tmp_path):
+    config = tiny_config()
+    summary = run_sweep(config, tmp_path, workers=2, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    assert len(rows) == len(sweep_instances(config)) == 10
+    assert len({instance_key(r) for r in rows}) == 10
+    assert summary.written == {"solved": 10} and not summary.invalid
+    for r in rows:
+        for f in SPEC_FIELDS:
+            assert f in r, f
+        assert r["valid"] is True and r["machine"]["python"] and r["lmstar_version"] == lmstar.__version__
+    # the row agrees with a direct solve
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 4)
+    direct = lmstar.solve(grid, starts, goals, planner="mstar", inflation=1.0)
+    row = by_n(rows)[4]
+    assert (row["soc"], row["sum_of_loss"], row["expanded"], row["generated"], row["max_collision_set"]) == (
+        direct.soc, direct.sum_of_loss, direct.expanded, direct.generated, direct.max_collision_set)
+    assert row["conflict_cells"] == [list(c) for c in direct.conflict_cells]
+
+
+def test_a_failure_skips_the_rest_of_its_chain(tmp_path):
+    # 5000 nodes: N = 1, 2 solve, N = 3 runs out for both planners
+    run_sweep(tiny_config(node_limit=5000), tmp_path, workers=2, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    for label in ("mstar", "odrmstar"):
+        statuses = {n: r["status"] for n, r in by_n(rows, label).items()}
+        assert statuses == {1: "solved", 2: "solved", 3: "node_limit", 4: "skipped", 5: "skipped"}
+    run_sweep(tiny_config(node_limit=5000, stop_after_failure=False), tmp_path / "all", workers=2, progress=False)
+    statuses = [r["status"] for r in read_rows(tmp_path / "all" / "results.jsonl")]
+    assert "skipped" not in statuses and statuses.count("node_limit") == 6
+
+
+@pytest.mark.parametrize("hook, status, words", [
+    (hooks.exit_at_three, "crashed", ["exit code 7"]),
+    (hooks.segfault_at_three, "crashed", ["SIGSEGV"]),
+    (hooks.hog_memory_at_three, "memory", ["MemoryError", "1 GiB"]),
+    (hooks.raise_at_three, "error", ["PolicyError", "gave up"]),
+])
+def test_a_broken_worker_is_a_row_and_the_sweep_goes_on(tmp_path, hook, status, words):
+    config = tiny_config(planners=["mstar"], stop_after_failure=False)
+    summary = run_sweep(config, tmp_path, workers=2, progress=False, solve_fn=hook)
+    rows = by_n(read_rows(tmp_path / "results.jsonl"))
+    assert sorted(rows) == [1, 2, 3, 4, 5]
+    assert rows[3]["status"] == status, rows[3]["message"]
+    for w in words:
+        assert w in rows[3]["message"]
+    assert all(rows[n]["status"] == "solved" for n in (1, 2, 4, 5))
+    assert summary.written == {"solved": 4, status: 1}
+
+
+def test_a_hanging_worker_is_killed_after_the_grace_period(tmp_path):
+    config = tiny_config(planners=["mstar"], time_limit=0.5, grace_s=0.5)
+    t0 = time.monotonic()
+    run_sweep(config, tmp_path, workers=1, progress=False, solve_fn=hooks.hang_at_three)
+    assert time.monotonic() - t0 < 20
+    rows = by_n(read_rows(tmp_path / "results.jsonl"))
+    assert rows[3]["status"] == "timeout" and "killed after 1 s" in rows[3]["message"]
+    assert rows[4]["status"] == rows[5]["status"] == "skipped"
+
+
+def test_a_solution_the_validator_rejects_is_a_loud_row(tmp_path):
+    summary = run_sweep(tiny_config(planners=["mstar"]), tmp_path, workers=1, progress=False,
+                        solve_fn=hooks.wrong_cost_at_three)
+    row = by_n(read_rows(tmp_path / "results.jsonl"))[3]
+    assert row["status"] == "invalid" and row["valid"] is False
+    assert "soc" in row["violations"][0]
+    assert len(summary.invalid) == 1
+
+
+def test_resume_after_a_torn_last_line(tmp_path):
+    config = tiny_config()
+    run_sweep(config, tmp_path, workers=2, progress=False)
+    results = tmp_path / "results.jsonl"
+    lines = results.read_text().splitlines(keepends=True)
+    kept = lines[:4]
+    results.write_text("".join(kept) + lines[4][:37])  # a kill in the middle of row 5
+    with pytest.raises(lmstar.InvalidInputError, match="--resume"):
+        run_sweep(config, tmp_path, workers=2, progress=False)
+    summary = run_sweep(config, tmp_path, workers=2, progress=False, resume=True)
+    assert summary.already_done == 4 and sum(summary.written.values()) == 6
+    assert any("torn last line 5" in n for n in summary.notes)
+    rows = read_rows(results)
+    assert len(rows) == 10 and len({instance_key(r) for r in rows}) == 10
+    assert results.read_text().splitlines(keepends=True)[:4] == kept  # finished rows untouched
+    # a second resume has nothing to do
+    again = run_sweep(config, tmp_path, workers=2, progress=False, resume=True)
+    assert again.written == {} and again.already_done == 10
+    with pytest.raises(lmstar.InvalidInputError, match="time_limit"):
+        run_sweep(tiny_config(time_limit=7.0), tmp_path, resume=True, progress=False)
+
+
+def test_a_killed_eval_resumes_without_redoing_rows(tmp_path, write_toml):
+    # Six independent instances that each run into their 0.4 s limit.
+    config = write_toml('name = "killme"\ntime_limit = 0.4\nstop_after_failure = false\n'
+                        'test_sets = [{ source = "movingai", maps = ["random-32-32-20"], scenarios = 1 }]\n'
+                        'planners = ["mstar"]\neps = [1.0]\nagents = [30, 31, 32, 33, 34, 35]\n')
+    out = tmp_path / "out"
+    results = out / "results.jsonl"
+    cmd = [sys.executable, "-m", "lmstar", "eval", "--config", str(config), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not results.exists() or results.read_text().count("\n") < 2):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = results.read_text().splitlines()
+    assert 2 <= len(before) < 6
+    done = subprocess.run(cmd + ["--resume", "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    after = results.read_text().splitlines()
+    assert after[: len(before)] == before
+    keys = Counter(instance_key(json.loads(line)) for line in after)
+    assert len(after) == 6 and set(keys.values()) == {1}
+    assert {json.loads(line)["status"] for line in after} == {"timeout"}
+    assert f"{len(before)} already done" in done.stdout
+
+
+def test_eval_on_the_command_line(cli, write_toml, tmp_path):
+    config = write_toml('name = "cli"\ntime_limit = 5\n'
+                        'test_sets = [{ source = "movingai", maps = ["room-32-32-4"], scenarios = 1 }]\n'
+                        'planners = ["odmstar"]\neps = [1.1]\nagents = [2, 4]\n')
+    run = cli("eval", "--config", config, "--out", tmp_path / "o", "--workers", 1)
+    assert run.code == 0, run.err
+    assert "2 solved" in run.out and "lmstar report" in run.out
+    rows = read_rows(tmp_path / "o" / "results.jsonl")
+    assert [r["agents"] for r in rows] == [2, 4] and rows[0]["config"] == "cli" and rows[0]["workers"] == 1
+    assert rows[0]["map_file"] == "room-32-32-4.map"  # shipped data recorded by name
+    assert not (tmp_path / "o" / ".workers").exists()
