@@ -1,0 +1,139 @@
+"""Aggregates of a sweep's rows: success rates, runtimes, the paper's Tables I-III, SoC / bound.
+
+Definitions (they are also printed in the report):
+
+- *success rate* of (test set, planner, eps, N): solved instances / all instances, where
+  instances skipped after an earlier failure of their chain count as not solved;
+- *mean runtime*: the mean of the planner's ``runtime_s`` over the same instances, an unsolved
+  (or skipped) instance counting as the time limit (so a lower bound where there are failures);
+- *percentage decrease* of B against A in a statistic x (Tables I/II), over the instances
+  (test set, map, scenario, N, eps) that both solved:
+  ``100 * (mean_A(x) - mean_B(x)) / mean_A(x)``; positive means B needs less;
+- *cost ratio* (Table III): ``sum_of_loss_B / sum_of_loss_A`` over the instances both solved
+  (the search objective, which eps bounds; two zero costs count as ratio 1); "within 10 %" means
+  a ratio <= 1.1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
+
+from .instances import instance_key
+
+__all__ = ["Cell", "PairStats", "cost_within", "default_pairs", "latest", "pair_rows", "pair_stats",
+           "percent_decrease", "soc_ratios", "success_runtime"]
+
+#: (test set, eps, label, N)
+Cell = Tuple[str, float, str, int]
+#: An instance without its planner: (test set, map, scen, N, eps)
+Problem = Tuple[str, str, str, int, float]
+
+
+def latest(rows: Iterable[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """The rows with the last row kept where a key repeats (a sweep appended twice)."""
+    by_key: Dict[Tuple[Any, ...], Dict[str, Any]] = {}
+    for row in rows:
+        by_key[instance_key(row) + (row["label"],)] = row
+    return list(by_key.values())
+
+
+def problem(row: Dict[str, Any]) -> Problem:
+    """The instance of a row without its planner."""
+    return (row["test_set"], row["map"], row["scen"], int(row["agents"]), float(row["eps"]))
+
+
+def success_runtime(rows: Sequence[Dict[str, Any]]) -> Dict[Cell, Tuple[int, int, float]]:
+    """``(solved, instances, mean runtime)`` per (test set, eps, label, N) (module docstring)."""
+    acc: Dict[Cell, List[float]] = {}
+    for r in rows:
+        cell = (r["test_set"], float(r["eps"]), r["label"], int(r["agents"]))
+        solved = r["status"] == "solved"
+        runtime = float(r["runtime_s"]) if solved else float(r.get("time_limit") or 0.0)
+        a = acc.setdefault(cell, [0.0, 0.0, 0.0])
+        a[0] += solved
+        a[1] += 1
+        a[2] += runtime
+    return {c: (int(a[0]), int(a[1]), a[2] / a[1]) for c, a in acc.items()}
+
+
+def pair_rows(rows: Sequence[Dict[str, Any]], a: str, b: str) -> List[Tuple[Dict[str, Any], Dict[str, Any]]]:
+    """The (row of A, row of B) of every instance both planners solved, in a stable order."""
+    of_a = {problem(r): r for r in rows if r["label"] == a and r["status"] == "solved"}
+    of_b = {problem(r): r for r in rows if r["label"] == b and r["status"] == "solved"}
+    return [(of_a[p], of_b[p]) for p in sorted(set(of_a) & set(of_b))]
+
+
+def percent_decrease(pairs: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]], field: str) -> Optional[float]:
+    """``100 * (mean_A - mean_B) / mean_A`` of ``field`` over the pairs (``None``: no pairs or
+    mean_A = 0)."""
+    if not pairs:
+        return None
+    mean_a = sum(float(x[field]) for x, _ in pairs) / len(pairs)
+    mean_b = sum(float(y[field]) for _, y in pairs) / len(pairs)
+    return None if mean_a == 0 else 100.0 * (mean_a - mean_b) / mean_a
+
+
+def _ratio(cost_a: float, cost_b: float) -> float:
+    if cost_a == 0:
+        return 1.0 if cost_b == 0 else float("inf")
+    return cost_b / cost_a
+
+
+def cost_within(pairs: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]], tolerance: float = 0.10,
+                field: str = "sum_of_loss") -> Tuple[Optional[float], Optional[float]]:
+    """(percentage of pairs with ``cost_B <= (1 + tolerance) * cost_A``, the worst ratio)."""
+    if not pairs:
+        return None, None
+    ratios = [_ratio(float(x[field]), float(y[field])) for x, y in pairs]
+    within = sum(1 for q in ratios if q <= 1.0 + tolerance + 1e-12)
+    return 100.0 * within / len(ratios), max(ratios)
+
+
+@dataclass(frozen=True)
+class PairStats:
+    """Tables I-III for one pair (A, B) and one group of instances."""
+
+    common: int
+    max_collision_set: Optional[float]
+    generated: Optional[float]
+    expanded: Optional[float]
+    within_10: Optional[float]
+    worst_ratio: Optional[float]
+
+
+def pair_stats(pairs: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]]) -> PairStats:
+    """The percentage decreases and the cost comparison over ``pairs``."""
+    within, worst = cost_within(pairs)
+    return PairStats(len(pairs), percent_decrease(pairs, "max_collision_set"), percent_decrease(pairs, "generated"),
+                     percent_decrease(pairs, "expanded"), within, worst)
+
+
+def default_pairs(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, str]]:
+    """Every planner against ``mstar`` (when present), and each LM* variant against the M*
+    variant with the optimal policy (``lm-odrmstar`` against ``odrmstar``)."""
+    specs: Dict[str, Tuple[str, str]] = {}
+    for r in rows:
+        specs.setdefault(r["label"], (r["planner"], r["policy"]))
+    labels = sorted(specs)
+    optimal = {planner: label for label, (planner, policy) in specs.items() if policy == "optimal"}
+    pairs: List[Tuple[str, str]] = []
+    if "mstar" in specs:
+        pairs += [("mstar", b) for b in labels if b != "mstar"]
+    for b in labels:
+        planner, policy = specs[b]
+        a = optimal.get(planner)
+        if policy == "model" and a is not None and (a, b) not in pairs:
+            pairs.append((a, b))
+    return pairs
+
+
+def soc_ratios(rows: Sequence[Dict[str, Any]]) -> Dict[Tuple[str, float, str], Tuple[int, float, float]]:
+    """``(solved, mean SoC / soc_lb, max SoC / soc_lb)`` per (test set, eps, label) over solved
+    instances with ``soc_lb > 0``."""
+    acc: Dict[Tuple[str, float, str], List[float]] = {}
+    for r in rows:
+        if r["status"] != "solved" or not r.get("soc_lb"):
+            continue
+        acc.setdefault((r["test_set"], float(r["eps"]), r["label"]), []).append(r["soc"] / r["soc_lb"])
+    return {k: (len(v), sum(v) / len(v), max(v)) for k, v in acc.items()}

@@ -1,0 +1,108 @@
+"""``lmstar report`` on a small synthetic results file, checked against hand computation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import pytest
+
+import lmstar
+from lmstar.eval.aggregate import default_pairs, pair_rows, pair_stats, soc_ratios, success_runtime
+from lmstar.report import write_report
+
+MAP = "random-32-32-20.map"
+
+
+def row(label: str, scen: str, n: int, status: str, mcs: int = 0, gen: int = 0, exp: int = 0, sol: int = 0,
+        soc: int = 0, lb: int = 0, runtime: float = 10.0, cells: Optional[List[List[int]]] = None) -> Dict[str, Any]:
+    planner, policy = ("mstar", "model") if label == "lmstar" else (label, "optimal")
+    solved = status == "solved"
+    return {"test_set": "ts", "map": "random-32-32-20", "scen": scen, "agents": n, "planner": planner,
+            "policy": policy, "model": None, "label": label, "eps": 1.0, "status": status, "map_file": MAP,
+            "max_collision_set": mcs, "generated": gen, "expanded": exp, "sum_of_loss": sol if solved else None,
+            "soc": soc if solved else None, "soc_lb": lb, "runtime_s": runtime, "time_limit": 10.0,
+            "conflicts": sum(c[2] for c in cells or []), "conflict_cells": cells or [], "config": "synthetic",
+            "config_file": "configs/eval/synthetic.toml", "workers": 1, "lmstar_version": lmstar.__version__,
+            "machine": {"platform": "test", "cpu": "test", "cpu_count": 2, "python": "3"}, "wall_s": runtime}
+
+
+ROWS = [
+    row("mstar", "s1", 2, "solved", 4, 100, 50, 20, 22, 20, 1.0, [[3, 4, 2], [5, 6, 1]]),
+    row("mstar", "s1", 4, "solved", 6, 300, 150, 40, 44, 40, 3.0),
+    row("mstar", "s2", 2, "solved", 2, 200, 100, 10, 10, 10, 2.0),
+    row("mstar", "s2", 4, "timeout", 9, 9000, 9000, lb=30),
+    row("lmstar", "s1", 2, "solved", 2, 50, 40, 21, 23, 20, 0.5, [[3, 4, 1]]),
+    row("lmstar", "s1", 4, "solved", 3, 150, 90, 46, 47, 40, 1.0),
+    row("lmstar", "s2", 2, "timeout", 7, 7000, 7000, lb=10),
+    row("lmstar", "s2", 4, "solved", 5, 999, 999, 30, 30, 30, 4.0),
+]
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    path = tmp_path / "results.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in ROWS))
+    return path
+
+
+def test_aggregates_by_hand():
+    # both solved: (s1, 2) and (s1, 4)
+    s = pair_stats(pair_rows(ROWS, "mstar", "lmstar"))
+    assert s.common == 2
+    assert s.max_collision_set == pytest.approx(50.0)  # (5 - 2.5) / 5
+    assert s.generated == pytest.approx(50.0)  # (200 - 100) / 200
+    assert s.expanded == pytest.approx(35.0)  # (100 - 65) / 100
+    assert s.within_10 == pytest.approx(50.0)  # 21/20 = 1.05 yes, 46/40 = 1.15 no
+    assert s.worst_ratio == pytest.approx(1.15)
+    table = success_runtime(ROWS)
+    assert table[("ts", 1.0, "mstar", 2)] == (2, 2, pytest.approx(1.5))
+    assert table[("ts", 1.0, "mstar", 4)] == (1, 2, pytest.approx(6.5))  # the timeout counts as 10 s
+    assert table[("ts", 1.0, "lmstar", 2)] == (1, 2, pytest.approx(5.25))
+    ratios = soc_ratios(ROWS)[("ts", 1.0, "mstar")]
+    assert ratios[0] == 3 and ratios[1] == pytest.approx((1.1 + 1.1 + 1.0) / 3) and ratios[2] == pytest.approx(1.1)
+    assert default_pairs(ROWS) == [("mstar", "lmstar")]
+
+
+def test_the_report_holds_the_tables_and_figures(results, tmp_path):
+    out = tmp_path / "report"
+    path = write_report(results, out)
+    md = path.read_text()
+    assert "| ts | 1 | 2 | 50.0 % | 50.0 % | 35.0 % |" in md  # Tables I/II
+    assert "| ts | 1 | 2 | 50.0 % | 1.150 |" in md  # Table III
+    assert "| 2 | 100 % / 1.50 s | 50 % / 5.25 s |" in md  # success / runtime, mstar then lmstar
+    assert "| ts | 1 | mstar | 3 | 1.067 | 1.100 |" in md
+    assert "100 * (mean_A(x) - mean_B(x)) / mean_A(x)" in md
+    assert "lmstar eval --config configs/eval/synthetic.toml" in md
+    assert "ran on 1 worker(s) of a 2-core machine" in md
+    for png in ("success-runtime-ts.png", "conflicts.png"):
+        assert (out / png).stat().st_size > 1000 and f"]({png})" in md
+    # the conflict figure shows the instance every planner solved with the most agents
+    assert "`s1`, N = 4" in md
+
+
+def test_report_options(results, tmp_path, cli):
+    run = cli("report", results, "-o", tmp_path / "r", "--pair", "lmstar", "mstar", "--conflict-instance",
+              "ts/random-32-32-20/s1/2/1", "--command", "make it")
+    assert run.code == 0, run.err
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "#### mstar against lmstar" in md and "#### lmstar against mstar" not in md
+    assert "`s1`, N = 2" in md and "Regenerate with `make it`" in md
+    line = cli("report", results, "-o", tmp_path / "r", "--pair", "mstar", "odrmstar").error_line()
+    assert "no planner 'odrmstar'" in line
+
+
+def test_a_malformed_row_names_the_file_and_line(results, tmp_path, cli):
+    lines = results.read_text().splitlines()
+    lines[2] = lines[2][:-5]
+    results.write_text("\n".join(lines) + "\n")
+    line = cli("report", results, "-o", tmp_path / "r").error_line()
+    assert f"{results}:3: malformed row" in line
+    lines[2] = json.dumps({"test_set": "ts"})
+    results.write_text("\n".join(lines) + "\n")
+    with pytest.raises(lmstar.InvalidInputError, match=r":3: malformed row \(missing map, scen"):
+        write_report(results, tmp_path / "r")
+    results.write_text("")
+    with pytest.raises(lmstar.InvalidInputError, match="no rows"):
+        write_report(results, tmp_path / "r")
