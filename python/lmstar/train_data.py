@@ -1,0 +1,96 @@
+"""Data plumbing for training: the :class:`SampleSource` protocol, batch-level datasets and
+samplers, and held-out evaluation.
+
+A batch is one ``source.batch(indices)`` call, made inside DataLoader workers (a SampleSource
+must pickle). The order of an epoch is a pure function of ``(seed, epoch, rank, world)``, so a
+run resumed mid-epoch replays exactly the batches it had not seen.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterator, List, Protocol, Sequence, Tuple
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, Sampler
+
+__all__ = ["SampleSource", "SourceBatches", "EpochBatches", "make_loader", "evaluate"]
+
+
+class SampleSource(Protocol):
+    """Samples by index: ``batch(indices) -> (obs (B,10,32,32) float32, expert action (B,) int64,
+    optimal-policy action (B,) int64)``; actions ``0 wait, 1 up, 2 down, 3 left, 4 right``."""
+
+    def __len__(self) -> int: ...
+
+    def batch(self, indices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class SourceBatches(Dataset[Tuple[torch.Tensor, torch.Tensor, torch.Tensor]]):
+    """A map-style dataset whose items are whole batches: ``ds[indices] = source.batch(indices)``."""
+
+    def __init__(self, source: SampleSource) -> None:
+        self.source = source
+
+    def __len__(self) -> int:
+        return len(self.source)
+
+    def __getitem__(self, indices: Any) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        obs, expert, optimal = self.source.batch(np.asarray(indices, dtype=np.int64))
+        return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)), \
+            torch.from_numpy(np.asarray(expert, dtype=np.int64)), torch.from_numpy(np.asarray(optimal, dtype=np.int64))
+
+
+class EpochBatches(Sampler[List[int]]):
+    """This process's batches of one epoch, shuffled by ``(seed, epoch)`` through
+    :class:`DistributedSampler`; ``skip`` drops the first batches (resuming mid-epoch)."""
+
+    def __init__(self, n: int, batch_size: int, *, rank: int, world: int, seed: int, epoch: int,
+                 skip: int = 0, shuffle: bool = True) -> None:
+        sampler = DistributedSampler(range(n), num_replicas=world, rank=rank, shuffle=shuffle, seed=seed)
+        sampler.set_epoch(epoch)
+        order = list(sampler)
+        self.batches = [order[i:i + batch_size] for i in range(0, len(order), batch_size)][skip:]
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+    def __iter__(self) -> Iterator[List[int]]:
+        return iter(self.batches)
+
+
+def make_loader(source: SampleSource, sampler: Sampler[List[int]], workers: int, seed: int,
+            device: torch.device) -> DataLoader[Any]:
+    # A private generator: creating the iterator must not consume the global torch RNG, or a
+    # resumed run would diverge from an uninterrupted one.
+    gen = torch.Generator()
+    gen.manual_seed(seed)
+    return DataLoader(SourceBatches(source), sampler=sampler, batch_size=None, num_workers=workers,
+                      generator=gen, pin_memory=device.type == "cuda")
+
+
+@torch.no_grad()
+def evaluate(model: nn.Module, source: SampleSource, *, batch_size: int, rank: int, world: int,
+             workers: int, device: torch.device, max_samples: int = 0, majority: int = 0,
+             autocast: bool = False) -> List[float]:
+    """Summed counts over this process's share of ``source``: ``[samples, model correct, loss sum,
+    optimal-policy correct, majority-class correct]`` (reduce them across processes)."""
+    n = len(source) if max_samples <= 0 else min(max_samples, len(source))
+    mine = np.arange(n)[rank::world].tolist()
+    batches = [mine[i:i + batch_size] for i in range(0, len(mine), batch_size)]
+    model.eval()
+    counts = [0.0] * 5
+    for obs, expert, optimal in make_loader(source, batches, workers, 0, device):  # type: ignore[arg-type]
+        obs, expert_d = obs.to(device, non_blocking=True), expert.to(device, non_blocking=True)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=autocast):
+            logits = model(obs)
+        counts[0] += len(expert)
+        counts[1] += float((logits.argmax(1) == expert_d).sum())
+        counts[2] += float(nn.functional.cross_entropy(logits.float(), expert_d, reduction="sum"))
+        counts[3] += float((optimal == expert).sum())
+        counts[4] += float((expert == majority).sum())
+    model.train()
+    return counts
+
+
