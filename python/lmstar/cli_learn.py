@@ -1,0 +1,85 @@
+"""The ``lmstar train`` and ``lmstar export`` commands (registered by :mod:`lmstar.cli`).
+
+``lmstar train --config configs/train/<name>.toml [--resume] [--out DIR] [section.key=value ...]``
+trains (or continues) a model; under ``torchrun --nproc_per_node=K -m lmstar train ...`` every
+process runs it and rank 0 writes the files. ``lmstar export CHECKPOINT -o model.onnx`` writes
+the ONNX policy that planning uses. Torch is imported only inside the handlers: without it the
+commands fail with one line naming the ``train`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+from ._lmstar import InvalidInputError
+
+__all__ = ["register"]
+
+_TRAIN_EXTRA = "install the train extra: pip install 'lmstar[train]'"
+
+
+def _require_torch() -> None:
+    for module in ("torch", "safetensors", "onnx"):
+        try:
+            __import__(module)
+        except ImportError:
+            raise InvalidInputError(f"{module} is not installed; {_TRAIN_EXTRA}") from None
+
+
+def register(sub: Any) -> None:
+    """Adds the ``train`` and ``export`` sub-commands to the ``lmstar`` sub-parsers."""
+    p = sub.add_parser("train", help="train the attention model on expert data",
+                       description="Train (or with --resume continue) the model that a TOML config describes. "
+                                   "Writes DIR/checkpoint.safetensors, DIR/metrics.jsonl and DIR/curves.png. "
+                                   "Multi-GPU / multi-node: torchrun --nproc_per_node=K -m lmstar train ...")
+    p.add_argument("--config", required=True, metavar="CONFIG.toml", help="training config, e.g. configs/train/paper.toml")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: runs/<config name>)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.safetensors")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or per-epoch lines")
+    p.add_argument("overrides", nargs="*", metavar="SECTION.KEY=VALUE",
+                   help="config overrides as TOML values, e.g. optim.lr=0.001 train.max_steps=100")
+    p.set_defaults(run=_cmd_train)
+
+    p = sub.add_parser("export", help="export a trained checkpoint to ONNX for planning",
+                       description="Write the model of a training checkpoint as ONNX: input 'obs' float32 "
+                                   "(B,10,32,32), output 'logits' (B,5), dynamic batch; checked against torch.")
+    p.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.safetensors written by lmstar train")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL.onnx", help="the ONNX file to write")
+    p.add_argument("--opset", type=int, default=17, help="ONNX opset, >= 17 (default: 17)")
+    p.add_argument("--no-verify", action="store_true", help="skip the ONNX Runtime vs torch comparison")
+    p.set_defaults(run=_cmd_export)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    _require_torch()
+    from .train import train
+    from .train_config import load_config
+
+    config_path = Path(args.config)
+    cfg = load_config(config_path, args.overrides)
+    out = Path(args.out) if args.out is not None else Path("runs") / config_path.stem
+    result = train(cfg, out, resume=args.resume, progress=not args.no_progress)
+    if int(os.environ.get("RANK", "0")) != 0:
+        return 0
+    if result.finished:
+        last = result.history[-1] if result.history else {}
+        summary = (f"train acc {last['train_acc']:.4f}, held-out acc {last['test_acc']:.4f}, optimal policy "
+                   f"{last['optimal_policy_acc']:.4f}" if last else "nothing left to do")
+        print(f"finished {result.epoch} epochs ({result.step} steps): {summary}; wrote {result.checkpoint}")
+    else:
+        print(f"stopped at step {result.step} (epoch {result.epoch + 1}, train.max_steps); wrote {result.checkpoint}; "
+              f"continue with: lmstar train --config {args.config} --out {out} --resume")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    _require_torch()
+    from .export import export_checkpoint
+
+    diff = export_checkpoint(args.checkpoint, args.output, opset=args.opset, verify=not args.no_verify)
+    check = "" if args.no_verify else f"; ONNX Runtime matches torch within {diff:.1e}"
+    print(f"wrote {args.output} (opset {args.opset}, input obs (B,10,32,32) -> logits (B,5){check})")
+    return 0
