@@ -67,7 +67,9 @@ def register(sub: Any) -> None:
     p.add_argument("--conflict-instance", default=None, metavar="TESTSET/MAP/SCEN/N/EPS",
                    help="the instance of the conflict figure (default: chosen from the data)")
     p.add_argument("--command", default=None, metavar="TEXT",
-                   help="the command that regenerates the results, for the report header")
+                   help="the command that regenerates the results, for the report header (default: "
+                        "the eval and report commands, from the rows)")
+    p.add_argument("--note", default=None, metavar="TEXT", help="a line for the report header")
     p.set_defaults(run=_cmd_report)
 
     p = sub.add_parser("viz", help="animate a result.txt solution as an SVG",
@@ -105,7 +107,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     pairs = [tuple(p) for p in args.pair] if args.pair else None
     path = write_report(Path(args.results), Path(args.out), pairs=pairs, conflict_instance=args.conflict_instance,
-                        command=args.command)
+                        command=args.command, note=args.note)
     print(f"wrote {path}")
     return 0
 

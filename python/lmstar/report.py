@@ -96,17 +96,21 @@ def _plot_success_runtime(rows: Sequence[Dict[str, Any]], test_set: str, out: Pa
 
 
 def _success_markdown(rows: Sequence[Dict[str, Any]], test_set: str) -> List[str]:
-    table = success_runtime([r for r in rows if r["test_set"] == test_set])
-    columns = sorted({(c[1], c[2]) for c in table}, key=lambda c: (c[0], _labels(rows).index(c[1])))
-    ns = sorted({c[3] for c in table})
-    lines = ["| N | " + " | ".join(f"{label} eps {eps:g}" for eps, label in columns) + " |",
-             "|---:|" + "---:|" * len(columns)]
-    for n in ns:
-        cells = []
-        for eps, label in columns:
-            v = table.get((test_set, eps, label, n))
-            cells.append("" if v is None else f"{100.0 * v[0] / v[1]:.0f} % / {v[2]:.2f} s")
-        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    """One table per eps: rows N, columns planners, cells ``success % / mean runtime``."""
+    mine = [r for r in rows if r["test_set"] == test_set]
+    table = success_runtime(mine)
+    labels = _labels(mine)
+    lines: List[str] = []
+    for eps in sorted({c[1] for c in table}):
+        columns = [label for label in labels if any(c[1] == eps and c[2] == label for c in table)]
+        lines += [f"eps {eps:g}:", "", "| N | " + " | ".join(columns) + " |", "|---:|" + "---:|" * len(columns)]
+        for n in sorted({c[3] for c in table if c[1] == eps}):
+            cells = []
+            for label in columns:
+                v = table.get((test_set, eps, label, n))
+                cells.append("" if v is None else f"{100.0 * v[0] / v[1]:.0f} % / {v[2]:.2f} s")
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        lines.append("")
     return lines
 
 
@@ -219,17 +223,18 @@ def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Pa
     return name, note
 
 
-def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: Optional[str]) -> List[str]:
+def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: Optional[str],
+            note: Optional[str]) -> List[str]:
     first = rows[0]
     configs = sorted({str(r.get("config")) for r in rows})
     machine = first.get("machine") or {}
-    workers = sorted({r.get("workers") for r in rows if r.get("workers") is not None})
+    workers = sorted({int(r["workers"]) for r in rows if r.get("workers") is not None})
     if command is None:
         command = (f"lmstar eval --config {first.get('config_file')} --out {results.parent} --workers "
                    f"{workers[0] if workers else 1} && lmstar report {results} -o {out}")
     times = sorted(str(r["finished_at"]) for r in rows if r.get("finished_at"))
     busy = sum(float(r.get("wall_s") or 0.0) for r in rows)
-    limits = sorted({r.get("time_limit") for r in rows if r.get("time_limit") is not None})
+    limits = sorted({float(r["time_limit"]) for r in rows if r.get("time_limit") is not None})
     statuses = Counter(r["status"] for r in rows)
     lines = [f"# Evaluation report: {', '.join(configs)}", "",
              f"Regenerate with `{command}`", "",
@@ -241,15 +246,19 @@ def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: O
              f"{', '.join(map(str, workers))} worker(s) of a {machine.get('cpu_count')}-core machine",
              f"- worker time {busy:.0f} s" + (f"; rows finished {times[0]} .. {times[-1]}" if times else ""),
              "- statuses: " + ", ".join(f"{s} {n}" for s, n in sorted(statuses.items()))]
+    if note:
+        lines.append(f"- note: {note}")
     return lines
 
 
 def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str, str]]] = None,
-                 conflict_instance: Optional[str] = None, command: Optional[str] = None) -> Path:
+                 conflict_instance: Optional[str] = None, command: Optional[str] = None,
+                 note: Optional[str] = None) -> Path:
     """Writes ``out/report.md`` and its PNGs from a results file; returns the report's path.
 
     Raises :class:`lmstar.InvalidInputError` for a malformed row (naming the file and line),
-    an empty file, or a pair or instance that is not in the data.
+    an empty file, or a pair or instance that is not in the data. ``command`` (the command
+    that regenerates the results) and ``note`` go into the header.
     """
     rows = latest(read_rows(results))
     if not rows:
@@ -263,11 +272,11 @@ def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str
                 raise InvalidInputError(f"--pair {a} {b}: no planner {label!r} in {results} (planners: "
                                         f"{', '.join(labels)})")
     out.mkdir(parents=True, exist_ok=True)
-    md = _header(rows, results, out, command) + ["", "## Definitions", "", DEFINITIONS, ""]
+    md = _header(rows, results, out, command, note) + ["", "## Definitions", "", DEFINITIONS, ""]
     md += ["## Success rate and mean runtime against N", ""]
     for ts in sorted({r["test_set"] for r in rows}):
         md += [f"### {ts}", "", f"![{ts}]({_plot_success_runtime(rows, ts, out)})", "",
-               "Success rate / mean runtime:", ""] + _success_markdown(rows, ts) + [""]
+               "Success rate / mean runtime:", ""] + _success_markdown(rows, ts)
     t12, t3 = _pair_tables(rows, pairs)
     md += ["## Tables I/II: percentage decrease of B against A", "",
            "Over the instances both planners solved; positive: B needs less.", ""]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import colorsys
 from pathlib import Path
-from typing import List, Sequence, Tuple, Union
+from typing import Any, List, Sequence, Tuple, Union
 from xml.sax.saxutils import escape
 
 import numpy as np
@@ -128,12 +128,12 @@ def write_gif(path: Union[str, Path], grid: npt.NDArray[np.bool_], goals: Sequen
     ax.set_xticks([])
     ax.set_yticks([])
 
-    def frame(t: int) -> Tuple[object, ...]:
+    def frame(t: int) -> Any:
         dots.set_offsets([(p[t][1], p[t][0]) for p in padded])
         label.set_text(f"t = {t} / {steps - 1}")
         return dots, label
 
     anim = FuncAnimation(fig, frame, frames=steps, blit=False)
-    anim.save(str(path), writer=PillowWriter(fps=max(1.0, 1.0 / step_time)))
+    anim.save(str(path), writer=PillowWriter(fps=max(1, round(1.0 / step_time))))
     plt.close(fig)
     return steps

@@ -84,11 +84,11 @@ def test_the_report_holds_the_tables_and_figures(results, tmp_path):
 
 def test_report_options(results, tmp_path, cli):
     run = cli("report", results, "-o", tmp_path / "r", "--pair", "lmstar", "mstar", "--conflict-instance",
-              "ts/random-32-32-20/s1/2/1", "--command", "make it")
+              "ts/random-32-32-20/s1/2/1", "--command", "make it", "--note", "a test")
     assert run.code == 0, run.err
     md = (tmp_path / "r" / "report.md").read_text()
     assert "#### mstar against lmstar" in md and "#### lmstar against mstar" not in md
-    assert "`s1`, N = 2" in md and "Regenerate with `make it`" in md
+    assert "`s1`, N = 2" in md and "Regenerate with `make it`" in md and "- note: a test" in md
     line = cli("report", results, "-o", tmp_path / "r", "--pair", "mstar", "odrmstar").error_line()
     assert "no planner 'odrmstar'" in line
 

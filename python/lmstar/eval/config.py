@@ -22,6 +22,7 @@ file. Folder paths are taken relative to the working directory.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -29,10 +30,13 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 from .._lmstar import InvalidInputError
 from ..planner import PLANNERS
 
-try:  # Python >= 3.11
+if sys.version_info >= (3, 11):
     import tomllib as _toml
-except ModuleNotFoundError:  # pragma: no cover - Python 3.9/3.10
-    import tomli as _toml  # type: ignore[no-redef]
+else:  # pragma: no cover - Python 3.9/3.10
+    try:
+        import tomli as _toml
+    except ImportError:
+        _toml = None  # type: ignore[assignment]
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
@@ -251,6 +255,8 @@ def parse_config(data: Dict[str, Any], path: str) -> EvalConfig:
 def load_config(path: Union[str, Path]) -> EvalConfig:
     """Reads and validates an evaluation config file (TOML)."""
     p = Path(path)
+    if _toml is None:  # pragma: no cover - Python < 3.11 without tomli
+        raise InvalidInputError(f"{p}: reading TOML configs on Python < 3.11 needs tomli: pip install tomli")
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as e:

@@ -160,7 +160,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     chains = _chains(instances, config.stop_after_failure)
     work_dir = out_dir / ".workers"
     work_dir.mkdir(exist_ok=True)
-    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    ctx: Any = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     if ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(["lmstar", "lmstar.eval.worker"])
     total = sum(1 for i in instances if i.key() not in done)
