@@ -6,7 +6,7 @@ boundary.
 """
 
 import os
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,10 +15,14 @@ __all__ = [
     "InvalidInputError",
     "LmstarError",
     "LmstarIOError",
+    "ObservationBuilder",
     "PolicyError",
+    "SampleBuilder",
     "__version__",
+    "dataset_instance",
     "derive_seed",
     "load_instance",
+    "observations",
     "parse_map",
     "parse_scen",
     "random_instance",
@@ -27,6 +31,8 @@ __all__ = [
     "read_result",
     "read_scen",
     "solve",
+    "training_map",
+    "unseen_map",
     "validate",
     "write_map",
     "write_result",
@@ -93,3 +99,43 @@ def write_result(
     comp_time_ms: float = 0.0,
 ) -> None: ...
 def read_result(path: _StrPath) -> Dict[str, Any]: ...
+
+_Obs = npt.NDArray[np.float32]
+
+def observations(
+    grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[Sequence[int]] = None
+) -> _Obs:
+    """``(len(agents), 10, 32, 32)`` float32 observations (SPEC section 4)."""
+
+@final
+class ObservationBuilder:
+    """Observation tables of one instance; builds observations of any joint configuration."""
+
+    def __new__(cls, grid: _Grid, goals: _CellsLike) -> "ObservationBuilder": ...
+    @property
+    def num_agents(self) -> int: ...
+    def build(
+        self,
+        positions: _CellsLike,
+        agents: Optional[Sequence[int]] = None,
+        members: Optional[Sequence[int]] = None,
+    ) -> _Obs: ...
+    def optimal_actions(self, positions: _CellsLike) -> npt.NDArray[np.int64]: ...
+
+@final
+class SampleBuilder:
+    """Training samples ``(instance, t, agent)`` rebuilt from solved instances."""
+
+    def __new__(cls, capacity: int = 1024) -> "SampleBuilder": ...
+    def __len__(self) -> int: ...
+    def add(self, grid: _Grid, goals: _CellsLike, paths: npt.NDArray[np.int64]) -> int: ...
+    def fill(
+        self,
+        instance: npt.NDArray[np.int64],
+        t: npt.NDArray[np.int64],
+        agent: npt.NDArray[np.int64],
+    ) -> Tuple[_Obs, npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+
+def training_map(seed: int, index: int) -> Tuple[float, _Grid]: ...
+def unseen_map(seed: int, index: int) -> _Grid: ...
+def dataset_instance(kind: str, seed: int, index: int, grid: _Grid, n: int) -> Tuple[_Pairs, _Pairs]: ...

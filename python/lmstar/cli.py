@@ -31,7 +31,7 @@ _PLANNER_CHOICES = PLANNERS + ("lmstar",)
 _DEMO_MAP = "random-32-32-20.map"
 _DEMO_SCEN = "random-32-32-20-random-1.scen"
 #: Modules under ``lmstar`` that add commands (see the end of :func:`build_parser`).
-_COMMAND_MODULES: Tuple[str, ...] = ("cli_eval", "cli_learn")
+_COMMAND_MODULES: Tuple[str, ...] = ("cli_data", "cli_eval", "cli_learn")
 
 
 class _UsageError(Exception):

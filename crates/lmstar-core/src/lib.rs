@@ -8,7 +8,9 @@
 //! - [`solution`]: the independent solution validator and the costs;
 //! - [`gen`]: the seeded random map / instance generator;
 //! - [`policy`]: the individual-policy abstraction (where LM* plugs its model in);
-//! - [`mstar`]: M*, rM*, ODM* and ODrM*.
+//! - [`mstar`]: M*, rM*, ODM* and ODrM*;
+//! - [`obs`]: the 10 x 32 x 32 observation of the learned policy, built in batches;
+//! - [`samples`]: training samples rebuilt from solved instances.
 //!
 //! Inside the crate cells are `(row, col)` or dense indices `row * width + col`.
 
@@ -19,8 +21,10 @@ pub mod grid;
 pub mod instance;
 pub mod io;
 pub mod mstar;
+pub mod obs;
 pub mod policy;
 pub mod rng;
+pub mod samples;
 pub mod solution;
 
 pub use error::{CoreError, Result};

@@ -9,6 +9,7 @@ mod checks;
 mod convert;
 mod errors;
 mod files;
+mod obs;
 mod policy;
 mod solve;
 
@@ -33,5 +34,11 @@ fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(files::write_scen, m)?)?;
     m.add_function(wrap_pyfunction!(files::write_result, m)?)?;
     m.add_function(wrap_pyfunction!(files::read_result, m)?)?;
+    m.add_function(wrap_pyfunction!(obs::observations, m)?)?;
+    m.add_function(wrap_pyfunction!(obs::training_map, m)?)?;
+    m.add_function(wrap_pyfunction!(obs::unseen_map, m)?)?;
+    m.add_function(wrap_pyfunction!(obs::dataset_instance, m)?)?;
+    m.add_class::<obs::ObservationBuilder>()?;
+    m.add_class::<obs::SampleBuilder>()?;
     Ok(())
 }
