@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import warnings
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Any, Dict, Optional
 
 import numpy as np
 import torch
@@ -55,7 +55,8 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
     try:
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer notes
-            torch.onnx.export(model, (example,), buffer, input_names=["obs"], output_names=["logits"],
+            target: Any = buffer  # the exporter accepts a binary file object
+            torch.onnx.export(model, (example,), target, input_names=["obs"], output_names=["logits"],
                               dynamic_axes={"obs": {0: "batch"}, "logits": {0: "batch"}},
                               opset_version=opset, do_constant_folding=True, dynamo=False)
     finally:
@@ -76,7 +77,7 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
 
 
 def _verify(model: LmstarNet, data: bytes, tolerance: float = 1e-4) -> float:
-    import onnxruntime as ort
+    import onnxruntime as ort  # type: ignore[import-untyped]
 
     session = ort.InferenceSession(data, providers=["CPUExecutionProvider"])
     c = model.config

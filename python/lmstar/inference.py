@@ -36,7 +36,7 @@ class OnnxModel:
 
     def __init__(self, path: "str | Path", threads: Optional[int] = None,
                  providers: Optional[Sequence[str]] = None) -> None:
-        import onnxruntime as ort
+        import onnxruntime as ort  # type: ignore[import-untyped]
 
         self.path = Path(path)
         if not self.path.is_file():
@@ -83,12 +83,13 @@ class OnnxModel:
         if obs.ndim != 4 or obs.shape[1:] != OBS_SHAPE or obs.shape[0] < 1:
             raise InvalidInputError(f"obs must have shape (B, {', '.join(map(str, OBS_SHAPE))}) with B >= 1, "
                                     f"got {tuple(obs.shape)}")
-        out: np.ndarray = self._session.run(["logits"], {"obs": np.ascontiguousarray(obs)})[0]
-        return out
+        out = self._session.run(["logits"], {"obs": np.ascontiguousarray(obs)})[0]
+        return np.asarray(out, dtype=np.float32)
 
     def predict_actions(self, obs: np.ndarray) -> np.ndarray:
         """The highest-scoring action (int64, ``(B,)``) per observation."""
-        return self.predict_logits(obs).argmax(axis=1).astype(np.int64)
+        actions: np.ndarray = self.predict_logits(obs).argmax(axis=1).astype(np.int64)
+        return actions
 
     __call__ = predict_logits
 

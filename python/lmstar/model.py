@@ -89,7 +89,7 @@ class ModelConfig:
     @property
     def feature_size(self) -> int:
         """Side length of the last stage's feature map (8 for the 32 x 32 input and 3 stages)."""
-        return self.input_size // 2 ** (len(self.stage_channels) - 1)
+        return int(self.input_size // 2 ** (len(self.stage_channels) - 1))
 
     def to_dict(self) -> Dict[str, Any]:
         """A JSON-ready dict (tuples as lists)."""
@@ -165,7 +165,8 @@ class StaticTokenizer(nn.Module):
         pixels = x.flatten(2).transpose(1, 2)              # (B, HW, C)
         attn = torch.softmax(self.w_a(pixels), dim=1)      # (B, HW, L), softmax over pixels
         values = self.w_v(pixels)                          # (B, HW, C_T)
-        return attn.transpose(1, 2) @ values               # (B, L, C_T)
+        tokens: Tensor = attn.transpose(1, 2) @ values     # (B, L, C_T)
+        return tokens
 
 
 class LmstarNet(nn.Module):
@@ -223,4 +224,4 @@ def create_model(preset: str = "paper", **overrides: Any) -> LmstarNet:
 
 def count_parameters(model: nn.Module) -> int:
     """Number of trainable parameters (BatchNorm running statistics excluded)."""
-    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+    return int(sum(p.numel() for p in model.parameters() if p.requires_grad))

@@ -130,7 +130,7 @@ def _rng_state() -> Tuple[Dict[str, torch.Tensor], Dict[str, Any]]:
     if torch.cuda.is_available():
         for i, s in enumerate(torch.cuda.get_rng_state_all()):
             tensors[f"cuda/{i}"] = s
-    np_state = np.random.get_state()
+    np_state: Any = np.random.get_state()
     py_state = random.getstate()
     extra = {"numpy": [np_state[0], np_state[1].tolist(), *np_state[2:]],
              "python": [py_state[0], list(py_state[1]), py_state[2]]}
@@ -183,7 +183,7 @@ def train(cfg: TrainConfig, out: "str | Path", *, resume: bool = False, progress
 
 def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torch.device,
          group: _Dist) -> TrainResult:
-    from tqdm import tqdm
+    from tqdm import tqdm  # type: ignore[import-untyped]
 
     if cfg.train.threads:
         torch.set_num_threads(cfg.train.threads)
@@ -259,7 +259,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
                 logits = net(obs_d)
             loss = nn.functional.cross_entropy(logits.float(), expert_d)
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            loss.backward()  # type: ignore[no-untyped-call]
             opt.step()
             sched.step()
             state["step"] += 1
@@ -292,7 +292,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
         ev = group.sum(evaluate(net, test_src, batch_size=c.eval_batch_size, rank=group.rank, world=group.world,
                                 workers=c.num_workers, device=device, max_samples=cfg.data.max_test_samples,
                                 majority=majority, autocast=autocast))
-        rec = _epoch_record(epoch + 1, state["step"], sched.get_last_lr()[0], tr, ev, majority)
+        rec = _epoch_record(epoch + 1, state["step"], float(sched.get_last_lr()[0]), tr, ev, majority)
         state["history"].append(rec)
         log.write(rec)
         state.update(epoch=epoch + 1, batch_in_epoch=0)

@@ -48,7 +48,9 @@ class EpochBatches(Sampler[List[int]]):
 
     def __init__(self, n: int, batch_size: int, *, rank: int, world: int, seed: int, epoch: int,
                  skip: int = 0, shuffle: bool = True) -> None:
-        sampler = DistributedSampler(range(n), num_replicas=world, rank=rank, shuffle=shuffle, seed=seed)
+        indices: Any = range(n)  # DistributedSampler only needs len()
+        sampler: DistributedSampler[int] = DistributedSampler(indices, num_replicas=world, rank=rank, shuffle=shuffle,
+                                                              seed=seed)
         sampler.set_epoch(epoch)
         order = list(sampler)
         self.batches = [order[i:i + batch_size] for i in range(0, len(order), batch_size)][skip:]
