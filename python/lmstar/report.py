@@ -20,10 +20,9 @@ import numpy as np
 
 from ._lmstar import InvalidInputError, LmstarError, read_map
 from .data import data_path, shipped_maps
-from .eval.aggregate import (Problem, default_pairs, latest, pair_rows, pair_stats, problem, soc_ratios,
-                             success_runtime)
+from .eval.aggregate import (Problem, default_pairs, latest, pair_rows, pair_stats, planner_labels, problem,
+                             soc_ratios, success_runtime)
 from .eval.results import read_rows
-from .planner import PLANNERS
 
 __all__ = ["write_report"]
 
@@ -55,12 +54,7 @@ def _slug(text: str) -> str:
 
 
 def _labels(rows: Sequence[Dict[str, Any]]) -> List[str]:
-    """The planner labels: optimal policies first, in the order of ``lmstar.PLANNERS``."""
-    specs: Dict[str, Tuple[bool, int, str]] = {}
-    for r in rows:
-        rank = PLANNERS.index(r["planner"]) if r["planner"] in PLANNERS else len(PLANNERS)
-        specs.setdefault(r["label"], (r["policy"] != "optimal", rank, r["label"]))
-    return sorted(specs, key=lambda k: specs[k])
+    return planner_labels(rows)
 
 
 def _plot_success_runtime(rows: Sequence[Dict[str, Any]], test_set: str, out: Path) -> str:
@@ -173,7 +167,7 @@ def _pick_instance(rows: Sequence[Dict[str, Any]]) -> Optional[Problem]:
         score[p] = (solved + 1, n, conflicts + int(r.get("conflicts") or 0))
     if not score:
         return None
-    return max(score, key=lambda p: (score[p], tuple(-ord(ch) for ch in p[1])))
+    return min(score, key=lambda p: (-score[p][0], -score[p][1], -score[p][2], p))
 
 
 def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Path, out: Path) -> Tuple[str, str]:
@@ -181,6 +175,7 @@ def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Pa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
 
     mine = [r for r in rows if problem(r) == chosen and r.get("conflict_cells") is not None]
     if not mine:
@@ -210,11 +205,12 @@ def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Pa
     for ax, r, counts in zip(axes[0], mine, heat):
         ax.imshow(np.where(grid, 1.0, 0.35), cmap="gray", vmin=0, vmax=1, interpolation="nearest")
         shown = np.ma.masked_where(counts == 0, counts)
-        im = ax.imshow(shown, cmap="inferno_r", vmin=0, vmax=vmax, interpolation="nearest")
+        im = ax.imshow(shown, cmap="inferno_r", norm=LogNorm(vmin=1.0, vmax=max(vmax, 2.0)),
+                       interpolation="nearest")
         ax.set_title(f"{r['label']} ({r['status']}): {int(counts.sum())} conflicts", fontsize="small")
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.colorbar(im, ax=list(axes[0]), shrink=0.8, label="conflicts detected in the cell")
+    fig.colorbar(im, ax=list(axes[0]), shrink=0.8, label="conflicts detected in the cell (log scale)")
     ts, m, scen, n, eps = chosen
     fig.suptitle(f"{ts}: {m}, {scen}, N = {n}, eps {eps:g}", fontsize="medium")
     name = "conflicts.png"

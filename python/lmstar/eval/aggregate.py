@@ -19,10 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
+from ..planner import PLANNERS
 from .instances import instance_key
 
 __all__ = ["Cell", "PairStats", "cost_within", "default_pairs", "latest", "pair_rows", "pair_stats",
-           "percent_decrease", "soc_ratios", "success_runtime"]
+           "percent_decrease", "planner_labels", "soc_ratios", "success_runtime"]
 
 #: (test set, eps, label, N)
 Cell = Tuple[str, float, str, int]
@@ -36,6 +37,15 @@ def latest(rows: Iterable[Dict[str, Any]]) -> List[Dict[str, Any]]:
     for row in rows:
         by_key[instance_key(row) + (row["label"],)] = row
     return list(by_key.values())
+
+
+def planner_labels(rows: Iterable[Dict[str, Any]]) -> List[str]:
+    """The planner labels of the rows: optimal policies first, in the order of ``lmstar.PLANNERS``."""
+    specs: Dict[str, Tuple[bool, int, str]] = {}
+    for r in rows:
+        rank = PLANNERS.index(r["planner"]) if r["planner"] in PLANNERS else len(PLANNERS)
+        specs.setdefault(r["label"], (r["policy"] != "optimal", rank, r["label"]))
+    return sorted(specs, key=lambda k: specs[k])
 
 
 def problem(row: Dict[str, Any]) -> Problem:
@@ -115,7 +125,7 @@ def default_pairs(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, str]]:
     specs: Dict[str, Tuple[str, str]] = {}
     for r in rows:
         specs.setdefault(r["label"], (r["planner"], r["policy"]))
-    labels = sorted(specs)
+    labels = planner_labels(rows)
     optimal = {planner: label for label, (planner, policy) in specs.items() if policy == "optimal"}
     pairs: List[Tuple[str, str]] = []
     if "mstar" in specs:
