@@ -35,7 +35,7 @@ from torch import nn
 from ._lmstar import InvalidInputError
 from .checkpoint import read_checkpoint, save_checkpoint
 from .model import LmstarNet, ModelConfig, PRESETS
-from .train_data import EpochBatches, SampleSource, evaluate, make_loader
+from .train_data import EpochBatches, SampleSource, SubsetSource, evaluate, make_loader
 from .train_config import DataConfig, TrainConfig, diff_keys
 from .train_report import MetricsLog, plot_curves
 
@@ -57,6 +57,10 @@ def open_data(data: DataConfig) -> Tuple[SampleSource, SampleSource]:
     if func is None:
         raise InvalidInputError(f"data.source: {module_name!r} has no function {func_name!r}")
     train_src, test_src = func(data.dir, test_fraction=data.test_fraction, seed=data.seed)
+    if data.max_train_samples and data.max_train_samples < len(train_src):
+        train_src = SubsetSource(train_src, data.max_train_samples, data.seed)
+    if data.max_test_samples and data.max_test_samples < len(test_src):
+        test_src = SubsetSource(test_src, data.max_test_samples, data.seed + 1)
     if len(train_src) == 0 or len(test_src) == 0:
         raise InvalidInputError(f"{data.dir}: empty split ({len(train_src)} training, {len(test_src)} held-out samples)")
     return train_src, test_src
@@ -290,8 +294,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
         tr = group.sum(running)
         majority = int(np.argmax(tr[4:9]))
         ev = group.sum(evaluate(net, test_src, batch_size=c.eval_batch_size, rank=group.rank, world=group.world,
-                                workers=c.num_workers, device=device, max_samples=cfg.data.max_test_samples,
-                                majority=majority, autocast=autocast))
+                                workers=c.num_workers, device=device, majority=majority, autocast=autocast))
         rec = _epoch_record(epoch + 1, state["step"], float(sched.get_last_lr()[0]), tr, ev, majority)
         state["history"].append(rec)
         log.write(rec)

@@ -51,12 +51,14 @@ MODEL_KEYS: Dict[str, type] = {
 class DataConfig:
     """``[data]``: where the samples come from. ``source`` is ``module:function`` called as
     ``function(dir, test_fraction=..., seed=...) -> (train, test)``; ``dir`` is relative to the
-    working directory. ``max_test_samples`` caps the held-out evaluation (0 = all)."""
+    working directory. ``max_train_samples`` / ``max_test_samples`` use a random subset of that
+    size, drawn with ``seed`` (0 = all samples)."""
 
     dir: str = "data/expert"
     test_fraction: float = 0.1
     seed: int = 0
     source: str = "lmstar.dataset:open_splits"
+    max_train_samples: int = 0
     max_test_samples: int = 0
 
 
@@ -109,7 +111,7 @@ _SECTIONS = {"data": DataConfig, "optim": OptimConfig, "train": RunConfig}
 _POSITIVE = {"optim.lr", "optim.lr_decay", "optim.lr_decay_every", "optim.batch_size", "optim.epochs",
              "train.eval_batch_size"}
 _NON_NEGATIVE = {"optim.weight_decay", "train.num_workers", "train.log_every", "train.checkpoint_every",
-                 "train.max_steps", "train.threads", "data.max_test_samples", "data.seed", "train.seed"}
+                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed"}
 
 
 def _type_ok(value: Any, expected: type) -> bool:

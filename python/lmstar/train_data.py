@@ -15,7 +15,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler, Sampler
 
-__all__ = ["SampleSource", "SourceBatches", "EpochBatches", "make_loader", "evaluate"]
+__all__ = ["SampleSource", "SubsetSource", "SourceBatches", "EpochBatches", "make_loader", "evaluate"]
 
 
 class SampleSource(Protocol):
@@ -25,6 +25,21 @@ class SampleSource(Protocol):
     def __len__(self) -> int: ...
 
     def batch(self, indices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class SubsetSource:
+    """A random subset of ``size`` samples of ``source`` (drawn with ``seed``, kept in order)."""
+
+    def __init__(self, source: SampleSource, size: int, seed: int) -> None:
+        self.source = source
+        rng = np.random.default_rng([seed, 0x5EB5E7])
+        self.indices = np.sort(rng.choice(len(source), size=min(size, len(source)), replace=False))
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def batch(self, indices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.source.batch(self.indices[np.asarray(indices, dtype=np.int64)])
 
 
 class SourceBatches(Dataset[Tuple[torch.Tensor, torch.Tensor, torch.Tensor]]):
@@ -74,12 +89,10 @@ def make_loader(source: SampleSource, sampler: Sampler[List[int]], workers: int,
 
 @torch.no_grad()
 def evaluate(model: nn.Module, source: SampleSource, *, batch_size: int, rank: int, world: int,
-             workers: int, device: torch.device, max_samples: int = 0, majority: int = 0,
-             autocast: bool = False) -> List[float]:
+             workers: int, device: torch.device, majority: int = 0, autocast: bool = False) -> List[float]:
     """Summed counts over this process's share of ``source``: ``[samples, model correct, loss sum,
     optimal-policy correct, majority-class correct]`` (reduce them across processes)."""
-    n = len(source) if max_samples <= 0 else min(max_samples, len(source))
-    mine = np.arange(n)[rank::world].tolist()
+    mine = np.arange(len(source))[rank::world].tolist()
     batches = [mine[i:i + batch_size] for i in range(0, len(mine), batch_size)]
     model.eval()
     counts = [0.0] * 5

@@ -121,3 +121,9 @@ def test_missing_data_module_is_a_clear_error(tmp_path: Path) -> None:
     cfg = parse_config(tiny_tables(data={"source": "lmstar.no_such_module:open_splits"}))
     with pytest.raises(lmstar.InvalidInputError, match="data.source: cannot import 'lmstar.no_such_module'"):
         train(cfg, tmp_path, progress=False)
+
+
+def test_sample_caps_use_random_subsets(tmp_path: Path) -> None:
+    cfg = parse_config(tiny_tables(optim={"epochs": 1}, data={"max_train_samples": 200, "max_test_samples": 50}))
+    (rec,) = train(cfg, tmp_path, progress=False).history
+    assert rec["train_samples"] == 200 and rec["test_samples"] == 50 and rec["step"] == 7
