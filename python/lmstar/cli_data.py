@@ -31,7 +31,10 @@ def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
     """``(GenerateConfig, extras)`` from a TOML file: keys of ``GenerateConfig`` plus ``out``,
     ``workers`` and ``ray``, at the top level or under ``[generate]``; ``agents = "LO:HI"``
     sets ``agents_min`` and ``agents_max``."""
-    import tomllib
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11
+        import tomli as tomllib  # type: ignore[no-redef]
 
     from .datagen import GenerateConfig
 

@@ -125,10 +125,12 @@ def sample_indices(instances: Sequence[SolvedInstance], seed: int) -> npt.NDArra
 class ExpertSamples:
     """The samples of some solved instances, as a ``SampleSource``."""
 
-    def __init__(self, instances: Sequence[SolvedInstance], seed: int = 0, cache: int = 4096) -> None:
+    def __init__(self, instances: Sequence[SolvedInstance], seed: int = 0, cache: Optional[int] = None) -> None:
         self.instances = list(instances)
         self.seed = seed
-        self.cache = cache
+        # Observation tables of up to `cache` instances stay in memory (about 2 KB per agent
+        # each); by default all of them, up to 8192 instances.
+        self.cache = cache if cache is not None else max(1, min(len(self.instances), 8192))
         self.samples = sample_indices(self.instances, seed)
         self._builder: Any = None
 
@@ -182,7 +184,7 @@ _ACTION_OF_DELTA = np.array([[-1, 1, -1], [3, 0, 4], [-1, 2, -1]], dtype=np.int6
 
 
 def open_splits(data_dir: Path, *, test_fraction: float = 0.1, seed: int = 0,
-                cache: int = 4096) -> Tuple[ExpertSamples, ExpertSamples]:
+                cache: Optional[int] = None) -> Tuple[ExpertSamples, ExpertSamples]:
     """``(train, test)`` sample sources of a data-set folder, split by map."""
     train_maps, test_maps = split_maps(map_indices(Path(data_dir)), test_fraction, seed)
     train = read_solved(Path(data_dir), set(train_maps))

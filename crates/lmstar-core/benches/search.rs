@@ -29,19 +29,25 @@ fn reference_cost(inst: &Instance, o: &SolveOptions) -> u64 {
 }
 
 fn bench_instances(c: &mut Criterion) {
-    let mut cases: Vec<(String, Instance)> = Vec::new();
-    for n in [10, 20] {
-        cases.push((format!("random-32-32-20/N={n}"), common::movingai("random-32-32-20", 1, n)));
-        cases.push((format!("seeded-random-20%/N={n}"), common::seeded_random(1, n)));
-    }
+    // (name, instance, inflations). At N = 10 the eps = 1.0 optimum is known and bounds the
+    // eps = 1.1 cost; at N = 20 and 40 the optimum is out of reach, so only eps = 1.1 runs.
+    let cases: Vec<(String, Instance, Vec<f64>)> = vec![
+        ("random-32-32-20/N=10".into(), common::movingai("random-32-32-20", 1, 10), vec![1.0, 1.1]),
+        ("seeded-random-20%/N=10".into(), common::seeded_random(1, 10), vec![1.0, 1.1]),
+        ("random-32-32-20/N=20".into(), common::movingai("random-32-32-20", 1, 20), vec![1.1]),
+        ("seeded-random-20%/N=20".into(), common::seeded_random(1, 20), vec![1.1]),
+        ("seeded-random-20%/N=40".into(), common::seeded_random(1, 40), vec![1.1]),
+    ];
     let mut group = c.benchmark_group("odrmstar");
     group.sample_size(10).measurement_time(Duration::from_secs(5));
-    for (name, inst) in &cases {
-        let optimal = reference_cost(inst, &opts(PlannerKind::ODRMStar, 1.0));
-        for eps in [1.0, 1.1] {
+    for (name, inst, inflations) in &cases {
+        let optimal = inflations.contains(&1.0).then(|| reference_cost(inst, &opts(PlannerKind::ODRMStar, 1.0)));
+        for &eps in inflations {
             let o = opts(PlannerKind::ODRMStar, eps);
             let cost = reference_cost(inst, &o);
-            assert!(cost >= optimal && cost as f64 <= eps * optimal as f64, "{name}: {cost} vs optimal {optimal}");
+            if let Some(optimal) = optimal {
+                assert!(cost >= optimal && cost as f64 <= eps * optimal as f64, "{name}: {cost} vs optimal {optimal}");
+            }
             group.bench_with_input(BenchmarkId::new(format!("eps={eps}"), name), inst, |b, inst| {
                 b.iter(|| {
                     let out = solve(inst, &o, None).unwrap();
