@@ -9,6 +9,10 @@ agree (max |logit difference| <= 1e-4, asserted on the timed inputs), and report
 latency of each and their ratio. Training throughput is samples/s of full Adam steps at batch 64
 (forward, backward, update) on random observations; with ``--data`` it also times
 ``SampleSource.batch`` (observation building) and training steps on real batches.
+
+Times are process CPU time (``time.process_time``) by default, which on a shared machine
+measures the work rather than the neighbours; ``--clock wall`` reports wall time instead. With
+``--threads 1`` (the default) the two agree on an idle machine.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List
 
+_CLOCK: Callable[[], float] = time.process_time
+
 import numpy as np
 import torch
 
@@ -32,11 +38,11 @@ from lmstar.model import PRESETS, count_parameters, create_model
 def _median_ms(fn: Callable[[], object], min_time: float, min_reps: int = 5) -> float:
     fn()
     times: List[float] = []
-    start = time.perf_counter()
-    while len(times) < min_reps or time.perf_counter() - start < min_time:
-        t = time.perf_counter()
+    start = _CLOCK()
+    while len(times) < min_reps or _CLOCK() - start < min_time:
+        t = _CLOCK()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(_CLOCK() - t)
     return statistics.median(times) * 1000.0
 
 
@@ -86,10 +92,10 @@ def bench_training(preset: str, steps: int, batch: int = 64, real=None) -> float
 
     for i in range(2):
         step(i)
-    start = time.perf_counter()
+    start = _CLOCK()
     for i in range(steps):
         step(i + 2)
-    return steps * batch / (time.perf_counter() - start)
+    return steps * batch / (_CLOCK() - start)
 
 
 def main() -> int:
@@ -100,7 +106,10 @@ def main() -> int:
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per timing (default: 1)")
     ap.add_argument("--train-steps", type=int, default=30, help="timed training steps per preset (default: 30)")
     ap.add_argument("--data", default=None, help="an expert data set folder: also time real batches")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu", help="process CPU time or wall time")
     args = ap.parse_args()
+    global _CLOCK
+    _CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     torch.set_num_threads(args.threads)
     presets = args.presets.split(",")
     batches = [int(b) for b in args.batches.split(",")]
@@ -108,12 +117,13 @@ def main() -> int:
     if args.data:
         from lmstar.dataset import open_splits
         real, _ = open_splits(args.data, test_fraction=0.1, seed=0)
-        idx = np.arange(min(len(real), 64 * 20))
-        t = time.perf_counter()
-        for i in range(0, len(idx), 64):
-            real.batch(idx[i:i + 64])
-        print(f"observation building (SampleSource.batch): {len(idx) / (time.perf_counter() - t):,.0f} samples/s")
-    print(f"torch {torch.__version__}, {args.threads} thread(s); latency = median ms per call\n")
+        idx = np.random.default_rng(0).permutation(len(real))[:64 * 20]
+        for label in ("first pass", "second pass"):
+            t = _CLOCK()
+            for i in range(0, len(idx), 64):
+                real.batch(idx[i:i + 64])
+            print(f"SampleSource.batch, random batches of 64 ({label}): {len(idx) / (_CLOCK() - t):,.0f} samples/s")
+    print(f"torch {torch.__version__}, {args.threads} thread(s), {args.clock} time; latency = median ms per call\n")
     print("| preset | parameters | batch | torch ms | ONNX Runtime ms | torch / ORT | max abs diff |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for preset in presets:
