@@ -13,7 +13,7 @@ from typing import Any, Iterator, List, Protocol, Sequence, Tuple
 import numpy as np
 import torch
 from torch import nn
-from torch.utils.data import DataLoader, Dataset, DistributedSampler, Sampler
+from torch.utils.data import DataLoader, Dataset, Sampler
 
 __all__ = ["SampleSource", "SubsetSource", "SourceBatches", "EpochBatches", "make_loader", "evaluate"]
 
@@ -57,27 +57,46 @@ class SourceBatches(Dataset[Tuple[torch.Tensor, torch.Tensor, torch.Tensor]]):
             torch.from_numpy(np.asarray(expert, dtype=np.int64)), torch.from_numpy(np.asarray(optimal, dtype=np.int64))
 
 
-class EpochBatches(Sampler[List[int]]):
-    """This process's batches of one epoch, shuffled by ``(seed, epoch)`` through
-    :class:`DistributedSampler`; ``skip`` drops the first batches (resuming mid-epoch)."""
+class EpochBatches(Sampler[np.ndarray]):
+    """This process's batches of one epoch (int64 index arrays); ``skip`` drops the first
+    batches (resuming mid-epoch).
+
+    The order is :class:`torch.utils.data.DistributedSampler`'s: a ``torch.randperm`` seeded
+    with ``seed + epoch``, padded with its own head to a multiple of ``world``, then every
+    ``world``-th index from ``rank``; every process gets the same number of batches. It is
+    kept as one numpy array rather than a list of Python ints, so 23 M samples cost 184 MB,
+    not gigabytes.
+    """
 
     def __init__(self, n: int, batch_size: int, *, rank: int, world: int, seed: int, epoch: int,
                  skip: int = 0, shuffle: bool = True) -> None:
-        indices: Any = range(n)  # DistributedSampler only needs len()
-        sampler: DistributedSampler[int] = DistributedSampler(indices, num_replicas=world, rank=rank, shuffle=shuffle,
-                                                              seed=seed)
-        sampler.set_epoch(epoch)
-        order = list(sampler)
-        self.batches = [order[i:i + batch_size] for i in range(0, len(order), batch_size)][skip:]
+        if shuffle:
+            gen = torch.Generator()
+            gen.manual_seed(seed + epoch)
+            order = torch.randperm(n, generator=gen).numpy()
+        else:
+            order = np.arange(n, dtype=np.int64)
+        per_rank = -(-n // world)
+        if per_rank * world > n:
+            order = np.concatenate([order, np.resize(order, per_rank * world - n)])
+        self.order = order[rank::world]
+        self.batch_size = batch_size
+        self.skip = skip
 
     def __len__(self) -> int:
-        return len(self.batches)
+        return max(0, -(-len(self.order) // self.batch_size) - self.skip)
 
-    def __iter__(self) -> Iterator[List[int]]:
-        return iter(self.batches)
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for start in range(self.skip * self.batch_size, len(self.order), self.batch_size):
+            yield self.order[start:start + self.batch_size]
+
+    @property
+    def batches(self) -> List[List[int]]:
+        """The remaining batches as lists (for tests and inspection)."""
+        return [b.tolist() for b in self]
 
 
-def make_loader(source: SampleSource, sampler: Sampler[List[int]], workers: int, seed: int,
+def make_loader(source: SampleSource, sampler: Any, workers: int, seed: int,
             device: torch.device) -> DataLoader[Any]:
     # A private generator: creating the iterator must not consume the global torch RNG, or a
     # resumed run would diverge from an uninterrupted one.
@@ -92,11 +111,11 @@ def evaluate(model: nn.Module, source: SampleSource, *, batch_size: int, rank: i
              workers: int, device: torch.device, majority: int = 0, autocast: bool = False) -> List[float]:
     """Summed counts over this process's share of ``source``: ``[samples, model correct, loss sum,
     optimal-policy correct, majority-class correct]`` (reduce them across processes)."""
-    mine = np.arange(len(source))[rank::world].tolist()
+    mine = np.arange(len(source), dtype=np.int64)[rank::world]
     batches = [mine[i:i + batch_size] for i in range(0, len(mine), batch_size)]
     model.eval()
     counts = [0.0] * 5
-    for obs, expert, optimal in make_loader(source, batches, workers, 0, device):  # type: ignore[arg-type]
+    for obs, expert, optimal in make_loader(source, batches, workers, 0, device):
         obs, expert_d = obs.to(device, non_blocking=True), expert.to(device, non_blocking=True)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=autocast):
             logits = model(obs)

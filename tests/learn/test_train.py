@@ -15,6 +15,7 @@ from lmstar.checkpoint import load_model, read_checkpoint  # noqa: E402
 from lmstar.train import CHECKPOINT_NAME, train  # noqa: E402
 from lmstar.train_config import parse_config  # noqa: E402
 from lmstar.train_data import EpochBatches  # noqa: E402
+from torch.utils.data import DistributedSampler  # noqa: E402
 
 from .conftest import tiny_tables  # noqa: E402
 from .synthetic import SyntheticSource  # noqa: E402
@@ -115,6 +116,14 @@ def test_epoch_batches_shard_and_skip() -> None:
     r1 = EpochBatches(10, 3, rank=1, world=2, seed=1, epoch=0).batches
     assert sorted(i for b in r0 + r1 for i in b) == list(range(10))
     assert [len(b) for b in r0] == [len(b) for b in r1]
+    assert len(EpochBatches(10, 3, rank=0, world=1, seed=1, epoch=0, skip=2)) == 2
+    # Same order as torch's DistributedSampler, also with padding (11 samples over 2 processes).
+    for world in (1, 2, 3):
+        for rank in range(world):
+            sampler = DistributedSampler(range(11), num_replicas=world, rank=rank, shuffle=True, seed=4)  # type: ignore[arg-type]
+            sampler.set_epoch(2)
+            ours = EpochBatches(11, 100, rank=rank, world=world, seed=4, epoch=2).batches
+            assert ours == [list(sampler)]
 
 
 def test_missing_data_module_is_a_clear_error(tmp_path: Path) -> None:
