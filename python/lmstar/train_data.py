@@ -97,7 +97,7 @@ class EpochBatches(Sampler[np.ndarray]):
 
 
 def make_loader(source: SampleSource, sampler: Any, workers: int, seed: int,
-            device: torch.device) -> DataLoader[Any]:
+                device: torch.device) -> DataLoader[Any]:
     # A private generator: creating the iterator must not consume the global torch RNG, or a
     # resumed run would diverge from an uninterrupted one.
     gen = torch.Generator()
