@@ -104,7 +104,7 @@ def _seed(text: str) -> int:
 def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--planner", default="odrmstar", choices=_PLANNER_CHOICES, metavar="NAME",
                    help="mstar, rmstar, odmstar or odrmstar (default: odrmstar); lmstar is LM* "
-                        "(not available in this version)")
+                        "(mstar with --policy model)")
     p.add_argument("-e", "--eps", "--inflation", dest="eps", type=_inflation, default=eps, metavar="EPS",
                    help=f"heuristic inflation eps >= 1; 1 is optimal in sum of loss (default: {eps})")
     p.add_argument("-t", "--time-limit", dest="time_limit", type=_positive_float, default=60.0, metavar="SECONDS",
@@ -112,9 +112,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
                    help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
     p.add_argument("--policy", default="optimal", choices=("optimal", "model"),
-                   help="individual policy: optimal (BFS) or model (LM*, not available in this version)")
+                   help="individual policy: optimal (BFS, default) or model (LM*: the learned model)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
-                   help="model file for --policy model (LM*, not available in this version)")
+                   help="an exported model for --policy model (default: the model shipped with lmstar)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -165,11 +165,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also check that the starts and goals are the scenario's first N")
     p.set_defaults(run=_cmd_validate)
 
-    p = sub.add_parser("demo", help=f"solve the shipped {_DEMO_MAP[:-4]} benchmark and print the result",
-                       description=f"Solve the first N agents of the shipped {_DEMO_SCEN} on {_DEMO_MAP}.")
+    p = sub.add_parser("demo", help=f"solve the shipped {_DEMO_MAP[:-4]} benchmark with ODrM* and LM*",
+                       description=f"Solve the first N agents of the shipped {_DEMO_SCEN} on {_DEMO_MAP} "
+                                   "with ODrM* and with LM* (the shipped model), and print them side by side.")
     p.add_argument("-N", "--agents", type=_positive_int, default=20, metavar="N", help="number of agents (default: 20)")
-    # The demo runs the expert setting of the data pipeline (ODrM*, eps = 1.1): seconds, not minutes.
-    _add_search_options(p, eps=1.1)
+    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=_inflation, default=1.1, metavar="EPS",
+                   help="heuristic inflation eps >= 1 (default: 1.1)")
+    p.add_argument("-t", "--time-limit", dest="time_limit", type=_positive_float, default=60.0, metavar="SECONDS",
+                   help="wall-clock limit per planner (default: 60)")
+    p.add_argument("--node-limit", type=_positive_int, default=None, metavar="N", help="limit on generated nodes")
+    p.add_argument("--lm-planner", default="odrmstar", choices=PLANNERS,
+                   help="the M* variant LM* runs in (default: odrmstar)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
     p.set_defaults(run=_cmd_demo)
 
     # Commands that live in their own modules (data pipeline, training, evaluation): each module
@@ -181,19 +188,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_policy(args: argparse.Namespace) -> None:
-    if args.planner == "lmstar" or args.policy == "model" or args.model is not None:
-        raise _UsageError(
-            "LM* (--planner lmstar, --policy model, --model) is not available in this version of lmstar; "
-            "use --policy optimal"
-        )
+    if args.model is not None and args.policy != "model" and args.planner != "lmstar":
+        raise _UsageError("--model is used with --policy model or --planner lmstar")
 
 
 def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
     _check_policy(args)
     grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    policy = "model" if args.planner == "lmstar" else args.policy
     result = solve(grid, starts, goals, planner=args.planner, inflation=args.eps,
-                   time_limit=args.time_limit, node_limit=args.node_limit)
+                   time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, model=args.model)
     return result, grid, starts, goals
+
+
+def _planner_label(result: SolveResult) -> str:
+    names = {"mstar": "M*", "rmstar": "rM*", "odmstar": "ODM*", "odrmstar": "ODrM*"}
+    name = names.get(result.planner, result.planner)
+    if result.policy == "model":
+        return "LM*" if result.planner == "mstar" else f"LM* ({name})"
+    return name
 
 
 def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> None:
@@ -203,7 +216,7 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
     rows = [
         ("map", os.path.basename(map_path)),
         ("scenario", f"{os.path.basename(scen_path)} (first {n} agents)"),
-        ("planner", f"{result.planner} (eps {result.inflation:g})"),
+        ("planner", f"{_planner_label(result)} (eps {result.inflation:g})"),
         ("status", result.status),
         ("sum of costs", fmt(result.soc)),
         ("sum of loss", fmt(result.sum_of_loss)),
@@ -215,6 +228,8 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         ("max collision set", str(result.max_collision_set)),
         ("conflicts", str(result.conflicts)),
     ]
+    if result.policy == "model":
+        rows.append(("model time", f"{result.model_time_s:.3f} s ({result.predictions} predictions)"))
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
@@ -241,12 +256,38 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     map_path, scen_path = str(data_path(_DEMO_MAP)), str(data_path(_DEMO_SCEN))
-    print(f"lmstar demo: {args.agents} agents on the MovingAI map {_DEMO_MAP[:-4]} (32x32, 20% blocked)")
-    result, _, _, _ = _run_solve(args, map_path, scen_path)
-    _print_table(result, map_path, scen_path, args.agents)
-    if result.solved:
-        print(f"  paths of {len(result.paths)} agents, {result.makespan} steps; e.g. agent 0: "
-              f"{_path_text(result.paths[0], 6)}")
+    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    print(f"lmstar demo: the first {args.agents} agents of {_DEMO_SCEN} on the MovingAI map "
+          f"{_DEMO_MAP[:-4]} (32x32, 20% blocked), eps {args.eps:g}, limit {args.time_limit:g} s")
+    runs = [("ODrM*", dict(planner="odrmstar", policy="optimal")),
+            (f"LM* ({args.lm_planner})", dict(planner=args.lm_planner, policy="model", model=args.model))]
+    results = [solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
+                     node_limit=args.node_limit, **kw) for _, kw in runs]  # type: ignore[arg-type]
+
+    def fmt(v: Any) -> str:
+        return "-" if v is None else str(v)
+
+    rows = [("status", [r.status for r in results]),
+            ("sum of costs", [fmt(r.soc) for r in results]),
+            ("sum of loss", [fmt(r.sum_of_loss) for r in results]),
+            ("makespan", [fmt(r.makespan) for r in results]),
+            ("soc lower bound", [str(r.soc_lb) for r in results]),
+            ("runtime (s)", [f"{r.runtime_s:.3f}" for r in results]),
+            ("model time (s)", [f"{r.model_time_s:.3f}" if r.policy == "model" else "-" for r in results]),
+            ("expanded", [str(r.expanded) for r in results]),
+            ("generated", [str(r.generated) for r in results]),
+            ("max collision set", [str(r.max_collision_set) for r in results]),
+            ("conflicts", [str(r.conflicts) for r in results])]
+    width = max(len(k) for k, _ in rows)
+    cols = [max(len(name), *(len(v[i]) for _, v in rows)) for i, (name, _) in enumerate(runs)]
+    print(f"  {'':<{width}}  " + "  ".join(f"{name:>{w}}" for (name, _), w in zip(runs, cols)))
+    for key, values in rows:
+        print(f"  {key:<{width}}  " + "  ".join(f"{v:>{w}}" for v, w in zip(values, cols)))
+    for (name, _), r in zip(runs, results):
+        if r.solved and not _lmstar.validate(grid, starts, goals, r.paths)["valid"]:
+            raise _UsageError(f"internal error: the {name} solution failed validation (please report this)")
+    print("  both solutions checked by the independent validator" if all(r.solved for r in results)
+          else "  (an unsolved run: try a larger -e, fewer agents (-N) or a larger -t)")
     return 0
 
 

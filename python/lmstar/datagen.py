@@ -36,8 +36,9 @@ _FAILED = ("timeout", "node_limit", "infeasible", "no_instance")
 
 @dataclass(frozen=True)
 class GenerateConfig:
-    """What to generate. Everything but ``workers`` and ``ray`` is part of the data set's
-    identity: a rerun in the same folder must use the same values."""
+    """What to generate. These values are the data set's identity: a rerun in the same folder
+    must use the same ones, except that ``maps`` may grow when every existing shard is full
+    (the old ``maps`` is a multiple of ``maps_per_shard``)."""
 
     maps: int = 10
     agents_min: int = 2
@@ -189,6 +190,11 @@ def _existing(out: Path, cfg: GenerateConfig) -> Dict[str, Any]:
         old = manifest["config"]
         new = asdict(cfg)
         diff = [k for k in new if old.get(k) != new[k]]
+        # Growing a data set keeps its shards when they are all full: shard k always holds maps
+        # [k * maps_per_shard, (k + 1) * maps_per_shard).
+        if diff == ["maps"] and isinstance(old.get("maps"), int) and new["maps"] > old["maps"] \
+                and old["maps"] % cfg.maps_per_shard == 0:
+            diff = []
         if diff:
             k = diff[0]
             raise InvalidInputError(

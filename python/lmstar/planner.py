@@ -18,7 +18,8 @@ from ._lmstar import InvalidInputError
 
 __all__ = ["PLANNERS", "SolveResult", "solve", "PolicyCallable"]
 
-#: The planners of this version (``planner="lmstar"`` is LM*, which is not available yet).
+#: The planners; each runs with the optimal individual policy or, as LM*, with the learned
+#: model (``policy="model"``). ``planner="lmstar"`` is shorthand for ``mstar`` with the model.
 PLANNERS: Tuple[str, ...] = ("mstar", "rmstar", "odmstar", "odrmstar")
 
 #: A callable individual policy: ``policy(agents, positions, need) -> actions``.
@@ -29,11 +30,6 @@ PolicyCallable = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDA
 
 Cell = Tuple[int, int]
 CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
-
-_LM_STAR_UNAVAILABLE = (
-    "LM* (planner='lmstar' or policy='model') is not available in this version of lmstar: "
-    "the learned model is not shipped yet; use policy='optimal' or a callable policy"
-)
 
 
 @dataclass(frozen=True)
@@ -46,7 +42,10 @@ class SolveResult:
     costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
     are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always
     known. ``conflict_cells`` lists ``(row, col, count)`` of the cells where conflicts were
-    detected.
+    detected. ``policy`` is ``"optimal"``, ``"model"`` (LM*) or ``"callable"``;
+    ``policy_time_s`` is the time the search spent in the policy (for LM*: building
+    observations and running the model), ``model_time_s`` the part inside the model, and
+    ``predictions`` the number of observations the model scored.
     """
 
     status: str
@@ -66,6 +65,9 @@ class SolveResult:
     memory_bytes: int
     planner: str
     inflation: float
+    policy: str = "optimal"
+    model_time_s: float = 0.0
+    predictions: int = 0
 
     @property
     def solved(self) -> bool:
@@ -90,6 +92,7 @@ def solve(
     time_limit: Optional[float] = 60.0,
     node_limit: Optional[int] = None,
     policy: Union[str, PolicyCallable] = "optimal",
+    model: Any = None,
 ) -> SolveResult:
     """Solves a MAPF instance with an M*-family planner.
 
@@ -102,25 +105,40 @@ def solve(
             bounds the cost by ``eps`` times the optimum.
         time_limit: wall-clock limit in seconds (``None``: none). Running out is a status.
         node_limit: limit on generated nodes (``None``: none). Running out is a status.
-        policy: ``"optimal"`` (the individual optimal policies) or a callable
+        policy: ``"optimal"`` (the individual optimal policies), ``"model"`` (LM*: the
+            learned model, see :mod:`lmstar.learned`; maps up to 32 x 32) or a callable
             ``policy(agents, positions, need)`` (see :data:`PolicyCallable`). An exception
             raised by the callable is re-raised unchanged; an unusable return value raises
-            :class:`lmstar.PolicyError`. ``"model"`` (LM*) is not available in this version.
+            :class:`lmstar.PolicyError`.
+        model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an
+            :class:`lmstar.inference.OnnxModel`; ``None`` is the model shipped in the package.
 
     Raises:
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
         PolicyError: the callable policy returned the wrong shape, dtype or values.
     """
     if planner == "lmstar":
-        raise InvalidInputError(_LM_STAR_UNAVAILABLE)
+        if policy not in ("optimal", "model"):
+            raise InvalidInputError("planner='lmstar' is M* with the learned model; it takes no other policy")
+        planner, policy = "mstar", "model"
+    learned = None
     if isinstance(policy, str):
-        if policy == "model":
-            raise InvalidInputError(_LM_STAR_UNAVAILABLE)
-        if policy != "optimal":
+        if policy not in ("optimal", "model"):
             raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {policy!r}")
+        if policy == "optimal" and model is not None:
+            raise InvalidInputError("model= is only used with policy='model' (LM*)")
         callable_policy: Optional[PolicyCallable] = None
+        if policy == "model":
+            from .learned import ModelPolicy
+
+            if planner not in PLANNERS:
+                raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
+            learned = ModelPolicy(np.asarray(grid), goals, model)
+            callable_policy = learned
+        kind = policy
     elif callable(policy):
         callable_policy = policy
+        kind = "callable"
     else:
         raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {type(policy).__name__}")
     raw = _lmstar.solve(
@@ -133,4 +151,7 @@ def solve(
         node_limit=node_limit,
         policy=callable_policy,
     )
-    return SolveResult(**raw)
+    extra: Dict[str, Any] = {"policy": kind}
+    if learned is not None:
+        extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
+    return SolveResult(**raw, **extra)

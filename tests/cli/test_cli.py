@@ -33,7 +33,8 @@ def test_solve_prints_a_table(lmstar_cli, planner):
     run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, "--planner", planner, "-e", "1.5",
                      "-t", "10", "--node-limit", "1000000")
     assert run.code == 0, run.err
-    assert "status" in run.out and "solved" in run.out and f"{planner} (eps 1.5)" in run.out
+    label = {"mstar": "M*", "odmstar": "ODM*"}[planner]
+    assert "status" in run.out and "solved" in run.out and f"{label} (eps 1.5)" in run.out
     assert run.err == ""
 
 

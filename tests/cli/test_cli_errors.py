@@ -75,9 +75,9 @@ def test_bad_inflation(lmstar_cli, eps):
     (["-t", "-3"], "-t"),
     (["--node-limit", "0"], "--node-limit"),
     (["--planner", "astar"], "--planner"),
-    (["--policy", "model"], "not available"),
-    (["--planner", "lmstar"], "not available"),
-    (["--model", "m.onnx"], "not available"),
+    (["--model", "m.onnx"], "--model"),
+    (["--policy", "model", "--model", "missing.onnx"], "missing.onnx"),
+    (["--planner", "lmstar", "--model", "missing.onnx"], "no such model file"),
 ])
 def test_bad_search_options(lmstar_cli, args, words):
     lmstar_cli(*solve_args(RANDOM_MAP, RANDOM_SCEN, 2, *args)).assert_bad_input(words)

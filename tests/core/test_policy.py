@@ -188,10 +188,3 @@ def test_a_non_callable_policy_is_invalid_input(grid):
         lmstar.solve(grid, STARTS, GOALS, policy=42)  # type: ignore[arg-type]
     with pytest.raises(lmstar.InvalidInputError, match="policy"):
         lmstar.solve(grid, STARTS, GOALS, policy="greedy")
-
-
-def test_lm_star_is_not_available_yet(grid):
-    with pytest.raises(lmstar.InvalidInputError, match="not available"):
-        lmstar.solve(grid, STARTS, GOALS, policy="model")
-    with pytest.raises(lmstar.InvalidInputError, match="not available"):
-        lmstar.solve(grid, STARTS, GOALS, planner="lmstar")

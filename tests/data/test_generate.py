@@ -179,3 +179,20 @@ def test_ray_cluster_gives_the_same_data(small_set: Path, tmp_path: Path) -> Non
     finally:
         subprocess.run(["ray", "stop", "--force"], env=env, capture_output=True, timeout=120)
     assert rows_of(tmp_path) == rows_of(small_set)
+
+
+def test_a_data_set_grows_by_whole_shards(small_set: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "copy"
+    shutil.copytree(small_set, copy)
+    before = {p.name: p.read_bytes() for p in list_shards(copy)}
+    bigger = GenerateConfig(**{**SMALL.__dict__, "maps": 6})
+    generate(bigger, copy, workers=1, progress=False)
+    assert all((copy / name).read_bytes() == data for name, data in before.items())
+    fresh = tmp_path / "fresh"
+    generate(bigger, fresh, workers=1, progress=False)
+    assert rows_of(copy) == rows_of(fresh)
+    # A partial last shard cannot grow (its maps would change shard).
+    odd = GenerateConfig(**{**SMALL.__dict__, "maps": 3})
+    generate(odd, tmp_path / "odd", workers=1, progress=False)
+    with pytest.raises(lmstar.InvalidInputError, match="maps = 3"):
+        generate(GenerateConfig(**{**SMALL.__dict__, "maps": 5}), tmp_path / "odd", workers=1, progress=False)

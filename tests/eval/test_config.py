@@ -82,10 +82,11 @@ def test_bad_config_on_the_command_line(cli, write_toml):
 
 def test_lm_star_rows_fail_up_front_with_one_clear_error(cli, write_toml, tmp_path):
     path = write_toml('test_sets = [{ source = "movingai", maps = ["room-32-32-4"], scenarios = 1 }]\n'
-                      'planners = ["mstar", "lmstar"]\neps = [1.0]\nagents = [5]\n')
+                      'planners = ["mstar", { planner = "mstar", policy = "model", model = "missing.onnx" }]\n'
+                      'eps = [1.0]\nagents = [5]\n')
     run = cli("eval", "--config", path, "--out", tmp_path / "out")
     line = run.error_line()
-    assert "planners[1] (lmstar) cannot run" in line and "not available" in line
+    assert "planners[1]" in line and "cannot run" in line and "missing.onnx" in line
     assert not (tmp_path / "out" / "results.jsonl").exists()
 
 

@@ -1,0 +1,104 @@
+"""LM*'s individual policy: the learned model, run through ONNX Runtime (SPEC section 8).
+
+The search asks the policy for the next move of the agents that need one (those outside the
+collision set) in one batch per expanded joint configuration. :class:`ModelPolicy` builds their
+observations of that configuration in Rust (in recursive variants the configuration is the
+sub-planner's: its agents are the only "other agents"), runs the model on the batch, and
+returns the logits as scores; the search takes the highest-scoring legal action, so a predicted
+move into a blocked cell or off the map becomes the best legal one. The heuristic stays
+``sum_i dist_i``, and the search's completeness fallback (the optimal policy where the model's
+moves lead nowhere new) keeps LM* complete. Predictions are cached per (configuration, agent),
+so a re-expanded configuration or a smaller set of agents asking again costs no inference.
+
+No torch is imported here. Coordinates are ``(row, col)``.
+"""
+
+from __future__ import annotations
+
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from ._lmstar import InvalidInputError, ObservationBuilder
+from .inference import OnnxModel
+
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL"]
+
+#: The model shipped inside the package (see docs/model-card.md).
+DEFAULT_MODEL = "lmstar-cpu-small.onnx"
+
+ModelLike = Union[None, str, Path, OnnxModel]
+_MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
+
+
+def default_model_path() -> Path:
+    """The path of the shipped model file."""
+    return Path(str(resources.files("lmstar") / "models" / DEFAULT_MODEL))
+
+
+def load_model(model: ModelLike = None, threads: Optional[int] = 1) -> OnnxModel:
+    """An :class:`OnnxModel` for ``model`` (a path, an OnnxModel, or None for the shipped
+    model). Sessions are kept per process, so repeated solves do not reload the file."""
+    if isinstance(model, OnnxModel):
+        return model
+    path = default_model_path() if model is None else Path(model)
+    if model is None and not path.is_file():
+        raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
+                                "pass model='path/to/model.onnx'")
+    key = (str(path.resolve()) if path.exists() else str(path), threads)
+    if key not in _MODELS:
+        _MODELS[key] = OnnxModel(path, threads=threads)
+    return _MODELS[key]
+
+
+class ModelPolicy:
+    """The learned individual policy of one instance, as an ``lmstar.solve`` policy callable.
+
+    Attributes after a search: ``calls`` (policy queries), ``predicted`` (observations run
+    through the model), ``cached`` (answers served from the cache), ``model_s`` (time in ONNX
+    Runtime) and ``observe_s`` (time building observations).
+    """
+
+    def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: ModelLike = None,
+                 threads: Optional[int] = 1, cache_limit: int = 1_000_000) -> None:
+        self.model = load_model(model, threads)
+        try:
+            self.builder = ObservationBuilder(grid, goals)
+        except InvalidInputError as e:
+            raise InvalidInputError(f"LM* (policy='model'): {e}") from None
+        self.cache_limit = cache_limit
+        self._cache: Dict[bytes, Dict[int, npt.NDArray[np.float32]]] = {}
+        self.calls = self.predicted = self.cached = 0
+        self.model_s = self.observe_s = 0.0
+
+    def __call__(self, agents: npt.NDArray[np.int64], positions: npt.NDArray[np.int64],
+                 need: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+        self.calls += 1
+        key = agents.tobytes() + positions.tobytes()
+        known = self._cache.get(key)
+        if known is None:
+            if len(self._cache) >= self.cache_limit:
+                self._cache.clear()
+            known = self._cache[key] = {}
+        missing = [int(j) for j in need if int(j) not in known]
+        if missing:
+            t0 = time.perf_counter()
+            obs = self.builder.build(positions, agents=missing, members=agents)
+            t1 = time.perf_counter()
+            logits = self.model.predict_logits(obs)
+            self.model_s += time.perf_counter() - t1
+            self.observe_s += t1 - t0
+            self.predicted += len(missing)
+            for j, row in zip(missing, logits):
+                known[j] = row
+        self.cached += len(need) - len(missing)
+        return np.stack([known[int(j)] for j in need]) if len(need) else np.zeros((0, 5), np.float32)
+
+    def stats(self) -> Dict[str, Any]:
+        """The counters above as a dict."""
+        return {"calls": self.calls, "predicted": self.predicted, "cached": self.cached,
+                "model_s": self.model_s, "observe_s": self.observe_s}
