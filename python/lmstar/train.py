@@ -35,7 +35,7 @@ from torch import nn
 from ._lmstar import InvalidInputError
 from .checkpoint import read_checkpoint, save_checkpoint
 from .model import LmstarNet, ModelConfig, PRESETS
-from .train_data import EpochBatches, SampleSource, SubsetSource, evaluate, make_loader
+from .train_data import EpochBatches, SampleSource, SubsetSource, evaluate, make_loader, shard_batches
 from .train_config import DataConfig, TrainConfig, diff_keys
 from .train_report import MetricsLog, plot_curves
 
@@ -249,11 +249,14 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
 
     stopped = False
     net.train()
+    batches = EpochBatches(len(train_src), per_rank, rank=group.rank, world=group.world, seed=seed,
+                           epoch=state["epoch"], skip=state["batch_in_epoch"])
+    loader = make_loader(train_src, batches, c.num_workers, seed, device)
+    test_loader = make_loader(test_src, shard_batches(len(test_src), c.eval_batch_size, rank=group.rank,
+                                                      world=group.world), c.num_workers, seed, device)
     while state["epoch"] < cfg.optim.epochs and not stopped:
         epoch = state["epoch"]
-        batches = EpochBatches(len(train_src), per_rank, rank=group.rank, world=group.world, seed=seed,
-                               epoch=epoch, skip=state["batch_in_epoch"])
-        loader = make_loader(train_src, batches, c.num_workers, seed * 1_000_003 + epoch, device)
+        batches.set_epoch(epoch, state["batch_in_epoch"])
         bar = tqdm(loader, total=len(batches) + state["batch_in_epoch"], initial=state["batch_in_epoch"],
                    desc=f"epoch {epoch + 1}/{cfg.optim.epochs}", unit="batch", disable=not (progress and rank0),
                    dynamic_ncols=True, leave=False)
@@ -293,8 +296,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
             break
         tr = group.sum(running)
         majority = int(np.argmax(tr[4:9]))
-        ev = group.sum(evaluate(net, test_src, batch_size=c.eval_batch_size, rank=group.rank, world=group.world,
-                                workers=c.num_workers, device=device, majority=majority, autocast=autocast))
+        ev = group.sum(evaluate(net, test_loader, device=device, majority=majority, autocast=autocast))
         rec = _epoch_record(epoch + 1, state["step"], float(sched.get_last_lr()[0]), tr, ev, majority)
         state["history"].append(rec)
         log.write(rec)

@@ -15,7 +15,8 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, Sampler
 
-__all__ = ["SampleSource", "SubsetSource", "SourceBatches", "EpochBatches", "make_loader", "evaluate"]
+__all__ = ["SampleSource", "SubsetSource", "SourceBatches", "EpochBatches", "make_loader", "shard_batches",
+           "evaluate"]
 
 
 class SampleSource(Protocol):
@@ -70,17 +71,22 @@ class EpochBatches(Sampler[np.ndarray]):
 
     def __init__(self, n: int, batch_size: int, *, rank: int, world: int, seed: int, epoch: int,
                  skip: int = 0, shuffle: bool = True) -> None:
-        if shuffle:
+        self.n, self.batch_size, self.rank, self.world, self.seed, self.shuffle = n, batch_size, rank, world, seed, shuffle
+        self.set_epoch(epoch, skip)
+
+    def set_epoch(self, epoch: int, skip: int = 0) -> None:
+        """Switches to another epoch (the DataLoader, and its workers, stay)."""
+        n, world = self.n, self.world
+        if self.shuffle:
             gen = torch.Generator()
-            gen.manual_seed(seed + epoch)
+            gen.manual_seed(self.seed + epoch)
             order = torch.randperm(n, generator=gen).numpy()
         else:
             order = np.arange(n, dtype=np.int64)
         per_rank = -(-n // world)
         if per_rank * world > n:
             order = np.concatenate([order, np.resize(order, per_rank * world - n)])
-        self.order = order[rank::world]
-        self.batch_size = batch_size
+        self.order = order[self.rank::world]
         self.skip = skip
 
     def __len__(self) -> int:
@@ -98,24 +104,31 @@ class EpochBatches(Sampler[np.ndarray]):
 
 def make_loader(source: SampleSource, sampler: Any, workers: int, seed: int,
                 device: torch.device) -> DataLoader[Any]:
+    """A DataLoader of whole batches. Workers persist across epochs (so a SampleSource keeps
+    its per-instance caches warm); iterate it again after changing the sampler's epoch."""
     # A private generator: creating the iterator must not consume the global torch RNG, or a
     # resumed run would diverge from an uninterrupted one.
     gen = torch.Generator()
     gen.manual_seed(seed)
     return DataLoader(SourceBatches(source), sampler=sampler, batch_size=None, num_workers=workers,
-                      generator=gen, pin_memory=device.type == "cuda")
+                      generator=gen, pin_memory=device.type == "cuda", persistent_workers=workers > 0)
+
+
+def shard_batches(n: int, batch_size: int, *, rank: int, world: int) -> List[np.ndarray]:
+    """This process's share of ``n`` held-out samples, in order, as batches."""
+    mine = np.arange(n, dtype=np.int64)[rank::world]
+    return [mine[i:i + batch_size] for i in range(0, len(mine), batch_size)]
 
 
 @torch.no_grad()
-def evaluate(model: nn.Module, source: SampleSource, *, batch_size: int, rank: int, world: int,
-             workers: int, device: torch.device, majority: int = 0, autocast: bool = False) -> List[float]:
-    """Summed counts over this process's share of ``source``: ``[samples, model correct, loss sum,
-    optimal-policy correct, majority-class correct]`` (reduce them across processes)."""
-    mine = np.arange(len(source), dtype=np.int64)[rank::world]
-    batches = [mine[i:i + batch_size] for i in range(0, len(mine), batch_size)]
+def evaluate(model: nn.Module, loader: DataLoader[Any], *, device: torch.device, majority: int = 0,
+             autocast: bool = False) -> List[float]:
+    """Summed counts over the batches of ``loader`` (this process's share of the held-out
+    samples, see :func:`shard_batches`): ``[samples, model correct, loss sum, optimal-policy
+    correct, majority-class correct]`` (reduce them across processes)."""
     model.eval()
     counts = [0.0] * 5
-    for obs, expert, optimal in make_loader(source, batches, workers, 0, device):
+    for obs, expert, optimal in loader:
         obs, expert_d = obs.to(device, non_blocking=True), expert.to(device, non_blocking=True)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=autocast):
             logits = model(obs)

@@ -98,13 +98,15 @@ def test_corrupt_checkpoint_names_the_file(tmp_path: Path, damage: str) -> None:
 
 
 def test_dataloader_workers_give_the_same_run(tmp_path: Path) -> None:
-    base = tiny_tables(optim={"epochs": 1}, train={"max_steps": 6})
-    with_workers = tiny_tables(optim={"epochs": 1}, train={"max_steps": 6, "num_workers": 2})
-    train(parse_config(base), tmp_path / "a", progress=False)
-    train(parse_config(with_workers), tmp_path / "b", progress=False)
+    # Two epochs: the (persistent) workers switch epochs and serve the held-out batches too.
+    base = tiny_tables(optim={"epochs": 2})
+    with_workers = tiny_tables(optim={"epochs": 2}, train={"num_workers": 2})
+    ra = train(parse_config(base), tmp_path / "a", progress=False)
+    rb = train(parse_config(with_workers), tmp_path / "b", progress=False)
     a = read_checkpoint(tmp_path / "a" / CHECKPOINT_NAME).model_state
     b = read_checkpoint(tmp_path / "b" / CHECKPOINT_NAME).model_state
     assert all(torch.equal(a[k], b[k]) for k in a)
+    assert ra.history == rb.history
 
 
 def test_epoch_batches_shard_and_skip() -> None:
