@@ -10,6 +10,18 @@ move into a blocked cell or off the map becomes the best legal one. The heuristi
 moves lead nowhere new) keeps LM* complete. Predictions are cached per (configuration, agent),
 so a re-expanded configuration or a smaller set of agents asking again costs no inference.
 
+**The optimal-policy prior.** The scores are the model's log-probabilities plus ``phi_prior``
+for the action of the individual optimal policy ``phi_i``: the model overrides ``phi_i`` only
+where it is ``exp(phi_prior)`` times more confident in another action. ``phi_prior = 0`` is the
+paper's LM* (the model's top action). A model that falls short of ``phi_i``'s accuracy on
+ordinary moves makes the search pay for every needless wait or detour (each one raises ``f``),
+so the default is a prior measured to help (see docs/results.md).
+
+**The fallback slack.** Where the model's moves differ from ``phi_i``, the search keeps the
+node's ``phi_i`` expansion in reserve and makes it once the node's ``f + fallback_slack`` is the
+best open ``f`` (``None``: only when the open list runs dry, which can take very long when the
+model leads the search astray in a large state space). Any value keeps LM* complete.
+
 No torch is imported here. Coordinates are ``(row, col)``.
 """
 
@@ -26,10 +38,15 @@ import numpy.typing as npt
 from ._lmstar import InvalidInputError, ObservationBuilder
 from .inference import OnnxModel
 
-__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL"]
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR"]
 
 #: The model shipped inside the package (see docs/model-card.md).
-DEFAULT_MODEL = "lmstar-cpu-small.onnx"
+DEFAULT_MODEL = "lmstar-cpu-tiny.onnx"
+#: The default optimal-policy prior (log-probability bonus of phi_i's action).
+DEFAULT_PHI_PRIOR = 4.0
+#: The default fallback slack: where the model departs from phi_i, the search also expands the
+#: node with phi_i once its f + slack is the best open f (None: only when the open list is empty).
+DEFAULT_FALLBACK_SLACK: Optional[float] = 1.0
 
 ModelLike = Union[None, str, Path, OnnxModel]
 _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
@@ -64,7 +81,16 @@ class ModelPolicy:
     """
 
     def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: ModelLike = None,
-                 threads: Optional[int] = 1, cache_limit: int = 1_000_000) -> None:
+                 threads: Optional[int] = 1, cache_limit: int = 1_000_000,
+                 phi_prior: float = DEFAULT_PHI_PRIOR,
+                 fallback_slack: Optional[float] = DEFAULT_FALLBACK_SLACK) -> None:
+        if not (isinstance(phi_prior, (int, float)) and np.isfinite(phi_prior) and phi_prior >= 0):
+            raise InvalidInputError(f"phi_prior must be a finite number >= 0, got {phi_prior!r}")
+        self.phi_prior = float(phi_prior)
+        if fallback_slack is not None and not (isinstance(fallback_slack, (int, float)) and fallback_slack >= 0):
+            raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
+        #: Read by the search (see lmstar-core's IndividualPolicy::fallback_slack).
+        self.fallback_slack = None if fallback_slack is None else float(fallback_slack)
         self.model = load_model(model, threads)
         try:
             self.builder = ObservationBuilder(grid, goals)
@@ -90,10 +116,16 @@ class ModelPolicy:
             obs = self.builder.build(positions, agents=missing, members=agents)
             t1 = time.perf_counter()
             logits = self.model.predict_logits(obs)
-            self.model_s += time.perf_counter() - t1
-            self.observe_s += t1 - t0
+            t2 = time.perf_counter()
+            scores = logits - logits.max(axis=1, keepdims=True)
+            scores -= np.log(np.exp(scores).sum(axis=1, keepdims=True))  # log-probabilities
+            if self.phi_prior:
+                phi = self.builder.optimal_actions(positions[missing], members=agents[missing])
+                scores[np.arange(len(missing)), phi] += self.phi_prior
+            self.model_s += t2 - t1
+            self.observe_s += t1 - t0 + time.perf_counter() - t2
             self.predicted += len(missing)
-            for j, row in zip(missing, logits):
+            for j, row in zip(missing, scores):
                 known[j] = row
         self.cached += len(need) - len(missing)
         return np.stack([known[int(j)] for j in need]) if len(need) else np.zeros((0, 5), np.float32)

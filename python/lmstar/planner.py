@@ -93,6 +93,7 @@ def solve(
     node_limit: Optional[int] = None,
     policy: Union[str, PolicyCallable] = "optimal",
     model: Any = None,
+    phi_prior: Optional[float] = None,
 ) -> SolveResult:
     """Solves a MAPF instance with an M*-family planner.
 
@@ -112,6 +113,9 @@ def solve(
             :class:`lmstar.PolicyError`.
         model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an
             :class:`lmstar.inference.OnnxModel`; ``None`` is the model shipped in the package.
+        phi_prior: for ``policy="model"``: the log-probability bonus of the optimal policy's
+            action (``0``: the model's top action, the paper's LM*; ``None``: the default of
+            :mod:`lmstar.learned`).
 
     Raises:
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
@@ -125,15 +129,16 @@ def solve(
     if isinstance(policy, str):
         if policy not in ("optimal", "model"):
             raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {policy!r}")
-        if policy == "optimal" and model is not None:
-            raise InvalidInputError("model= is only used with policy='model' (LM*)")
+        if policy == "optimal" and (model is not None or phi_prior is not None):
+            raise InvalidInputError("model= and phi_prior= are only used with policy='model' (LM*)")
         callable_policy: Optional[PolicyCallable] = None
         if policy == "model":
             from .learned import ModelPolicy
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
-            learned = ModelPolicy(np.asarray(grid), goals, model)
+            learned = ModelPolicy(np.asarray(grid), goals, model,
+                                  **({} if phi_prior is None else {"phi_prior": phi_prior}))
             callable_policy = learned
         kind = policy
     elif callable(policy):

@@ -21,6 +21,15 @@ pub trait IndividualPolicy {
     fn timed(&self) -> bool {
         true
     }
+
+    /// How far the search follows this policy before it also tries `phi_i`. Where the policy's
+    /// moves differ from `phi_i`, the node's `phi_i` expansion is deferred with the key
+    /// `f + slack`: `0` explores `phi_i` alongside the policy (the search then covers M*'s
+    /// nodes as they become best), infinity only once the open list is empty. Any value keeps
+    /// the search complete. Default: infinity.
+    fn fallback_slack(&self) -> f64 {
+        f64::INFINITY
+    }
 }
 
 /// The individual optimal policy `phi_i` of every agent (section 2 of the spec).

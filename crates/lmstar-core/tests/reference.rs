@@ -155,6 +155,17 @@ impl lmstar_core::policy::IndividualPolicy for Wait {
     }
 }
 
+/// Always waits, with a finite fallback slack (phi_i expansions interleaved with the policy's).
+struct WaitWithSlack(f64);
+impl lmstar_core::policy::IndividualPolicy for WaitWithSlack {
+    fn next_cells(&mut self, a: &[u32], config: &[lmstar_core::Cell], need: &[u32], out: &mut [lmstar_core::Cell]) -> lmstar_core::Result<()> {
+        Wait.next_cells(a, config, need, out)
+    }
+    fn fallback_slack(&self) -> f64 {
+        self.0
+    }
+}
+
 /// A legal random move (deterministic stream).
 struct RandomMoves(Lcg, Arc<Grid>);
 impl lmstar_core::policy::IndividualPolicy for RandomMoves {
@@ -175,7 +186,8 @@ fn poor_policies_still_solve_what_mstar_solves() {
         for planner in PlannerKind::ALL {
             let grid = Arc::new(inst.grid().clone());
             let mut policies: Vec<Box<dyn lmstar_core::policy::IndividualPolicy>> =
-                vec![Box::new(Wait), Box::new(RandomMoves(Lcg(k as u64), grid))];
+                vec![Box::new(Wait), Box::new(WaitWithSlack(0.0)), Box::new(WaitWithSlack(1.5)),
+                     Box::new(RandomMoves(Lcg(k as u64), grid))];
             for policy in policies.iter_mut() {
                 let out = solve(&inst, &opts(planner, 1.0), Some(policy.as_mut())).unwrap();
                 match want {

@@ -116,14 +116,21 @@ impl ObservationBuilder {
     }
 
     /// Actions (0 wait, 1 up, 2 down, 3 left, 4 right) of the individual optimal policies of
-    /// every agent from `positions` (`(N, 2)`, one per agent).
-    fn optimal_actions<'py>(&self, py: Python<'py>, positions: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray1<i64>>> {
+    /// `members` (default all agents) from `positions` (one `(row, col)` per member).
+    #[pyo3(signature = (positions, members=None))]
+    fn optimal_actions<'py>(
+        &self,
+        py: Python<'py>,
+        positions: &Bound<'py, PyAny>,
+        members: Option<&Bound<'py, PyAny>>,
+    ) -> Result<Bound<'py, PyArray1<i64>>> {
+        let members = indices(members, self.tables.num_agents(), "members", "agent ids")?;
         let pairs = pairs_from_py(positions, "positions")?;
-        if pairs.len() != self.tables.num_agents() {
-            return Err(invalid(format!("positions has {} rows for {} agents", pairs.len(), self.tables.num_agents())));
+        if pairs.len() != members.len() {
+            return Err(invalid(format!("positions has {} rows for {} agents", pairs.len(), members.len())));
         }
         let cells = free_cells(&self.grid, &pairs, "positions")?;
-        let acts: Vec<i64> = cells.iter().enumerate().map(|(i, &c)| self.tables.optimal_action(i, c) as i64).collect();
+        let acts: Vec<i64> = members.iter().zip(&cells).map(|(&m, &c)| self.tables.optimal_action(m, c) as i64).collect();
         Ok(PyArray1::from_vec(py, acts))
     }
 }

@@ -47,12 +47,25 @@ pub struct PyPolicy {
     callable: Py<PyAny>,
     grid: Arc<Grid>,
     raised: Option<PyErr>,
+    slack: f64,
 }
 
 impl PyPolicy {
-    /// Wraps `callable` for a search on `grid`.
-    pub fn new(callable: Py<PyAny>, grid: Arc<Grid>) -> Self {
-        PyPolicy { callable, grid, raised: None }
+    /// Wraps `callable` for a search on `grid`. A numeric `fallback_slack` attribute of the
+    /// callable (>= 0) sets [`IndividualPolicy::fallback_slack`]; without one it is infinite.
+    pub fn new(callable: Py<PyAny>, grid: Arc<Grid>) -> crate::errors::Result<Self> {
+        let slack = Python::attach(|py| -> crate::errors::Result<f64> {
+            let obj = callable.bind(py);
+            match obj.getattr("fallback_slack") {
+                Err(_) => Ok(f64::INFINITY),
+                Ok(v) if v.is_none() => Ok(f64::INFINITY),
+                Ok(v) => match v.extract::<f64>() {
+                    Ok(x) if x >= 0.0 && !x.is_nan() => Ok(x),
+                    _ => Err(crate::errors::invalid(format!("the policy's fallback_slack must be a number >= 0, got {v}"))),
+                },
+            }
+        })?;
+        Ok(PyPolicy { callable, grid, raised: None, slack })
     }
 
     /// The exception the callable raised, if the search was stopped by one.
@@ -131,6 +144,10 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 impl IndividualPolicy for PyPolicy {
+    fn fallback_slack(&self) -> f64 {
+        self.slack
+    }
+
     fn next_cells(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
         if need.is_empty() {
             return Ok(());

@@ -117,7 +117,7 @@ pub fn solve<'py>(
     let inst = instance_from_py(grid, starts, goals)?;
     let mut py_policy = match policy.filter(|p| !p.is_none()) {
         None => None,
-        Some(p) if p.is_callable() => Some(PyPolicy::new(p.clone().unbind(), inst.grid_arc().clone())),
+        Some(p) if p.is_callable() => Some(PyPolicy::new(p.clone().unbind(), inst.grid_arc().clone())?),
         Some(p) => {
             let ty = p.get_type().name().map(|n| n.to_string()).unwrap_or_default();
             return Err(invalid(format!("policy must be None or a callable, got {ty}")));

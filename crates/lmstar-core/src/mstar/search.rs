@@ -196,6 +196,9 @@ struct Ctx<'a> {
     goals: &'a [Cell],
     policy: &'a mut dyn IndividualPolicy,
     timed_policy: bool,
+    /// How much larger than a node's `f` its deferred `phi_i` expansion's key is (see
+    /// [`IndividualPolicy::fallback_slack`]).
+    fallback_slack: f64,
     recursive: bool,
     od: bool,
     eps: f64,
@@ -672,9 +675,17 @@ impl Ctx<'_> {
         }
         self.push(p, r);
         loop {
-            let Some(e) = p.heap.pop() else {
-                // Open list empty: expand the nodes where the policy departed from phi_i with
-                // phi_i, so the search covers at least M*'s graph before it gives up.
+            // A node where the policy departed from phi_i waits in the fallback heap for its
+            // phi_i expansion, keyed by its f plus the policy's slack: it comes first once that
+            // key is below the best open f, and in any case before the search gives up, so the
+            // search covers at least M*'s graph.
+            let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
+                (_, None) => false,
+                (None, Some(_)) => true,
+                (Some(o), Some(fb)) => f64::from_bits(fb.f) + self.fallback_slack < f64::from_bits(o.f),
+            };
+            let popped = if fallback_first { None } else { p.heap.pop() };
+            let Some(e) = popped else {
                 let Some(fb) = p.fallback.pop() else { break };
                 let node = p.store.nodes[fb.node];
                 if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
@@ -814,12 +825,14 @@ pub(crate) fn run(instance: &Instance, tables: &[DistTable], opts: &SolveOptions
     let grid = instance.grid();
     let n = instance.num_agents();
     let timed_policy = policy.timed();
+    let fallback_slack = policy.fallback_slack();
     let mut ctx = Ctx {
         grid,
         tables,
         goals: instance.goals(),
         policy,
         timed_policy,
+        fallback_slack,
         recursive: opts.planner.recursive(),
         od: opts.planner.od(),
         eps: opts.inflation,
