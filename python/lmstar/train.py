@@ -199,6 +199,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
                                 f"{group.world} processes")
     per_rank = cfg.optim.batch_size // group.world
     rank0 = group.rank == 0
+    train_src, test_src = open_data(cfg.data)  # before creating anything: bad data leaves no trace
     if rank0:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -206,7 +207,6 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
             raise InvalidInputError(f"cannot create {out}: {e.strerror or e}") from None
     group.barrier()
     ckpt_path = check_resumable(cfg, out, resume)
-    train_src, test_src = open_data(cfg.data)
     seed = cfg.train.seed
     torch.manual_seed(seed)
     np.random.seed(seed % 2**32)
