@@ -21,16 +21,6 @@ from ._lmstar import InvalidInputError
 __all__ = ["register"]
 
 
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
 def _step_time(text: str) -> float:
     try:
         value = float(text)
@@ -43,6 +33,7 @@ def _step_time(text: str) -> float:
 
 def register(sub: Any) -> None:
     """Adds the ``eval``, ``report`` and ``viz`` sub-commands to the ``lmstar`` parser."""
+    from .cli import _positive_int as _workers
     p = sub.add_parser("eval", help="run an evaluation sweep (test sets x planners x eps x N)",
                        description="Run every instance of an evaluation config, each in its own worker "
                                    "process, appending one row per instance to DIR/results.jsonl.")

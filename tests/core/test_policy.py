@@ -188,3 +188,37 @@ def test_a_non_callable_policy_is_invalid_input(grid):
         lmstar.solve(grid, STARTS, GOALS, policy=42)  # type: ignore[arg-type]
     with pytest.raises(lmstar.InvalidInputError, match="policy"):
         lmstar.solve(grid, STARTS, GOALS, policy="greedy")
+
+
+class WaitWithSlack:
+    """Always waits; the search interleaves phi_i expansions at f + fallback_slack."""
+
+    def __init__(self, slack):
+        self.fallback_slack = slack
+        self.calls = 0
+
+    def __call__(self, agents, positions, need):
+        self.calls += 1
+        return np.zeros(len(need), dtype=np.int64)
+
+
+@pytest.mark.parametrize("planner", ["mstar", "rmstar", "odmstar", "odrmstar"])
+def test_a_fallback_slack_keeps_the_search_complete_and_bounds_its_detours(grid, planner):
+    optimal = lmstar.solve(grid, STARTS, GOALS, planner=planner)
+    for slack in (0.0, 1.0, None):
+        policy = WaitWithSlack(slack)
+        r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=policy)
+        assert_valid(grid, STARTS, GOALS, r)
+        assert policy.calls > 0
+        if slack == 0.0:
+            # With no slack the deferred phi_i expansions come as soon as they are best: here the
+            # always-waiting policy still finds the optimum (with no slack at all it would not
+            # need to, in general; it is complete either way).
+            assert r.sum_of_loss == optimal.sum_of_loss
+
+
+def test_a_bad_fallback_slack_is_invalid_input(grid):
+    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
+        lmstar.solve(grid, STARTS, GOALS, policy=WaitWithSlack(-1.0))
+    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
+        lmstar.solve(grid, STARTS, GOALS, policy=WaitWithSlack("soon"))
