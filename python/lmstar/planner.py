@@ -108,7 +108,11 @@ def solve(
         node_limit: limit on generated nodes (``None``: none). Running out is a status.
         policy: ``"optimal"`` (the individual optimal policies), ``"model"`` (LM*: the
             learned model, see :mod:`lmstar.learned`; maps up to 32 x 32) or a callable
-            ``policy(agents, positions, need)`` (see :data:`PolicyCallable`). An exception
+            ``policy(agents, positions, need)`` (see :data:`PolicyCallable`). Where its moves
+            differ from the optimal policy's, the search also expands the node with the optimal
+            policy once the node's ``f + policy.fallback_slack`` is the best open ``f`` (an
+            optional attribute of the callable; default 1.0; ``None``: only when the open list
+            is empty). The search stays complete either way. An exception
             raised by the callable is re-raised unchanged; an unusable return value raises
             :class:`lmstar.PolicyError`.
         model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an

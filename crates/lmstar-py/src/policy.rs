@@ -42,6 +42,9 @@ impl From<PyErr> for Failure {
     }
 }
 
+/// The fallback slack of a callable without a `fallback_slack` attribute.
+pub const DEFAULT_SLACK: f64 = 1.0;
+
 /// A Python callable implementing [`IndividualPolicy`].
 pub struct PyPolicy {
     callable: Py<PyAny>,
@@ -51,13 +54,14 @@ pub struct PyPolicy {
 }
 
 impl PyPolicy {
-    /// Wraps `callable` for a search on `grid`. A numeric `fallback_slack` attribute of the
-    /// callable (>= 0) sets [`IndividualPolicy::fallback_slack`]; without one it is infinite.
+    /// Wraps `callable` for a search on `grid`. A `fallback_slack` attribute of the callable
+    /// sets [`IndividualPolicy::fallback_slack`]: a number >= 0, or `None` for infinity (phi_i
+    /// only once the open list is empty); without the attribute it is [`DEFAULT_SLACK`].
     pub fn new(callable: Py<PyAny>, grid: Arc<Grid>) -> crate::errors::Result<Self> {
         let slack = Python::attach(|py| -> crate::errors::Result<f64> {
             let obj = callable.bind(py);
             match obj.getattr("fallback_slack") {
-                Err(_) => Ok(f64::INFINITY),
+                Err(_) => Ok(DEFAULT_SLACK),
                 Ok(v) if v.is_none() => Ok(f64::INFINITY),
                 Ok(v) => match v.extract::<f64>() {
                     Ok(x) if x >= 0.0 && !x.is_nan() => Ok(x),
