@@ -1,4 +1,5 @@
-"""The ``lmstar`` command line: ``solve``, ``gen``, ``validate`` and ``demo``.
+"""The ``lmstar`` command line: ``solve``, ``gen``, ``validate`` and ``demo`` here; ``data``,
+``train`` / ``export`` and ``eval`` / ``report`` / ``viz`` in their own modules.
 
 Bad input (a missing or malformed file, an invalid instance, an argument out of range) exits
 with status 2 and one ``lmstar: error: ...`` line on stderr, never a traceback. Running out of
@@ -201,9 +202,11 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
     return result, grid, starts, goals
 
 
+_PLANNER_NAMES = {"mstar": "M*", "rmstar": "rM*", "odmstar": "ODM*", "odrmstar": "ODrM*"}
+
+
 def _planner_label(result: SolveResult) -> str:
-    names = {"mstar": "M*", "rmstar": "rM*", "odmstar": "ODM*", "odrmstar": "ODrM*"}
-    name = names.get(result.planner, result.planner)
+    name = _PLANNER_NAMES.get(result.planner, result.planner)
     if result.policy == "model":
         return "LM*" if result.planner == "mstar" else f"LM* ({name})"
     return name
@@ -260,7 +263,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"lmstar demo: the first {args.agents} agents of {_DEMO_SCEN} on the MovingAI map "
           f"{_DEMO_MAP[:-4]} (32x32, 20% blocked), eps {args.eps:g}, limit {args.time_limit:g} s")
     runs = [("ODrM*", dict(planner="odrmstar", policy="optimal")),
-            (f"LM* ({args.lm_planner})", dict(planner=args.lm_planner, policy="model", model=args.model))]
+            (f"LM* ({_PLANNER_NAMES[args.lm_planner]})", dict(planner=args.lm_planner, policy="model",
+                                                              model=args.model))]
     results = [solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
                      node_limit=args.node_limit, **kw) for _, kw in runs]  # type: ignore[arg-type]
 

@@ -43,7 +43,7 @@ __all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL", "
 #: The model shipped inside the package (see docs/model-card.md).
 DEFAULT_MODEL = "lmstar-cpu-tiny.onnx"
 #: The default optimal-policy prior (log-probability bonus of phi_i's action).
-DEFAULT_PHI_PRIOR = 4.0
+DEFAULT_PHI_PRIOR = 2.0
 #: The default fallback slack: where the model departs from phi_i, the search also expands the
 #: node with phi_i once its f + slack is the best open f (None: only when the open list is empty).
 DEFAULT_FALLBACK_SLACK: Optional[float] = 1.0
