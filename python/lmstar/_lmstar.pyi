@@ -101,9 +101,10 @@ def write_result(
 def read_result(path: _StrPath) -> Dict[str, Any]: ...
 
 _Obs = npt.NDArray[np.float32]
+_Indices = Union[Sequence[int], npt.NDArray[np.integer[Any]]]
 
 def observations(
-    grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[Sequence[int]] = None
+    grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[_Indices] = None
 ) -> _Obs:
     """``(len(agents), 10, 32, 32)`` float32 observations (SPEC section 4)."""
 
@@ -117,10 +118,10 @@ class ObservationBuilder:
     def build(
         self,
         positions: _CellsLike,
-        agents: Optional[Sequence[int]] = None,
-        members: Optional[Sequence[int]] = None,
+        agents: Optional[_Indices] = None,
+        members: Optional[_Indices] = None,
     ) -> _Obs: ...
-    def optimal_actions(self, positions: _CellsLike, members: Optional[Sequence[int]] = None) -> npt.NDArray[np.int64]: ...
+    def optimal_actions(self, positions: _CellsLike, members: Optional[_Indices] = None) -> npt.NDArray[np.int64]: ...
 
 @final
 class SampleBuilder:

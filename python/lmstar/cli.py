@@ -266,7 +266,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             (f"LM* ({_PLANNER_NAMES[args.lm_planner]})", dict(planner=args.lm_planner, policy="model",
                                                               model=args.model))]
     results = [solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
-                     node_limit=args.node_limit, **kw) for _, kw in runs]  # type: ignore[arg-type]
+                     node_limit=args.node_limit, **kw) for _, kw in runs]
 
     def fmt(v: Any) -> str:
         return "-" if v is None else str(v)

@@ -34,7 +34,7 @@ def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
     try:
         import tomllib
     except ImportError:  # Python < 3.11
-        import tomli as tomllib  # type: ignore[no-redef]
+        import tomli as tomllib  # type: ignore[no-redef, import-not-found, unused-ignore]
 
     from .datagen import GenerateConfig
 

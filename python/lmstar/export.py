@@ -77,7 +77,7 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
 
 
 def _verify(model: LmstarNet, data: bytes, tolerance: float = 1e-4) -> float:
-    import onnxruntime as ort  # type: ignore[import-untyped]
+    import onnxruntime as ort
 
     session = ort.InferenceSession(data, providers=["CPUExecutionProvider"])
     c = model.config

@@ -36,7 +36,7 @@ class OnnxModel:
 
     def __init__(self, path: "str | Path", threads: Optional[int] = None,
                  providers: Optional[Sequence[str]] = None) -> None:
-        import onnxruntime as ort  # type: ignore[import-untyped]
+        import onnxruntime as ort
 
         self.path = Path(path)
         if not self.path.is_file():

@@ -137,12 +137,12 @@ def solve(
             raise InvalidInputError("model= and phi_prior= are only used with policy='model' (LM*)")
         callable_policy: Optional[PolicyCallable] = None
         if policy == "model":
-            from .learned import ModelPolicy
+            from .learned import DEFAULT_PHI_PRIOR, ModelPolicy
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
             learned = ModelPolicy(np.asarray(grid), goals, model,
-                                  **({} if phi_prior is None else {"phi_prior": phi_prior}))
+                                  phi_prior=DEFAULT_PHI_PRIOR if phi_prior is None else phi_prior)
             callable_policy = learned
         kind = policy
     elif callable(policy):

@@ -187,7 +187,7 @@ def train(cfg: TrainConfig, out: "str | Path", *, resume: bool = False, progress
 
 def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torch.device,
          group: _Dist) -> TrainResult:
-    from tqdm import tqdm  # type: ignore[import-untyped]
+    from tqdm import tqdm
 
     if cfg.train.threads:
         torch.set_num_threads(cfg.train.threads)
