@@ -186,6 +186,16 @@ impl ObsTables {
     /// # Panics
     /// If `out` has the wrong length, or an index is out of range.
     pub fn fill(&self, members: &[usize], cells: &[Cell], who: &[usize], out: &mut [f32]) {
+        out.fill(0.0);
+        self.fill_zeroed(members, cells, who, out);
+    }
+
+    /// [`ObsTables::fill`] into an `out` that is already all zeros (a fresh `vec![0.0; ..]`,
+    /// whose pages the allocator hands out zeroed): skips clearing it again.
+    ///
+    /// # Panics
+    /// As [`ObsTables::fill`].
+    pub fn fill_zeroed(&self, members: &[usize], cells: &[Cell], who: &[usize], out: &mut [f32]) {
         assert_eq!(members.len(), cells.len(), "one cell per member");
         assert_eq!(out.len(), who.len() * OBS_LEN, "output length");
         if who.is_empty() {
@@ -213,7 +223,6 @@ impl ObsTables {
             .collect();
         for (slot, &k) in out.chunks_exact_mut(OBS_LEN).zip(who) {
             let me = members[k];
-            slot.fill(0.0);
             let (planes, rest) = slot.split_at_mut(OBS_PLANE);
             planes.copy_from_slice(&self.blocked);
             let (ch1, rest) = rest.split_at_mut(OBS_PLANE);

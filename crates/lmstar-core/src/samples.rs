@@ -134,6 +134,23 @@ impl SampleBuilder {
         expert: &mut [u8],
         optimal: &mut [u8],
     ) -> Result<()> {
+        obs.fill(0.0);
+        self.fill_zeroed(instance, t, agent, obs, expert, optimal)
+    }
+
+    /// [`SampleBuilder::fill`] into an `obs` that is already all zeros (skips clearing it).
+    ///
+    /// # Errors
+    /// As [`SampleBuilder::fill`].
+    pub fn fill_zeroed(
+        &mut self,
+        instance: &[u32],
+        t: &[u32],
+        agent: &[u32],
+        obs: &mut [f32],
+        expert: &mut [u8],
+        optimal: &mut [u8],
+    ) -> Result<()> {
         let b = instance.len();
         if t.len() != b || agent.len() != b || obs.len() != b * OBS_LEN || expert.len() != b || optimal.len() != b {
             return Err(CoreError::InvalidArgument("sample index arrays and outputs must have one entry per sample".into()));
@@ -157,7 +174,7 @@ impl SampleBuilder {
             let n = s.goals.len();
             let now = &s.cells[tt * n..(tt + 1) * n];
             let members: Vec<usize> = (0..n).collect();
-            tables.fill(&members, now, &[a], &mut obs[j * OBS_LEN..(j + 1) * OBS_LEN]);
+            tables.fill_zeroed(&members, now, &[a], &mut obs[j * OBS_LEN..(j + 1) * OBS_LEN]);
             expert[j] = action(now[a], s.cells[(tt + 1) * n + a], s.grid.width()).unwrap_or(0);
             optimal[j] = tables.optimal_action(a, now[a]);
         }

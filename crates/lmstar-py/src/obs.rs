@@ -111,7 +111,7 @@ impl ObservationBuilder {
         let cells = free_cells(&self.grid, &pairs, "positions")?;
         let who = indices(agents, members.len(), "agents", "indices into the members")?;
         let mut out = vec![0.0f32; who.len() * OBS_LEN];
-        py.detach(|| self.tables.fill(&members, &cells, &who, &mut out));
+        py.detach(|| self.tables.fill_zeroed(&members, &cells, &who, &mut out));
         to_obs(py, out, who.len())
     }
 
@@ -196,7 +196,7 @@ impl SampleBuilder {
         let mut obs = vec![0.0f32; b * OBS_LEN];
         let (mut expert, mut optimal) = (vec![0u8; b], vec![0u8; b]);
         let inner = &mut self.inner;
-        py.detach(|| inner.fill(&inst, &tt, &ag, &mut obs, &mut expert, &mut optimal))?;
+        py.detach(|| inner.fill_zeroed(&inst, &tt, &ag, &mut obs, &mut expert, &mut optimal))?;
         let widen = |v: Vec<u8>| PyArray1::from_vec(py, v.into_iter().map(i64::from).collect());
         Ok((to_obs(py, obs, b)?, widen(expert), widen(optimal)))
     }
