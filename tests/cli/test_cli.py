@@ -155,3 +155,27 @@ def test_ctrl_c_stops_a_long_search_at_once():
     assert time.monotonic() - t0 < 5
     assert proc.returncode == 130, (out, err)
     assert "interrupted" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("args, planner", [(["--planner", "lmstar"], "mstar"),
+                                           (["--planner", "odrmstar", "--policy", "model"], "odrmstar"),
+                                           (["--planner", "rmstar", "--policy", "model"], "rmstar")])
+def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
+    out = tmp_path / "result.txt"
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 6, "-e", "1.1", *args, "--json", "-o", out)
+    assert run.code == 0, run.err
+    d = json.loads(run.out)
+    assert (d["planner"], d["policy"], d["status"]) == (planner, "model", "solved")
+    assert d["predictions"] > 0 and 0 < d["model_time_s"] <= d["policy_time_s"]
+    grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 6)
+    assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
+    check = lmstar_cli("validate", out)
+    assert check.code == 0, check.err
+
+
+def test_demo_prints_odrmstar_and_lmstar_side_by_side(lmstar_cli):
+    run = lmstar_cli("demo", "-N", 8)
+    assert run.code == 0, run.err
+    header = run.out.splitlines()[1]
+    assert "ODrM*" in header and "LM* (ODrM*)" in header
+    assert "both solutions checked by the independent validator" in run.out
