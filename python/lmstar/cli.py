@@ -122,7 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``lmstar`` argument parser."""
     parser = _Parser(
         prog="lmstar",
-        description="M*-family multi-agent path finding on grids (M*, rM*, ODM*, ODrM*).",
+        description="LM* and the M* family (M*, rM*, ODM*, ODrM*) for multi-agent path finding on grids: "
+                    "planning, expert data, training, evaluation.",
         epilog="Cells are printed as (row, col); MovingAI files use x = col, y = row. "
                "Bad input exits 2 with one error line.",
     )
