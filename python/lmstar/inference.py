@@ -48,6 +48,10 @@ class OnnxModel:
         if threads is not None:
             options.intra_op_num_threads = threads
             options.inter_op_num_threads = 1
+            if threads > 1:
+                # Idle worker threads sleep instead of spinning, so that between model calls
+                # they do not take the core the search runs on.
+                options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
             self._session = ort.InferenceSession(str(self.path), sess_options=options,
                                                  providers=list(providers or ["CPUExecutionProvider"]))

@@ -27,6 +27,7 @@ No torch is imported here. Coordinates are ``(row, col)``.
 
 from __future__ import annotations
 
+import os
 import time
 from importlib import resources
 from pathlib import Path
@@ -57,11 +58,28 @@ def default_model_path() -> Path:
     return Path(str(resources.files("lmstar") / "models" / DEFAULT_MODEL))
 
 
-def load_model(model: ModelLike = None, threads: Optional[int] = 1) -> OnnxModel:
+def model_threads() -> int:
+    """ONNX Runtime threads for LM*'s model: ``LMSTAR_MODEL_THREADS`` (default 1, the right
+    choice when several searches run in parallel; 2 or more speeds up a single search's
+    batches on an otherwise idle machine, see docs/benchmarks.md)."""
+    text = os.environ.get("LMSTAR_MODEL_THREADS", "1")
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise InvalidInputError(f"LMSTAR_MODEL_THREADS must be a positive integer, got {text!r}")
+    return value
+
+
+def load_model(model: ModelLike = None, threads: Optional[int] = None) -> OnnxModel:
     """An :class:`OnnxModel` for ``model`` (a path, an OnnxModel, or None for the shipped
-    model). Sessions are kept per process, so repeated solves do not reload the file."""
+    model) with ``threads`` ONNX Runtime threads (None: :func:`model_threads`). Sessions are
+    kept per process, so repeated solves do not reload the file."""
     if isinstance(model, OnnxModel):
         return model
+    if threads is None:
+        threads = model_threads()
     path = default_model_path() if model is None else Path(model)
     if model is None and not path.is_file():
         raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
@@ -81,7 +99,7 @@ class ModelPolicy:
     """
 
     def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: ModelLike = None,
-                 threads: Optional[int] = 1, cache_limit: int = 1_000_000,
+                 threads: Optional[int] = None, cache_limit: int = 1_000_000,
                  phi_prior: float = DEFAULT_PHI_PRIOR,
                  fallback_slack: Optional[float] = DEFAULT_FALLBACK_SLACK) -> None:
         if not (isinstance(phi_prior, (int, float)) and np.isfinite(phi_prior) and phi_prior >= 0):
