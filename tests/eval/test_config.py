@@ -27,9 +27,11 @@ def test_the_paper_profile_is_the_papers_protocol():
     assert "lmstar" in [p.label for p in c.planners]
 
 
-def test_the_quick_profile_is_the_m_star_family_on_the_shipped_maps():
+def test_the_quick_profile_is_the_m_star_family_and_lm_star_on_the_shipped_maps():
     c = load_config(ROOT / "configs/eval/quick.toml")
-    assert [p.label for p in c.planners] == list(lmstar.PLANNERS)
+    assert [p.planner for p in c.planners if p.policy == "optimal"] == list(lmstar.PLANNERS)
+    assert [(p.planner, p.label) for p in c.planners if p.policy == "model"] == \
+        [("mstar", "lmstar"), ("odrmstar", "lm-odrmstar")]
     assert [t.source for t in c.test_sets] == ["movingai"]
     assert len(sweep_instances(c)) > 50
 
