@@ -7,9 +7,9 @@ import json
 import sys
 from dataclasses import fields, replace
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Tuple
 
-from ._lmstar import InvalidInputError, LmstarIOError
+from ._lmstar import InvalidInputError
 
 __all__ = ["register", "load_generate_config"]
 
@@ -31,19 +31,10 @@ def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
     """``(GenerateConfig, extras)`` from a TOML file: keys of ``GenerateConfig`` plus ``out``,
     ``workers`` and ``ray``, at the top level or under ``[generate]``; ``agents = "LO:HI"``
     sets ``agents_min`` and ``agents_max``."""
-    try:
-        import tomllib
-    except ImportError:  # Python < 3.11
-        import tomli as tomllib  # type: ignore[no-redef, import-not-found, unused-ignore]
-
+    from ._toml import read_toml
     from .datagen import GenerateConfig
 
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise LmstarIOError(f"{path}: no such config file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InvalidInputError(f"{path}: not valid TOML ({e})") from None
+    data = read_toml(path)
     table = data.get("generate", data)
     if not isinstance(table, dict):
         raise InvalidInputError(f"{path}: [generate] must be a table")

@@ -19,7 +19,7 @@ import json
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterator, List, Optional, Tuple
 
@@ -31,7 +31,6 @@ __all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "MANIFEST
 
 #: The manifest file of a data-set folder.
 MANIFEST = "manifest.json"
-_FAILED = ("timeout", "node_limit", "infeasible", "no_instance")
 
 
 @dataclass(frozen=True)

@@ -165,8 +165,10 @@ class ExpertSamples:
         paths and the distance tables (no observations)."""
         expert = np.empty(len(self), dtype=np.int64)
         optimal = np.empty(len(self), dtype=np.int64)
+        # The samples are grouped by instance, in instance order (see sample_indices).
+        bounds = np.searchsorted(self.samples[:, 0], np.arange(len(self.instances) + 1))
         for k, inst in enumerate(self.instances):
-            sel = np.nonzero(self.samples[:, 0] == k)[0] if len(self.instances) > 1 else np.arange(len(self))
+            sel = np.arange(bounds[k], bounds[k + 1])
             if not sel.size:
                 continue
             t, a = self.samples[sel, 1], self.samples[sel, 2]

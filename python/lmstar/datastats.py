@@ -26,6 +26,7 @@ def dataset_stats(directory: Path, seed: int = 0) -> Dict[str, Any]:
     for path in _shards(Path(directory)):
         rows.extend(read_shard(path, columns=["map_index", "p", "n", "status", "runtime_s"]).to_pylist())
     status = Counter(r["status"] for r in rows)
+    p_of_map = {r["map_index"]: r["p"] for r in rows}
     solved_by: Dict[str, Dict[str, int]] = {}
     for r in rows:
         if r["status"] == "solved":
@@ -39,13 +40,13 @@ def dataset_stats(directory: Path, seed: int = 0) -> Dict[str, Any]:
     return {
         "folder": str(directory),
         "shards": len(list_shards(Path(directory))),
-        "maps": len({r["map_index"] for r in rows}),
+        "maps": len(p_of_map),
         "instances": len(rows),
         "attempted": attempted,
         "status": dict(sorted(status.items())),
         "solve_rate": status.get("solved", 0) / attempted if attempted else 0.0,
         "expert_seconds": round(sum(r["runtime_s"] or 0.0 for r in rows), 3),
-        "maps_by_p": {f"{p:.1f}": c for p, c in sorted(Counter(r["p"] for r in rows if r["n"] == min(x["n"] for x in rows)).items())},
+        "maps_by_p": {f"{p:.1f}": c for p, c in sorted(Counter(p_of_map.values()).items())},
         "solved_by_n": dict(sorted(Counter(str(r["n"]) for r in rows if r["status"] == "solved").items(), key=lambda kv: int(kv[0]))),
         "solved_by_p_n": dict(sorted(solved_by.items())),
         "samples": len(samples),

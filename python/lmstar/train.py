@@ -20,7 +20,6 @@ The data are any pair of :class:`SampleSource` (the expert dataset by default, t
 from __future__ import annotations
 
 import importlib
-import json
 import os
 import random
 from dataclasses import dataclass

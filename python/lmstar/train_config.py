@@ -23,20 +23,14 @@ This module needs no torch.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence
 
 from ._lmstar import InvalidInputError
 
-if sys.version_info >= (3, 11):
-    import tomllib as _toml
-else:  # pragma: no cover - Python 3.9/3.10
-    try:
-        import tomli as _toml
-    except ImportError:
-        _toml = None  # type: ignore[assignment]
+from ._toml import read_toml as read_tables
+from ._toml import toml as _toml
 
 __all__ = ["DataConfig", "OptimConfig", "RunConfig", "TrainConfig", "load_config", "parse_config"]
 
@@ -193,19 +187,6 @@ def apply_overrides(tables: Dict[str, Any], overrides: Sequence[str]) -> Dict[st
             raise InvalidInputError(f"override {item!r}: {section} is not a table")
         table[name] = _parse_value(value.strip())
     return out
-
-
-def read_tables(path: Path) -> Dict[str, Any]:
-    """Reads a TOML file into tables; unreadable or malformed files raise InvalidInputError."""
-    if _toml is None:  # pragma: no cover - Python < 3.11 without tomli
-        raise InvalidInputError("reading TOML configs on Python < 3.11 needs tomli: pip install tomli")
-    try:
-        with open(path, "rb") as f:
-            return dict(_toml.load(f))
-    except OSError as e:
-        raise InvalidInputError(f"{path}: cannot read the config: {e.strerror or e}") from None
-    except _toml.TOMLDecodeError as e:
-        raise InvalidInputError(f"{path}: not valid TOML: {e}") from None
 
 
 def load_config(path: "str | Path", overrides: Sequence[str] = ()) -> TrainConfig:

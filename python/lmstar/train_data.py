@@ -8,7 +8,7 @@ run resumed mid-epoch replays exactly the batches it had not seen.
 
 from __future__ import annotations
 
-from typing import Any, Iterator, List, Protocol, Sequence, Tuple
+from typing import Any, Iterator, List, Protocol, Tuple
 
 import numpy as np
 import torch

@@ -12,7 +12,6 @@ import lmstar
 from lmstar.datagen import GenerateConfig, generate
 from lmstar.dataset import AGENT_FRACTION, STEP_FRACTION, ExpertSamples, open_splits, read_solved, split_maps
 
-from ..cli.conftest import lmstar_cli  # noqa: F401  (fixture)
 
 CFG = GenerateConfig(maps=6, agents_min=2, agents_max=12, seed=11, time_limit=None, node_limit=50_000,
                      maps_per_shard=3)
@@ -91,7 +90,7 @@ def test_dataloader_workers_give_the_same_batches(data_dir: Path) -> None:
         assert torch.equal(o1, o2) and torch.equal(e1, e2) and torch.equal(p1, p2)
 
 
-def test_data_stats(data_dir: Path, tmp_path: Path, lmstar_cli) -> None:  # noqa: F811
+def test_data_stats(data_dir: Path, tmp_path: Path, lmstar_cli) -> None:
     fig = tmp_path / "solved.png"
     r = lmstar_cli("data", "stats", data_dir, "--json", "--plot", fig)
     assert r.code == 0, r.err
@@ -110,7 +109,7 @@ def test_data_stats(data_dir: Path, tmp_path: Path, lmstar_cli) -> None:  # noqa
     lmstar_cli("data", "stats", tmp_path / "nothing").assert_bad_input("nothing")
 
 
-def test_data_testsets(tmp_path: Path, lmstar_cli) -> None:  # noqa: F811
+def test_data_testsets(tmp_path: Path, lmstar_cli) -> None:
     r = lmstar_cli("data", "testsets", "--out", tmp_path / "ts", "--maps", 2, "--seed", 11, "-q")
     assert r.code == 0, r.err
     for kind in ("seen", "unseen"):

@@ -20,7 +20,6 @@ from lmstar.datagen import GenerateConfig, generate, solve_map
 from lmstar.dataset import open_splits
 from lmstar.shards import grid_array, list_shards, paths_array, read_shard
 
-from ..cli.conftest import Run, lmstar_cli  # noqa: F401  (fixture)
 
 # A node limit and no time limit: the expert's results do not depend on the machine's speed.
 SMALL = GenerateConfig(maps=4, agents_min=2, agents_max=9, seed=5, time_limit=None, node_limit=50_000,
@@ -120,7 +119,7 @@ def test_killed_run_resumes_to_the_same_data(small_set: Path, tmp_path: Path) ->
     assert not [p.name for p in killed.iterdir() if ".tmp-" in p.name]
 
 
-def test_rerun_with_other_settings_is_refused(small_set: Path, tmp_path: Path, lmstar_cli) -> None:  # noqa: F811
+def test_rerun_with_other_settings_is_refused(small_set: Path, tmp_path: Path, lmstar_cli) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(small_set, copy)
     r = lmstar_cli("data", "generate", "--out", copy, "--maps", "4", "--agents", "2:9", "--seed", "6", *LIMITS,
@@ -128,7 +127,7 @@ def test_rerun_with_other_settings_is_refused(small_set: Path, tmp_path: Path, l
     r.assert_bad_input("seed", "5", "6")
 
 
-def test_corrupt_shard_names_the_file_and_loses_nothing(small_set: Path, tmp_path: Path, lmstar_cli) -> None:  # noqa: F811
+def test_corrupt_shard_names_the_file_and_loses_nothing(small_set: Path, tmp_path: Path, lmstar_cli) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(small_set, copy)
     shards = list_shards(copy)
@@ -148,7 +147,7 @@ def test_corrupt_shard_names_the_file_and_loses_nothing(small_set: Path, tmp_pat
     assert read_shard(shards[1]).num_rows == 16
 
 
-def test_config_file(tmp_path: Path, lmstar_cli) -> None:  # noqa: F811
+def test_config_file(tmp_path: Path, lmstar_cli) -> None:
     cfg = tmp_path / "gen.toml"
     cfg.write_text('[generate]\nmaps = 2\nagents = "2:4"\nseed = 5\ntime_limit = 10\nmaps_per_shard = 1\n')
     r = lmstar_cli("data", "generate", "--config", cfg, "--out", tmp_path / "d", "-q")

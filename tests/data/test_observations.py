@@ -3,7 +3,7 @@ reference on random instances, bad inputs, and training samples. All cells are (
 
 from __future__ import annotations
 
-from typing import List, Optional, Tuple
+from typing import Tuple
 
 import numpy as np
 import pytest

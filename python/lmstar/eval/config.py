@@ -22,7 +22,6 @@ file. Folder paths are taken relative to the working directory.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -30,13 +29,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 from .._lmstar import InvalidInputError
 from ..planner import PLANNERS
 
-if sys.version_info >= (3, 11):
-    import tomllib as _toml
-else:  # pragma: no cover - Python 3.9/3.10
-    try:
-        import tomli as _toml
-    except ImportError:
-        _toml = None  # type: ignore[assignment]
+from .._toml import read_toml
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
@@ -255,14 +248,4 @@ def parse_config(data: Dict[str, Any], path: str) -> EvalConfig:
 def load_config(path: Union[str, Path]) -> EvalConfig:
     """Reads and validates an evaluation config file (TOML)."""
     p = Path(path)
-    if _toml is None:  # pragma: no cover - Python < 3.11 without tomli
-        raise InvalidInputError(f"{p}: reading TOML configs on Python < 3.11 needs tomli: pip install tomli")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise InvalidInputError(f"{p}: cannot read the config: {e.strerror or e}") from None
-    try:
-        data = _toml.loads(text)
-    except _toml.TOMLDecodeError as e:
-        raise InvalidInputError(f"{p}: not valid TOML: {e}") from None
-    return parse_config(data, str(p))
+    return parse_config(read_toml(p), str(p))
