@@ -68,11 +68,17 @@ def solve(
     time_limit: Optional[float] = 60.0,
     node_limit: Optional[int] = None,
     policy: Optional[Callable[[_Pairs, _Pairs, _Pairs], Any]] = None,
+    base: str = "optimal",
+    policy_mode: str = "free",
+    gate_radius: Optional[int] = None,
+    fallback_slack: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
-    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores.
+    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal`` or
+    ``avoid``) answers every query the callable is not asked; ``policy_mode`` (``free`` or
+    ``tie-break``), ``gate_radius`` and ``fallback_slack`` are the policy rules.
     """
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:

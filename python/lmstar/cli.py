@@ -17,6 +17,7 @@ import importlib
 import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple
 
@@ -24,7 +25,7 @@ from typing import Any, Dict, List, NoReturn, Optional, Sequence, Tuple
 from . import _lmstar
 from ._lmstar import LmstarError
 from .data import data_path, shipped_maps
-from .planner import PLANNERS, SolveResult, solve
+from .planner import PLANNERS, POLICIES, POLICY_MODES, SolveResult, solve
 
 __all__ = ["main", "build_parser"]
 
@@ -82,6 +83,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return value
+
+
 def _probability(text: str) -> float:
     try:
         value = float(text)
@@ -112,10 +123,18 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                    help="wall-clock limit; running out is a 'timeout' result (default: 60)")
     p.add_argument("--node-limit", type=_positive_int, default=None, metavar="N",
                    help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
-    p.add_argument("--policy", default="optimal", choices=("optimal", "model"),
-                   help="individual policy: optimal (BFS, default) or model (LM*: the learned model)")
+    p.add_argument("--policy", default="optimal", choices=POLICIES,
+                   help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
+                        "shortest move that no other agent occupies or heads for; keeps every "
+                        "guarantee) or model (LM*: the learned model, asked about agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
                    help="an exported model for --policy model (default: the model shipped with lmstar)")
+    p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
+                   help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
+                        "bound) or free (waits and detours too, the paper's LM*) (default: tie-break)")
+    p.add_argument("--gate-radius", type=_nonnegative_int, default=None, metavar="R",
+                   help="for --policy model: ask the model only about agents with another agent "
+                        "within R steps; 0 asks about every agent (default: 2)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -190,16 +209,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_policy(args: argparse.Namespace) -> None:
-    if args.model is not None and args.policy != "model" and args.planner != "lmstar":
-        raise _UsageError("--model is used with --policy model or --planner lmstar")
+    learned = args.policy == "model" or args.planner == "lmstar"
+    if args.planner == "lmstar" and args.policy not in ("optimal", "model"):
+        raise _UsageError(f"--planner lmstar is M* with the learned model; it takes no --policy {args.policy}")
+    for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
+        if value is not None and not learned:
+            raise _UsageError(f"{flag} is used with --policy model or --planner lmstar")
 
 
 def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
     _check_policy(args)
     grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
     policy = "model" if args.planner == "lmstar" else args.policy
+    extra: Dict[str, Any] = {}
+    if policy == "model":
+        extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
     result = solve(grid, starts, goals, planner=args.planner, inflation=args.eps,
-                   time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, model=args.model)
+                   time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, **extra)
     return result, grid, starts, goals
 
 
@@ -210,6 +236,8 @@ def _planner_label(result: SolveResult) -> str:
     name = _PLANNER_NAMES.get(result.planner, result.planner)
     if result.policy == "model":
         return "LM*" if result.planner == "mstar" else f"LM* ({name})"
+    if result.policy == "avoid":
+        return f"{name} + avoid"
     return name
 
 
@@ -233,12 +261,21 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         ("conflicts", str(result.conflicts)),
     ]
     if result.policy == "model":
+        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
         rows.append(("model time", f"{result.model_time_s:.3f} s ({result.predictions} predictions)"))
+        rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
     if result.status in ("timeout", "node_limit"):
         print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+
+
+def _share_without_inference(result: SolveResult) -> str:
+    """The share of the policy's queries answered without running the model (gate or cache)."""
+    if not result.policy_queries:
+        return "-"
+    return f"{100.0 * (1.0 - result.predictions / result.policy_queries):.1f} %"
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
@@ -263,11 +300,18 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
     print(f"lmstar demo: the first {args.agents} agents of {_DEMO_SCEN} on the MovingAI map "
           f"{_DEMO_MAP[:-4]} (32x32, 20% blocked), eps {args.eps:g}, limit {args.time_limit:g} s")
+    lm_name = _PLANNER_NAMES[args.lm_planner]
     runs = [("ODrM*", dict(planner="odrmstar", policy="optimal")),
-            (f"LM* ({_PLANNER_NAMES[args.lm_planner]})", dict(planner=args.lm_planner, policy="model",
-                                                              model=args.model))]
-    results = [solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
-                     node_limit=args.node_limit, **kw) for _, kw in runs]
+            ("ODrM* + avoid", dict(planner="odrmstar", policy="avoid")),
+            ("LM*" if args.lm_planner == "mstar" else f"LM* ({lm_name})",
+             dict(planner=args.lm_planner, policy="model", model=args.model))]
+    t0 = [0.0] * len(runs)
+    results = []
+    for i, (_, kw) in enumerate(runs):
+        start = time.perf_counter()
+        results.append(solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
+                             node_limit=args.node_limit, **kw))
+        t0[i] = time.perf_counter() - start
 
     def fmt(v: Any) -> str:
         return "-" if v is None else str(v)
@@ -278,7 +322,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             ("makespan", [fmt(r.makespan) for r in results]),
             ("soc lower bound", [str(r.soc_lb) for r in results]),
             ("runtime (s)", [f"{r.runtime_s:.3f}" for r in results]),
+            ("wall time (s)", [f"{t:.3f}" for t in t0]),
             ("model time (s)", [f"{r.model_time_s:.3f}" if r.policy == "model" else "-" for r in results]),
+            ("policy queries", [str(r.policy_queries) if r.policy == "model" else "-" for r in results]),
+            ("without inference", [_share_without_inference(r) if r.policy == "model" else "-" for r in results]),
             ("expanded", [str(r.expanded) for r in results]),
             ("generated", [str(r.generated) for r in results]),
             ("max collision set", [str(r.max_collision_set) for r in results]),
@@ -291,7 +338,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     for (name, _), r in zip(runs, results):
         if r.solved and not _lmstar.validate(grid, starts, goals, r.paths)["valid"]:
             raise _UsageError(f"internal error: the {name} solution failed validation (please report this)")
-    print("  both solutions checked by the independent validator" if all(r.solved for r in results)
+    print("  all solutions checked by the independent validator" if all(r.solved for r in results)
           else "  (an unsolved run: try a larger -e, fewer agents (-N) or a larger -t)")
     return 0
 

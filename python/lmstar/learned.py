@@ -17,10 +17,13 @@ paper's LM* (the model's top action). A model that falls short of ``phi_i``'s ac
 ordinary moves makes the search pay for every needless wait or detour (each one raises ``f``),
 so the default is a prior measured to help (see docs/results.md).
 
-**The fallback slack.** Where the model's moves differ from ``phi_i``, the search keeps the
-node's ``phi_i`` expansion in reserve and makes it once the node's ``f + fallback_slack`` is the
-best open ``f`` (``None``: only when the open list runs dry, which can take very long when the
-model leads the search astray in a large state space). Any value keeps LM* complete.
+**Gate and mode.** The search asks the model only about agents that have another agent within
+``gate_radius`` steps (:data:`DEFAULT_GATE_RADIUS`); every other agent takes the ``avoid``
+policy's move. In ``tie-break`` mode (:data:`DEFAULT_MODE`) the model only re-ranks an agent's
+shortest moves, so it is asked only where there is more than one and M*'s cost bound stays; in
+``free`` mode it may wait or detour, and the search's completeness fallback (the base policy
+where the model leaves every shortest path, after ``fallback_slack``) keeps LM* complete. The
+rules live in the core (lmstar-core's ``policy`` module, docs/architecture.md).
 
 No torch is imported here. Coordinates are ``(row, col)``.
 """
@@ -39,15 +42,17 @@ import numpy.typing as npt
 from ._lmstar import InvalidInputError, ObservationBuilder
 from .inference import OnnxModel
 
-__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR"]
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
+           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS"]
 
 #: The model shipped inside the package (see docs/model-card.md).
 DEFAULT_MODEL = "lmstar-cpu-tiny.onnx"
 #: The default optimal-policy prior (log-probability bonus of phi_i's action).
 DEFAULT_PHI_PRIOR = 2.0
-#: The default fallback slack: where the model departs from phi_i, the search also expands the
-#: node with phi_i once its f + slack is the best open f (None: only when the open list is empty).
-DEFAULT_FALLBACK_SLACK: Optional[float] = 1.0
+#: What the model may choose by default (see the module docstring; measured, docs/benchmarks.md).
+DEFAULT_MODE = "tie-break"
+#: The model is asked about agents with another agent within this many steps (measured).
+DEFAULT_GATE_RADIUS = 2
 
 ModelLike = Union[None, str, Path, OnnxModel]
 _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
@@ -101,14 +106,15 @@ class ModelPolicy:
     def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: ModelLike = None,
                  threads: Optional[int] = None, cache_limit: int = 1_000_000,
                  phi_prior: float = DEFAULT_PHI_PRIOR,
-                 fallback_slack: Optional[float] = DEFAULT_FALLBACK_SLACK) -> None:
+                 fallback_slack: Optional[float] = None) -> None:
         if not (isinstance(phi_prior, (int, float)) and np.isfinite(phi_prior) and phi_prior >= 0):
             raise InvalidInputError(f"phi_prior must be a finite number >= 0, got {phi_prior!r}")
         self.phi_prior = float(phi_prior)
-        if fallback_slack is not None and not (isinstance(fallback_slack, (int, float)) and fallback_slack >= 0):
-            raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
-        #: Read by the search (see lmstar-core's IndividualPolicy::fallback_slack).
-        self.fallback_slack = None if fallback_slack is None else float(fallback_slack)
+        if fallback_slack is not None:
+            if not (isinstance(fallback_slack, (int, float)) and fallback_slack >= 0):
+                raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
+            #: Read by the search: overrides its fallback slack (without it: the core's default).
+            self.fallback_slack = float(fallback_slack)
         self.model = load_model(model, threads)
         try:
             self.builder = ObservationBuilder(grid, goals)

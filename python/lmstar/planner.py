@@ -16,11 +16,19 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["PLANNERS", "SolveResult", "solve", "PolicyCallable"]
+__all__ = ["PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "PolicyCallable"]
 
-#: The planners; each runs with the optimal individual policy or, as LM*, with the learned
-#: model (``policy="model"``). ``planner="lmstar"`` is shorthand for ``mstar`` with the model.
+#: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
+#: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
+#: shorthand for ``mstar`` with the model.
 PLANNERS: Tuple[str, ...] = ("mstar", "rmstar", "odmstar", "odrmstar")
+
+#: The named individual policies (a callable is the fourth kind).
+POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
+
+#: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
+#: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*).
+POLICY_MODES: Tuple[str, ...] = ("tie-break", "free")
 
 #: A callable individual policy: ``policy(agents, positions, need) -> actions``.
 #: ``agents`` is ``int64 (n,)`` global agent ids, ``positions`` ``int64 (n, 2)`` their
@@ -42,10 +50,14 @@ class SolveResult:
     costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
     are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always
     known. ``conflict_cells`` lists ``(row, col, count)`` of the cells where conflicts were
-    detected. ``policy`` is ``"optimal"``, ``"model"`` (LM*) or ``"callable"``;
-    ``policy_time_s`` is the time the search spent in the policy (for LM*: building
-    observations and running the model), ``model_time_s`` the part inside the model, and
-    ``predictions`` the number of observations the model scored.
+    detected. ``policy`` is ``"optimal"``, ``"avoid"``, ``"model"`` (LM*) or ``"callable"``.
+    With an external policy (the model, a callable): ``policy_queries`` counts the agent moves
+    asked of the policy, ``policy_asked`` those passed to the external policy (the rest were
+    answered by the base policy: gated out, or a single shortest move in tie-break mode),
+    ``policy_time_s`` is the time spent in it (for LM*: building observations and running the
+    model), ``model_time_s`` the part inside the model, and ``predictions`` the number of agents
+    the model scored (cache misses); ``policy_mode`` and ``gate_radius`` are the rules it ran
+    under.
     """
 
     status: str
@@ -61,6 +73,8 @@ class SolveResult:
     conflicts: int
     conflict_cells: List[Tuple[int, int, int]]
     policy_time_s: float
+    policy_queries: int
+    policy_asked: int
     subplanners: int
     memory_bytes: int
     planner: str
@@ -68,6 +82,8 @@ class SolveResult:
     policy: str = "optimal"
     model_time_s: float = 0.0
     predictions: int = 0
+    policy_mode: Optional[str] = None
+    gate_radius: Optional[int] = None
 
     @property
     def solved(self) -> bool:
@@ -94,6 +110,9 @@ def solve(
     policy: Union[str, PolicyCallable] = "optimal",
     model: Any = None,
     phi_prior: Optional[float] = None,
+    policy_mode: Optional[str] = None,
+    gate_radius: Optional[int] = None,
+    fallback_slack: Optional[float] = None,
 ) -> SolveResult:
     """Solves a MAPF instance with an M*-family planner.
 
@@ -106,20 +125,31 @@ def solve(
             bounds the cost by ``eps`` times the optimum.
         time_limit: wall-clock limit in seconds (``None``: none). Running out is a status.
         node_limit: limit on generated nodes (``None``: none). Running out is a status.
-        policy: ``"optimal"`` (the individual optimal policies), ``"model"`` (LM*: the
-            learned model, see :mod:`lmstar.learned`; maps up to 32 x 32) or a callable
-            ``policy(agents, positions, need)`` (see :data:`PolicyCallable`). Where its moves
-            differ from the optimal policy's, the search also expands the node with the optimal
-            policy once the node's ``f + policy.fallback_slack`` is the best open ``f`` (an
-            optional attribute of the callable; default 1.0; ``None``: only when the open list
-            is empty). The search stays complete either way. An exception
-            raised by the callable is re-raised unchanged; an unusable return value raises
-            :class:`lmstar.PolicyError`.
+        policy: the individual policy of the uncoupled agents (see docs/architecture.md,
+            "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
+            whose target no other agent occupies or heads for, where there is a choice; keeps
+            every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned`,
+            asked only about agents near another, the others take ``avoid``'s move) or a
+            callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
+            take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;
+            an unusable return value raises :class:`lmstar.PolicyError`.
         model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an
             :class:`lmstar.inference.OnnxModel`; ``None`` is the model shipped in the package.
         phi_prior: for ``policy="model"``: the log-probability bonus of the optimal policy's
             action (``0``: the model's top action, the paper's LM*; ``None``: the default of
             :mod:`lmstar.learned`).
+        policy_mode: for the model or a callable: ``"tie-break"`` (only shortest moves; the
+            cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move);
+            ``None``: the model's default (:data:`lmstar.learned.DEFAULT_MODE`), ``"free"``
+            for a callable.
+        gate_radius: for the model or a callable: ask it only about agents with another agent
+            within this many steps; ``0`` asks about every agent; ``None``: the model's default
+            (:data:`lmstar.learned.DEFAULT_GATE_RADIUS`), ``0`` for a callable.
+        fallback_slack: where the external policy leaves every shortest path (``free`` mode),
+            the node is also expanded with the base policy once its ``f + fallback_slack`` is
+            the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
+            list is empty). A callable's own ``fallback_slack`` attribute overrides it. The
+            search stays complete either way.
 
     Raises:
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
@@ -130,26 +160,45 @@ def solve(
             raise InvalidInputError("planner='lmstar' is M* with the learned model; it takes no other policy")
         planner, policy = "mstar", "model"
     learned = None
+    callable_policy: Optional[PolicyCallable] = None
+    base = "optimal"
     if isinstance(policy, str):
-        if policy not in ("optimal", "model"):
-            raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {policy!r}")
-        if policy == "optimal" and (model is not None or phi_prior is not None):
+        if policy not in POLICIES:
+            raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {policy!r}")
+        if policy != "model" and (model is not None or phi_prior is not None):
             raise InvalidInputError("model= and phi_prior= are only used with policy='model' (LM*)")
-        callable_policy: Optional[PolicyCallable] = None
-        if policy == "model":
-            from .learned import DEFAULT_PHI_PRIOR, ModelPolicy
+        kind = policy
+        if policy == "avoid":
+            base = "avoid"
+        elif policy == "model":
+            from .learned import DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_PHI_PRIOR, ModelPolicy
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
             learned = ModelPolicy(np.asarray(grid), goals, model,
                                   phi_prior=DEFAULT_PHI_PRIOR if phi_prior is None else phi_prior)
             callable_policy = learned
-        kind = policy
+            base = "avoid"
+            policy_mode = DEFAULT_MODE if policy_mode is None else policy_mode
+            gate_radius = DEFAULT_GATE_RADIUS if gate_radius is None else gate_radius
     elif callable(policy):
         callable_policy = policy
         kind = "callable"
     else:
-        raise InvalidInputError(f"policy must be 'optimal', 'model' or a callable, got {type(policy).__name__}")
+        raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {type(policy).__name__}")
+    if callable_policy is None:
+        if policy_mode is not None or gate_radius is not None:
+            raise InvalidInputError(f"policy_mode= and gate_radius= apply to the model or a callable policy, not {kind!r}")
+    else:
+        policy_mode = "free" if policy_mode is None else policy_mode
+        if policy_mode not in POLICY_MODES:
+            raise InvalidInputError(f"policy_mode must be one of {', '.join(POLICY_MODES)}, got {policy_mode!r}")
+        if gate_radius is not None and (isinstance(gate_radius, bool) or not isinstance(gate_radius, (int, np.integer))
+                                        or gate_radius < 0):
+            raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
+        gate_radius = int(gate_radius) if gate_radius else None
+    if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
+        raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
     raw = _lmstar.solve(
         grid,
         starts,
@@ -159,8 +208,14 @@ def solve(
         time_limit=time_limit,
         node_limit=node_limit,
         policy=callable_policy,
+        base=base,
+        policy_mode=policy_mode or "free",
+        gate_radius=gate_radius,
+        fallback_slack=None if fallback_slack is None else float(fallback_slack),
     )
     extra: Dict[str, Any] = {"policy": kind}
+    if callable_policy is not None:
+        extra.update(policy_mode=policy_mode, gate_radius=gate_radius)
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
     return SolveResult(**raw, **extra)

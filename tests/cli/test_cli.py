@@ -173,9 +173,11 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     assert check.code == 0, check.err
 
 
-def test_demo_prints_odrmstar_and_lmstar_side_by_side(lmstar_cli):
+def test_demo_prints_odrmstar_avoid_and_lmstar_side_by_side(lmstar_cli):
     run = lmstar_cli("demo", "-N", 8)
     assert run.code == 0, run.err
     header = run.out.splitlines()[1]
-    assert "ODrM*" in header and "LM* (ODrM*)" in header
-    assert "both solutions checked by the independent validator" in run.out
+    assert "ODrM*" in header and "ODrM* + avoid" in header and "LM* (ODrM*)" in header
+    assert "all solutions checked by the independent validator" in run.out
+    queries = next(line for line in run.out.splitlines() if "policy queries" in line).split()
+    assert queries[-3:-1] == ["-", "-"] and int(queries[-1]) > 0

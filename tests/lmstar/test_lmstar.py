@@ -39,13 +39,19 @@ def test_every_lmstar_solution_is_valid(planner, eps):
     for grid, starts, goals in small_instances(3):
         m = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30)
         r = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model")
-        assert r.policy == "model" and r.planner == planner
+        assert r.policy == "model" and r.planner == planner and r.policy_mode == "tie-break"
         assert m.status == "solved"
         assert_valid(grid, starts, goals, r)
-        # A learned policy gives up M*'s optimality guarantee (uncoupled agents follow the
-        # model, not phi_i); the cost is at least the optimum's.
-        assert r.sum_of_loss >= lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.0).sum_of_loss
-        assert r.predictions > 0 and 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s + 1e-3
+        # In tie-break mode (the default) the model only re-ranks shortest moves: M*'s bound stays.
+        opt = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.0).sum_of_loss
+        assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
+        assert 0 < r.predictions <= r.policy_asked <= r.policy_queries
+        assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s + 1e-3
+        # Free mode (the paper's LM*) may wait and detour: valid, no cost bound.
+        f = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model",
+                         policy_mode="free")
+        assert f.policy_mode == "free"
+        assert_valid(grid, starts, goals, f)
 
 
 def test_planner_lmstar_is_mstar_with_the_model():

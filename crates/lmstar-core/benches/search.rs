@@ -16,7 +16,7 @@ use lmstar_core::Instance;
 mod common;
 
 fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
-    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(60)), node_limit: None, cancel: None }
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(60)), ..SolveOptions::default() }
 }
 
 /// Solves once, validates, and returns the sum of loss.

@@ -34,8 +34,7 @@ fn main() {
                     planner: PlannerKind::ODRMStar,
                     inflation: 1.1,
                     time_limit: Some(Duration::from_secs_f64(limit)),
-                    node_limit: None,
-                    cancel: None,
+                    ..SolveOptions::default()
                 };
                 let out = solve(&inst, &o, None).unwrap();
                 if out.status != Status::Solved {

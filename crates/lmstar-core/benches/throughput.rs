@@ -18,7 +18,7 @@ use lmstar_core::Instance;
 mod common;
 
 fn run(inst: &Instance, planner: PlannerKind, eps: f64, secs: f64, nodes: Option<u64>) -> SolveOutput {
-    let o = SolveOptions { planner, inflation: eps, time_limit: Some(Duration::from_secs_f64(secs)), node_limit: nodes, cancel: None };
+    let o = SolveOptions { planner, inflation: eps, time_limit: Some(Duration::from_secs_f64(secs)), node_limit: nodes, ..SolveOptions::default() };
     let out = solve(inst, &o, None).unwrap();
     if out.status == Status::Solved {
         let report = validate(inst, &out.paths);

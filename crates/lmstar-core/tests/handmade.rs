@@ -1,13 +1,12 @@
-//! Hand-made instances, limits, determinism on a real benchmark, and the policy interface.
+//! Hand-made instances, limits and determinism on a real benchmark (policies: tests/policies.rs).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use lmstar_core::io;
 use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, Status};
-use lmstar_core::policy::IndividualPolicy;
 use lmstar_core::solution::validate;
-use lmstar_core::{Cell, CoreError, Grid, Instance};
+use lmstar_core::{CoreError, Grid, Instance};
 
 mod common;
 use common::reference_optimum;
@@ -17,7 +16,7 @@ fn instance(rows: &[&str], starts: &[(i64, i64)], goals: &[(i64, i64)]) -> Insta
 }
 
 fn opts(planner: PlannerKind, inflation: f64) -> SolveOptions {
-    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(20)), node_limit: None, cancel: None }
+    SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() }
 }
 
 fn optimum(inst: &Instance) -> Option<u64> {
@@ -159,62 +158,6 @@ fn bad_options_are_errors() {
         assert!(matches!(err, CoreError::InvalidArgument(_)), "{err}");
     }
     assert!(PlannerKind::from_name("astar").is_err());
-}
-
-/// A policy that fails after a number of calls, or answers with an illegal move.
-struct Faulty {
-    calls: usize,
-    fail_after: usize,
-    illegal: bool,
-}
-
-impl IndividualPolicy for Faulty {
-    fn next_cells(&mut self, _agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
-        self.calls += 1;
-        if self.calls > self.fail_after {
-            return Err(CoreError::Policy("model crashed".into()));
-        }
-        for (o, &j) in out.iter_mut().zip(need) {
-            *o = if self.illegal { config[j as usize] + 2 } else { config[j as usize] };
-        }
-        Ok(())
-    }
-}
-
-#[test]
-fn policy_errors_stop_the_search() {
-    let inst = benchmark_instance(10);
-    let mut p = Faulty { calls: 0, fail_after: 0, illegal: false };
-    let err = solve(&inst, &opts(PlannerKind::ODRMStar, 1.0), Some(&mut p)).unwrap_err();
-    assert!(matches!(&err, CoreError::Policy(m) if m == "model crashed"), "{err}");
-    let mut p = Faulty { calls: 0, fail_after: usize::MAX, illegal: true };
-    let err = solve(&inst, &opts(PlannerKind::MStar, 1.0), Some(&mut p)).unwrap_err();
-    assert!(matches!(&err, CoreError::Policy(m) if m.contains("not a legal move")), "{err}");
-}
-
-/// The optimal policy through the trait (timed path) gives exactly the built-in run.
-struct Phi(Vec<lmstar_core::dist::DistTable>);
-impl IndividualPolicy for Phi {
-    fn next_cells(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
-        for (o, &j) in out.iter_mut().zip(need) {
-            *o = self.0[agents[j as usize] as usize].phi(config[j as usize]);
-        }
-        Ok(())
-    }
-}
-
-#[test]
-fn an_external_optimal_policy_reproduces_the_builtin_one() {
-    let inst = benchmark_instance(20);
-    for planner in PlannerKind::ALL {
-        let base = solve(&inst, &opts(planner, 1.1), None).unwrap();
-        let mut phi = Phi(inst.dist_tables());
-        let ext = solve(&inst, &opts(planner, 1.1), Some(&mut phi)).unwrap();
-        assert_eq!(base.status, ext.status, "{planner:?}");
-        assert_eq!(base.paths, ext.paths);
-        assert_eq!((base.stats.expanded, base.stats.generated), (ext.stats.expanded, ext.stats.generated));
-        assert!(ext.stats.policy_time_s > 0.0 && base.stats.policy_time_s == 0.0);
-    }
 }
 
 #[test]

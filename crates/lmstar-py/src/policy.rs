@@ -6,9 +6,10 @@
 //! - `need`: `int64 (k,)` indices into `agents` of the agents that need an action;
 //!
 //! and returns either `(k,)` integer actions (`0 wait, 1 up, 2 down, 3 left, 4 right`) or
-//! `(k, 5)` scores, one column per action. With scores the highest-scored legal action is
-//! taken (ties go to the lower action index; NaN never wins). An integer action that is
-//! blocked or leaves the map becomes a wait.
+//! `(k, 5)` scores, one column per action. The core's policy rules (lmstar-core's `policy`
+//! module) then apply: with scores the highest-scored allowed action is taken (ties go to the
+//! lower action index; NaN never wins); in tie-break mode only shortest moves are allowed. An
+//! integer action that is blocked or leaves the map becomes a wait.
 //!
 //! The GIL is held only for the call. An exception raised by the callable is stored and the
 //! search is stopped with [`CoreError::Policy`]; the binding then re-raises the original
@@ -17,7 +18,7 @@
 use std::sync::Arc;
 
 use lmstar_core::grid::{Cell, NO_CELL};
-use lmstar_core::policy::IndividualPolicy;
+use lmstar_core::policy::{Answer, IndividualPolicy};
 use lmstar_core::{CoreError, Grid};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyUntypedArray};
@@ -42,29 +43,26 @@ impl From<PyErr> for Failure {
     }
 }
 
-/// The fallback slack of a callable without a `fallback_slack` attribute.
-pub const DEFAULT_SLACK: f64 = 1.0;
-
 /// A Python callable implementing [`IndividualPolicy`].
 pub struct PyPolicy {
     callable: Py<PyAny>,
     grid: Arc<Grid>,
     raised: Option<PyErr>,
-    slack: f64,
+    slack: Option<f64>,
 }
 
 impl PyPolicy {
     /// Wraps `callable` for a search on `grid`. A `fallback_slack` attribute of the callable
-    /// sets [`IndividualPolicy::fallback_slack`]: a number >= 0, or `None` for infinity (phi_i
-    /// only once the open list is empty); without the attribute it is [`DEFAULT_SLACK`].
+    /// overrides the search's fallback slack: a number >= 0, or `None` for infinity (the base
+    /// policy only once the open list is empty).
     pub fn new(callable: Py<PyAny>, grid: Arc<Grid>) -> crate::errors::Result<Self> {
-        let slack = Python::attach(|py| -> crate::errors::Result<f64> {
+        let slack = Python::attach(|py| -> crate::errors::Result<Option<f64>> {
             let obj = callable.bind(py);
             match obj.getattr("fallback_slack") {
-                Err(_) => Ok(DEFAULT_SLACK),
-                Ok(v) if v.is_none() => Ok(f64::INFINITY),
+                Err(_) => Ok(None),
+                Ok(v) if v.is_none() => Ok(Some(f64::INFINITY)),
                 Ok(v) => match v.extract::<f64>() {
-                    Ok(x) if x >= 0.0 && !x.is_nan() => Ok(x),
+                    Ok(x) if x >= 0.0 && !x.is_nan() => Ok(Some(x)),
                     _ => Err(crate::errors::invalid(format!("the policy's fallback_slack must be a number >= 0, got {v}"))),
                 },
             }
@@ -77,7 +75,7 @@ impl PyPolicy {
         self.raised.take()
     }
 
-    fn call(&self, py: Python<'_>, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> Result<(), Failure> {
+    fn call(&self, py: Python<'_>, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Answer]) -> Result<(), Failure> {
         let k = need.len();
         let ids = ints_to_py(py, agents.iter().map(|&a| a as i64).collect());
         let positions: Vec<(i64, i64)> = config.iter().map(|&c| row_col(&self.grid, c)).collect();
@@ -111,7 +109,7 @@ impl PyPolicy {
                     }
                     let here = current(j);
                     let next = self.grid.step(here, v as usize);
-                    *o = if next == NO_CELL { here } else { next };
+                    *o = Answer::Cell(if next == NO_CELL { here } else { next });
                 }
                 Ok(())
             }
@@ -121,20 +119,12 @@ impl PyPolicy {
                     .cast::<PyArray2<f64>>()
                     .map_err(|_| Failure::Unusable(format!("the policy returned {}; {expected}", describe(&arr))))?
                     .to_owned_array();
-                for (j, (row, o)) in scores.rows().into_iter().zip(out.iter_mut()).enumerate() {
-                    let here = current(j);
-                    // Waiting is always legal: the current cell is free.
-                    let mut best = (here, f64::NEG_INFINITY, false);
-                    for (a, &s) in row.iter().enumerate() {
-                        let next = self.grid.step(here, a);
-                        if next == NO_CELL || s.is_nan() {
-                            continue;
-                        }
-                        if !best.2 || s > best.1 {
-                            best = (next, s, true);
-                        }
+                for (row, o) in scores.rows().into_iter().zip(out.iter_mut()) {
+                    let mut answer = [f32::NAN; NUM_ACTIONS];
+                    for (x, &v) in answer.iter_mut().zip(row.iter()) {
+                        *x = v as f32;
                     }
-                    *o = best.0;
+                    *o = Answer::Scores(answer);
                 }
                 Ok(())
             }
@@ -148,11 +138,11 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 impl IndividualPolicy for PyPolicy {
-    fn fallback_slack(&self) -> f64 {
+    fn fallback_slack(&self) -> Option<f64> {
         self.slack
     }
 
-    fn next_cells(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Cell]) -> lmstar_core::Result<()> {
+    fn answer(&mut self, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
         if need.is_empty() {
             return Ok(());
         }

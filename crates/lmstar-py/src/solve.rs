@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
-use lmstar_core::policy::IndividualPolicy;
+use lmstar_core::policy::{BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_FALLBACK_SLACK};
 use lmstar_core::{Instance, PlannerKind, SolveOptions, SolveOutput};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -73,6 +73,8 @@ fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: 
         .collect::<PyResult<Vec<_>>>()?;
     d.set_item("conflict_cells", PyList::new(py, cells)?)?;
     d.set_item("policy_time_s", s.policy_time_s)?;
+    d.set_item("policy_queries", s.policy_queries)?;
+    d.set_item("policy_asked", s.policy_asked)?;
     d.set_item("subplanners", s.subplanners)?;
     d.set_item("memory_bytes", s.memory_bytes)?;
     d.set_item("planner", opts.planner.name())?;
@@ -84,13 +86,17 @@ fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: 
 ///
 /// `grid` is an `(H, W)` bool array indexed `grid[row, col]` (True = free); `starts` and
 /// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
-/// individual optimal policy) or a callable `policy(agents, positions, need)`, see
-/// `lmstar._lmstar.solve`'s stub. Returns a dict of the result; running out of time or nodes
-/// is a status, not an error.
+/// base policy alone) or a callable `policy(agents, positions, need)`, see
+/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius` and `fallback_slack` are
+/// the policy rules (lmstar-core's `PolicyOptions`; `fallback_slack=None` is the core's
+/// default). Returns a dict of the result; running out of time or nodes is a status, not an
+/// error.
 #[pyfunction]
 #[pyo3(
-    signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None),
-    text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None)"
+    signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
+                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None),
+    text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
+                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -103,13 +109,29 @@ pub fn solve<'py>(
     time_limit: Option<f64>,
     node_limit: Option<&Bound<'py, PyAny>>,
     policy: Option<&Bound<'py, PyAny>>,
+    base: &str,
+    policy_mode: &str,
+    gate_radius: Option<i64>,
+    fallback_slack: Option<f64>,
 ) -> Result<Bound<'py, PyDict>> {
+    let gate_radius = match gate_radius {
+        None => None,
+        Some(r) => Some(u32::try_from(r).map_err(|_| invalid(format!("gate_radius must be a positive integer or None, got {r}")))?),
+    };
+    let policy_opts = PolicyOptions {
+        base: BasePolicy::from_name(base)?,
+        mode: PolicyMode::from_name(policy_mode)?,
+        gate_radius,
+        fallback_slack: fallback_slack.unwrap_or(DEFAULT_FALLBACK_SLACK),
+    };
+    policy_opts.check()?;
     let opts = SolveOptions {
         planner: PlannerKind::from_name(planner)?,
         inflation,
         time_limit: time_limit_from(time_limit)?,
         node_limit: node_limit_from(node_limit)?,
         cancel: Some(Arc::new(AtomicBool::new(false))),
+        policy: policy_opts,
     };
     if !(inflation.is_finite() && inflation >= 1.0) {
         return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));

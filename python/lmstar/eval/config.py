@@ -33,13 +33,14 @@ from .._toml import read_toml
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
-_POLICIES = ("optimal", "model")
+_POLICIES = ("optimal", "avoid", "model")
 
 
 @dataclass(frozen=True)
 class PlannerSpec:
     """One planner row of a sweep: an M*-family planner and its individual policy.
 
+    ``policy = "avoid"`` is the variant with the collision-aware optimal policy,
     ``policy = "model"`` is LM* in that variant; ``model`` (a path to an ``.onnx`` file) is
     passed to :func:`lmstar.solve` as ``model=`` only when set.
     """
@@ -167,7 +168,7 @@ def _planner(c: _Checker, value: Any, key: str) -> PlannerSpec:
     if planner not in PLANNERS:
         raise c.fail(f"{key}.planner", f"unknown planner {planner!r} (known: {', '.join(PLANNERS + ('lmstar',))})")
     if policy not in _POLICIES:
-        raise c.fail(f"{key}.policy", f"expected 'optimal' or 'model', got {policy!r}")
+        raise c.fail(f"{key}.policy", f"expected 'optimal', 'avoid' or 'model', got {policy!r}")
     model = t.get("model")
     if model is not None:
         model = c.string(model, f"{key}.model")
@@ -177,6 +178,8 @@ def _planner(c: _Checker, value: Any, key: str) -> PlannerSpec:
         label = c.string(t["label"], f"{key}.label")
     elif policy == "optimal":
         label = planner
+    elif policy == "avoid":
+        label = f"{planner}+avoid"
     else:
         label = "lmstar" if planner == "mstar" else f"lm-{planner}"
         if model is not None:

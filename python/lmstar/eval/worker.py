@@ -22,7 +22,7 @@ SolveFn = Callable[..., Any]
 
 #: The measurement fields of a row (``None`` where a run produced no value).
 MEASURES = ("soc", "sum_of_loss", "makespan", "soc_lb", "runtime_s", "expanded", "generated",
-            "max_collision_set", "conflicts", "conflict_cells", "policy_time_s", "model_time_s", "predictions", "subplanners",
+            "max_collision_set", "conflicts", "conflict_cells", "policy_time_s", "model_time_s", "predictions", "policy_queries", "policy_asked", "subplanners",
             "memory_bytes")
 
 

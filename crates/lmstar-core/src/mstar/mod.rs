@@ -15,7 +15,7 @@ use std::time::Duration;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, NO_CELL};
 use crate::instance::Instance;
-use crate::policy::{IndividualPolicy, OptimalPolicy};
+use crate::policy::{IndividualPolicy, PolicyOptions};
 use crate::solution::{self, Costs};
 
 /// Which member of the M* family to run.
@@ -80,6 +80,9 @@ pub struct SolveOptions {
     /// Set to `true` (from another thread) to stop the search; it then returns
     /// [`CoreError::Cancelled`]. Checked as often as the time limit.
     pub cancel: Option<Arc<AtomicBool>>,
+    /// The individual policy's rules: base policy, gate, mode and fallback slack (see
+    /// [`crate::policy`]).
+    pub policy: PolicyOptions,
 }
 
 impl Default for SolveOptions {
@@ -90,6 +93,7 @@ impl Default for SolveOptions {
             time_limit: Some(Duration::from_secs(60)),
             node_limit: None,
             cancel: None,
+            policy: PolicyOptions::default(),
         }
     }
 }
@@ -134,8 +138,13 @@ pub struct Stats {
     pub conflict_cells: Vec<(Cell, u32)>,
     /// Wall-clock time of the search.
     pub runtime_s: f64,
-    /// Time spent inside the individual policy (the model, for LM*); 0 for the optimal policy.
+    /// Time spent inside the external individual policy (the model, for LM*); 0 without one.
     pub policy_time_s: f64,
+    /// Agent moves asked of the policy while an external policy was present (0 without one).
+    pub policy_queries: u64,
+    /// Of those, the agent moves passed to the external policy; the rest were answered by the
+    /// base policy (gated out, or a single shortest move in tie-break mode).
+    pub policy_asked: u64,
     /// Number of sub-planners created (rM*, ODrM*).
     pub subplanners: u64,
     /// Approximate memory held by the search graph at the end, in bytes.
@@ -157,8 +166,9 @@ pub struct SolveOutput {
     pub stats: Stats,
 }
 
-/// Solves `instance` with the chosen M* variant. `policy` is the individual policy of the
-/// uncoupled agents; `None` means the individual optimal policy `phi_i`.
+/// Solves `instance` with the chosen M* variant. `policy` is an external individual policy
+/// asked about the uncoupled agents under the rules of `opts.policy`; `None` means the base
+/// policy alone (`phi_i` by default).
 ///
 /// Running out of time or nodes, and proven infeasibility, are statuses of the output; errors
 /// are reserved for bad options and for a failing policy.
@@ -171,12 +181,8 @@ pub fn solve(instance: &Instance, opts: &SolveOptions, policy: Option<&mut dyn I
             return Err(CoreError::InvalidArgument("time limit must be positive".into()));
         }
     }
+    opts.policy.check()?;
     let tables = instance.dist_tables();
-    let mut optimal = OptimalPolicy::new(&tables);
-    let policy: &mut dyn IndividualPolicy = match policy {
-        Some(p) => p,
-        None => &mut optimal,
-    };
     let raw = search::run(instance, &tables, opts, policy)?;
     let soc_lb = solution::soc_lb_from_tables(instance, &tables);
     let (paths, costs) = match &raw.joint_path {

@@ -33,7 +33,7 @@ use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid, NO_CELL};
 use crate::instance::Instance;
-use crate::policy::IndividualPolicy;
+use crate::policy::{IndividualPolicy, Policy, StampMap as CellMap};
 
 /// What [`run`] hands back to [`super::solve`].
 pub(crate) struct RawOutput {
@@ -80,43 +80,6 @@ impl Ord for HeapEntry {
 impl PartialOrd for HeapEntry {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
-    }
-}
-
-/// A map from cells to agent indices that clears in O(1).
-struct CellMap {
-    stamp: Vec<u32>,
-    val: Vec<u32>,
-    cur: u32,
-}
-
-impl CellMap {
-    fn new(cells: usize) -> CellMap {
-        CellMap { stamp: vec![0; cells], val: vec![NONE; cells], cur: 1 }
-    }
-    fn clear(&mut self) {
-        self.cur = self.cur.wrapping_add(1);
-        if self.cur == 0 {
-            self.stamp.fill(0);
-            self.cur = 1;
-        }
-    }
-    #[inline]
-    fn get(&self, c: Cell) -> u32 {
-        if self.stamp[c as usize] == self.cur {
-            self.val[c as usize]
-        } else {
-            NONE
-        }
-    }
-    #[inline]
-    fn set(&mut self, c: Cell, v: u32) {
-        self.stamp[c as usize] = self.cur;
-        self.val[c as usize] = v;
-    }
-    #[inline]
-    fn unset(&mut self, c: Cell) {
-        self.val[c as usize] = NONE;
     }
 }
 
@@ -190,15 +153,12 @@ fn origin(grid: &Grid, now: Cell, action: u32) -> Cell {
 }
 
 /// Search state shared by all planners of one query.
-struct Ctx<'a> {
+struct Ctx<'a, 'p> {
     grid: &'a Grid,
     tables: &'a [DistTable],
     goals: &'a [Cell],
-    policy: &'a mut dyn IndividualPolicy,
-    timed_policy: bool,
-    /// How much larger than a node's `f` its deferred `phi_i` expansion's key is (see
-    /// [`IndividualPolicy::fallback_slack`]).
-    fallback_slack: f64,
+    /// The individual policy with its rules (base policy, gate, external policy, fallback).
+    policy: Policy<'a, 'p>,
     recursive: bool,
     od: bool,
     eps: f64,
@@ -214,7 +174,7 @@ struct Ctx<'a> {
     ticks: u32,
 }
 
-impl Ctx<'_> {
+impl Ctx<'_, '_> {
     /// Checks the time limit every few calls.
     #[inline]
     fn tick(&mut self) -> SResult<()> {
@@ -273,34 +233,15 @@ impl Ctx<'_> {
         }
     }
 
-    /// Asks the individual policy for the next cells of the local agents `need`.
-    fn policy_moves(&mut self, p: &Planner, cfg: &[Cell], need: &[u32], out: &mut Vec<Cell>) -> SResult<()> {
+    /// Asks the individual policy for the next cells of the local agents `need`; returns
+    /// whether some move leaves every shortest path (see [`Policy::moves`]).
+    fn policy_moves(&mut self, p: &Planner, cfg: &[Cell], need: &[u32], out: &mut Vec<Cell>, base_only: bool) -> SResult<bool> {
         out.clear();
         out.resize(need.len(), NO_CELL);
         if need.is_empty() {
-            return Ok(());
+            return Ok(false);
         }
-        if self.timed_policy {
-            let t0 = Instant::now();
-            let r = self.policy.next_cells(&p.agents, cfg, need, out);
-            self.stats.policy_time_s += t0.elapsed().as_secs_f64();
-            r.map_err(Abort::Error)?;
-            for (k, (&j, &to)) in need.iter().zip(out.iter()).enumerate() {
-                let from = cfg[j as usize];
-                if to == NO_CELL || self.grid.action_between(from, to).is_none() {
-                    let _ = k;
-                    return Err(Abort::Error(CoreError::Policy(format!(
-                        "the individual policy moved agent {} from cell {:?} to {:?}, which is not a legal move",
-                        p.agents[j as usize],
-                        self.grid.row_col(from),
-                        if to == NO_CELL || to as usize >= self.grid.num_cells() { None } else { Some(self.grid.row_col(to)) }
-                    ))));
-                }
-            }
-        } else {
-            self.policy.next_cells(&p.agents, cfg, need, out).map_err(Abort::Error)?;
-        }
-        Ok(())
+        self.policy.moves(&p.agents, cfg, need, out, base_only).map_err(Abort::Error)
     }
 
     /// Adds the transition `v -> cfg` (cost `cost`): creates or finds the node, records the
@@ -375,36 +316,29 @@ impl Ctx<'_> {
         Ok(())
     }
 
-    /// Expands node `v` of planner `p`; with `use_phi` the uncoupled agents take `phi_i`
-    /// instead of the individual policy (the completeness fallback).
-    fn expand(&mut self, p: &mut Planner, v: u32, use_phi: bool) -> SResult<()> {
+    /// Expands node `v` of planner `p`; with `base_only` the uncoupled agents take the base
+    /// policy's moves without asking the external policy (the completeness fallback).
+    fn expand(&mut self, p: &mut Planner, v: u32, base_only: bool) -> SResult<()> {
         let mut cfg = std::mem::take(&mut p.cfg);
         cfg.clear();
         cfg.extend_from_slice(p.store.config(v));
         let r = if p.store.nodes[v].has(INTERMEDIATE) {
             self.expand_od_step(p, v, &cfg)
         } else {
-            self.expand_standard(p, v, &cfg, use_phi)
+            self.expand_standard(p, v, &cfg, base_only)
         };
         p.cfg = cfg;
         r
     }
 
-    fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell], use_phi: bool) -> SResult<()> {
+    fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell], base_only: bool) -> SResult<()> {
         let n = p.n();
         let cs = p.store.nodes[v].cset;
         let full = p.csets.max_group(cs) as usize == n;
         let mut pending = cs;
         let free: Vec<u32> = (0..n as u32).filter(|&j| !p.csets.contains(cs, j as usize)).collect();
         let mut free_next = Vec::new();
-        let mut departs = false;
-        if use_phi {
-            free_next.extend(free.iter().map(|&j| self.tables[p.agents[j as usize] as usize].phi(cfg[j as usize])));
-        } else {
-            self.policy_moves(p, cfg, &free, &mut free_next)?;
-            departs = self.timed_policy
-                && free.iter().zip(&free_next).any(|(&j, &c)| self.tables[p.agents[j as usize] as usize].phi(cfg[j as usize]) != c);
-        }
+        let departs = self.policy_moves(p, cfg, &free, &mut free_next, base_only)?;
         let seq_before = p.seq;
         let mut next = vec![NO_CELL; n];
         for (&j, &c) in free.iter().zip(&free_next) {
@@ -469,10 +403,10 @@ impl Ctx<'_> {
             self.backprop(p, v, pending)?;
         }
         if departs {
-            // Completeness fallback for external policies: where the policy's moves led nowhere
-            // new (a cycle, a known node, a dead end), expand at once with phi_i; otherwise keep
-            // the phi_i expansion for when the open list runs dry, so that running out of
-            // nodes never claims infeasibility that M* would not.
+            // Completeness fallback: where the policy's moves led nowhere new (a cycle, a known
+            // node, a dead end), expand at once with the base policy; otherwise keep that
+            // expansion in the fallback heap (see `search`), so that running out of nodes never
+            // claims infeasibility that M* would not.
             if p.seq == seq_before {
                 self.stats.expanded += 1;
                 return self.expand_standard(p, v, cfg, true);
@@ -675,14 +609,14 @@ impl Ctx<'_> {
         }
         self.push(p, r);
         loop {
-            // A node where the policy departed from phi_i waits in the fallback heap for its
-            // phi_i expansion, keyed by its f plus the policy's slack: it comes first once that
+            // A node where the policy left a shortest path waits in the fallback heap for its
+            // base-policy expansion, keyed by its f plus the policy's slack: it comes first once that
             // key is below the best open f, and in any case before the search gives up, so the
             // search covers at least M*'s graph.
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
                 (_, None) => false,
                 (None, Some(_)) => true,
-                (Some(o), Some(fb)) => f64::from_bits(fb.f) + self.fallback_slack < f64::from_bits(o.f),
+                (Some(o), Some(fb)) => f64::from_bits(fb.f) + self.policy.fallback_slack() < f64::from_bits(o.f),
             };
             let popped = if fallback_first { None } else { p.heap.pop() };
             let Some(e) = popped else {
@@ -820,19 +754,21 @@ impl Ctx<'_> {
 }
 
 /// Runs the chosen variant on `instance` with the given per-agent tables and policy.
-pub(crate) fn run(instance: &Instance, tables: &[DistTable], opts: &SolveOptions, policy: &mut dyn IndividualPolicy) -> Result<RawOutput> {
+pub(crate) fn run(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    external: Option<&mut dyn IndividualPolicy>,
+) -> Result<RawOutput> {
     let t0 = Instant::now();
     let grid = instance.grid();
     let n = instance.num_agents();
-    let timed_policy = policy.timed();
-    let fallback_slack = policy.fallback_slack();
+    let policy = Policy::new(grid, tables, &opts.policy, external)?;
     let mut ctx = Ctx {
         grid,
         tables,
         goals: instance.goals(),
         policy,
-        timed_policy,
-        fallback_slack,
         recursive: opts.planner.recursive(),
         od: opts.planner.od(),
         eps: opts.inflation,
@@ -862,10 +798,12 @@ pub(crate) fn run(instance: &Instance, tables: &[DistTable], opts: &SolveOptions
         Err(Abort::Error(e)) => return Err(e),
     };
     let mut stats = ctx.stats;
+    stats.policy_time_s = ctx.policy.stats.time_s;
+    stats.policy_queries = ctx.policy.stats.queries;
+    stats.policy_asked = ctx.policy.stats.asked;
     stats.conflict_cells =
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();
-    let _ = top.store.len();
     stats.runtime_s = t0.elapsed().as_secs_f64();
     Ok(RawOutput { status, joint_path, stats })
 }

@@ -222,11 +222,6 @@ impl Store {
         }
     }
 
-    /// Number of nodes.
-    pub(crate) fn len(&self) -> usize {
-        self.configs.len()
-    }
-
     /// Approximate bytes held.
     pub(crate) fn bytes(&self) -> u64 {
         self.configs.bytes() + self.nodes.0.bytes() + self.edges.bytes() + self.index.capacity() as u64 * 5

@@ -87,3 +87,59 @@ pub fn reference_optimum(h: usize, w: usize, free: &[bool], starts: &[usize], go
     None
 }
 
+/// A tiny self-contained LCG so the instance stream does not depend on the crate's generator.
+pub struct Lcg(pub u64);
+impl Lcg {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 >> 33
+    }
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+pub struct Case {
+    pub h: usize,
+    pub w: usize,
+    pub free: Vec<bool>,
+    pub starts: Vec<usize>,
+    pub goals: Vec<usize>,
+}
+
+impl Case {
+    pub fn instance(&self) -> lmstar_core::Instance {
+        let grid = std::sync::Arc::new(lmstar_core::Grid::new(self.h, self.w, self.free.clone()).unwrap());
+        lmstar_core::Instance::from_cells(grid, self.starts.iter().map(|&c| c as u32).collect(), self.goals.iter().map(|&c| c as u32).collect())
+            .unwrap()
+    }
+}
+
+/// Random tiny instances: up to 6x6, up to 4 agents, obstacle density 0..40 %, individually
+/// solvable (some are jointly infeasible).
+pub fn random_cases(count: usize, seed: u64) -> Vec<Case> {
+    let mut rng = Lcg(seed);
+    let mut cases = Vec::new();
+    while cases.len() < count {
+        let h = 2 + rng.below(5) as usize;
+        let w = 2 + rng.below(5) as usize;
+        let p = rng.below(5); // 0..40 %
+        let free: Vec<bool> = (0..h * w).map(|_| rng.below(10) >= p).collect();
+        let cells: Vec<usize> = (0..h * w).filter(|&c| free[c]).collect();
+        let n = 1 + rng.below(4) as usize;
+        if cells.len() < n + 1 {
+            continue;
+        }
+        let mut pick = |k: usize| -> Vec<usize> {
+            let mut pool = cells.clone();
+            (0..k).map(|_| pool.swap_remove(rng.below(pool.len() as u64) as usize)).collect()
+        };
+        let starts = pick(n);
+        let goals = pick(n);
+        let reachable = (0..n).all(|i| bfs(h, w, &free, goals[i])[starts[i]] != u32::MAX);
+        if reachable {
+            cases.push(Case { h, w, free, starts, goals });
+        }
+    }
+    cases
+}

@@ -1,0 +1,388 @@
+//! Individual policies: how the agents outside a collision set move.
+//!
+//! M* moves every agent that is not coupled along an *individual policy*. This module holds the
+//! one set of rules every policy follows, whichever chooses the moves:
+//!
+//! - a **base policy** ([`BasePolicy`]) answers every query natively, with no call out:
+//!   `optimal` is `phi_i` (the first shortest move in action order), `avoid` ([`avoid`]) picks,
+//!   among the shortest moves only, one whose target is not taken by another agent;
+//! - an optional **external policy** ([`IndividualPolicy`]: a learned model, a Python callable)
+//!   is asked about some of the agents: those the **gate** lets through
+//!   ([`PolicyOptions::gate_radius`]: another agent within that many steps) and, in
+//!   [`PolicyMode::TieBreak`], only agents with more than one shortest move. Its answers are
+//!   checked for legality here, and in tie-break mode they may only re-rank shortest moves;
+//! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
+//!   (possible only in [`PolicyMode::Free`]) is also expanded with the base policy once its
+//!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
+//!   [`DEFAULT_FALLBACK_SLACK`]), so the search stays complete whatever the external policy does.
+//!
+//! Base policies and tie-break mode choose only shortest moves, so M*'s guarantees stay: cost
+//! within `eps` of the optimum, optimal at `eps = 1`.
+
+pub mod avoid;
+
+use std::time::Instant;
+
+use crate::dist::{DistTable, UNREACHABLE};
+use crate::error::{CoreError, Result};
+use crate::grid::{Cell, Grid, NO_CELL};
+
+/// The default [`PolicyOptions::fallback_slack`].
+pub const DEFAULT_FALLBACK_SLACK: f64 = 1.0;
+
+/// The largest accepted [`PolicyOptions::gate_radius`].
+pub const MAX_GATE_RADIUS: u32 = 64;
+
+/// The native policy that answers every query the external policy is not asked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BasePolicy {
+    /// `phi_i`: the first shortest move in action order (up, down, left, right).
+    Optimal,
+    /// A shortest move whose target is neither occupied nor claimed by another agent where one
+    /// exists ([`avoid`]).
+    Avoid,
+}
+
+impl BasePolicy {
+    /// Parses `optimal` or `avoid`.
+    pub fn from_name(name: &str) -> Result<BasePolicy> {
+        match name {
+            "optimal" => Ok(BasePolicy::Optimal),
+            "avoid" => Ok(BasePolicy::Avoid),
+            other => Err(CoreError::InvalidArgument(format!("unknown base policy '{other}' (expected optimal or avoid)"))),
+        }
+    }
+    /// The name accepted by [`BasePolicy::from_name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            BasePolicy::Optimal => "optimal",
+            BasePolicy::Avoid => "avoid",
+        }
+    }
+}
+
+/// What an external policy may choose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PolicyMode {
+    /// Only among the agent's shortest moves (M*'s guarantees stay).
+    TieBreak,
+    /// Any legal move, waits and detours included (the paper's LM*; the cost bound is lost).
+    Free,
+}
+
+impl PolicyMode {
+    /// Parses `tie-break` or `free`.
+    pub fn from_name(name: &str) -> Result<PolicyMode> {
+        match name {
+            "tie-break" => Ok(PolicyMode::TieBreak),
+            "free" => Ok(PolicyMode::Free),
+            other => Err(CoreError::InvalidArgument(format!("unknown policy mode '{other}' (expected tie-break or free)"))),
+        }
+    }
+    /// The name accepted by [`PolicyMode::from_name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyMode::TieBreak => "tie-break",
+            PolicyMode::Free => "free",
+        }
+    }
+}
+
+/// The rules of the individual policy of one search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolicyOptions {
+    /// The native policy (all agents without an external policy; the others where not asked).
+    pub base: BasePolicy,
+    /// What the external policy may choose.
+    pub mode: PolicyMode,
+    /// Ask the external policy only about agents with another agent of the (sub)planner within
+    /// this many steps (Manhattan distance, walls ignored); `None` asks about every agent.
+    pub gate_radius: Option<u32>,
+    /// How much above a node's `f` its deferred base-policy expansion is keyed (see the module
+    /// documentation): `0` explores the base policy's successors as soon as the node's `f` is
+    /// the best, infinity only once the open list is empty. Any value keeps the search complete.
+    /// An external policy's [`IndividualPolicy::fallback_slack`] overrides it.
+    pub fallback_slack: f64,
+}
+
+impl Default for PolicyOptions {
+    fn default() -> Self {
+        PolicyOptions { base: BasePolicy::Optimal, mode: PolicyMode::Free, gate_radius: None, fallback_slack: DEFAULT_FALLBACK_SLACK }
+    }
+}
+
+impl PolicyOptions {
+    /// Checks the ranges.
+    pub fn check(&self) -> Result<()> {
+        if self.fallback_slack.is_nan() || self.fallback_slack < 0.0 {
+            return Err(CoreError::InvalidArgument(format!("fallback_slack must be a number >= 0, got {}", self.fallback_slack)));
+        }
+        if let Some(r) = self.gate_radius {
+            if r == 0 || r > MAX_GATE_RADIUS {
+                return Err(CoreError::InvalidArgument(format!("gate_radius must be 1..={MAX_GATE_RADIUS}, got {r}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One answer of an external policy for one agent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Answer {
+    /// The next cell: the current one or a free 4-neighbour (anything else is an error).
+    Cell(Cell),
+    /// A score per action (`0 wait, 1 up, 2 down, 3 left, 4 right`): the highest-scored
+    /// allowed action is taken (ties to the lower index; NaN never wins). Where no allowed
+    /// action has a score, the base policy's move is taken.
+    Scores([f32; 5]),
+}
+
+/// An external individual policy (a learned model, a Python callable), asked in batches.
+pub trait IndividualPolicy {
+    /// `agents` are the global agent ids of the (sub)planner asking, ascending; `config` holds
+    /// their current cells (same order). For every `k`, write into `out[k]` the answer for
+    /// local agent `ask[k]` (an index into `agents`/`config`). `out.len() == ask.len() > 0`.
+    fn answer(&mut self, agents: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> Result<()>;
+
+    /// Overrides [`PolicyOptions::fallback_slack`] for this policy (`None`: keep it).
+    fn fallback_slack(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// Counters of the policy over one search (all planners).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PolicyStats {
+    /// Agent moves asked of the policy while an external policy was present.
+    pub queries: u64,
+    /// Agent moves passed to the external policy (the rest were answered natively).
+    pub asked: u64,
+    /// Seconds inside the external policy.
+    pub time_s: f64,
+}
+
+/// A map from cells to small values (agent indices, counts) that clears in O(1).
+pub(crate) struct StampMap {
+    stamp: Vec<u32>,
+    val: Vec<u32>,
+    cur: u32,
+}
+
+/// The value of an unset cell of a [`StampMap`] (the search's `NONE`).
+pub(crate) const UNSET: u32 = u32::MAX;
+
+impl StampMap {
+    pub(crate) fn new(cells: usize) -> StampMap {
+        StampMap { stamp: vec![0; cells], val: vec![UNSET; cells], cur: 1 }
+    }
+    pub(crate) fn clear(&mut self) {
+        self.cur = self.cur.wrapping_add(1);
+        if self.cur == 0 {
+            self.stamp.fill(0);
+            self.cur = 1;
+        }
+    }
+    #[inline]
+    pub(crate) fn get(&self, c: Cell) -> u32 {
+        if self.stamp[c as usize] == self.cur {
+            self.val[c as usize]
+        } else {
+            UNSET
+        }
+    }
+    #[inline]
+    pub(crate) fn set(&mut self, c: Cell, v: u32) {
+        self.stamp[c as usize] = self.cur;
+        self.val[c as usize] = v;
+    }
+    #[inline]
+    pub(crate) fn unset(&mut self, c: Cell) {
+        self.val[c as usize] = UNSET;
+    }
+}
+
+/// Whether `to` is a shortest move from `from` for `table` (staying on the goal included).
+#[inline]
+pub(crate) fn is_shortest(table: &DistTable, from: Cell, to: Cell) -> bool {
+    let d = table.dist(from);
+    if d == 0 {
+        return to == from;
+    }
+    d != UNREACHABLE && table.dist(to) == d - 1
+}
+
+/// Number of shortest moves from `from` (1 on the goal).
+#[inline]
+fn shortest_moves(grid: &Grid, table: &DistTable, from: Cell) -> usize {
+    if table.dist(from) == 0 {
+        return 1;
+    }
+    grid.moves(from)[1..].iter().filter(|&&q| q != NO_CELL && is_shortest(table, from, q)).count()
+}
+
+/// The policy of one search: base policy, gate, external policy, rules and counters.
+pub(crate) struct Policy<'a, 'p> {
+    grid: &'a Grid,
+    tables: &'a [DistTable],
+    opts: PolicyOptions,
+    external: Option<&'p mut dyn IndividualPolicy>,
+    avoid: avoid::Avoid,
+    occ: StampMap,
+    /// `(d_row, d_col)` within the gate radius, (0, 0) excluded.
+    gate_offsets: Vec<(i32, i32)>,
+    ask: Vec<u32>,
+    ask_at: Vec<usize>,
+    answers: Vec<Answer>,
+    pub(crate) stats: PolicyStats,
+}
+
+impl<'a, 'p> Policy<'a, 'p> {
+    pub(crate) fn new(
+        grid: &'a Grid,
+        tables: &'a [DistTable],
+        opts: &PolicyOptions,
+        external: Option<&'p mut dyn IndividualPolicy>,
+    ) -> Result<Policy<'a, 'p>> {
+        let mut opts = opts.clone();
+        if let Some(slack) = external.as_ref().and_then(|e| e.fallback_slack()) {
+            opts.fallback_slack = slack;
+        }
+        opts.check()?;
+        let gate_offsets = match opts.gate_radius {
+            None => Vec::new(),
+            Some(r) => {
+                let r = r as i32;
+                let mut v = Vec::new();
+                for dr in -r..=r {
+                    let left = r - dr.abs();
+                    for dc in -left..=left {
+                        if (dr, dc) != (0, 0) {
+                            v.push((dr, dc));
+                        }
+                    }
+                }
+                v
+            }
+        };
+        Ok(Policy {
+            grid,
+            tables,
+            opts,
+            external,
+            avoid: avoid::Avoid::new(grid.num_cells()),
+            occ: StampMap::new(grid.num_cells()),
+            gate_offsets,
+            ask: Vec::new(),
+            ask_at: Vec::new(),
+            answers: Vec::new(),
+            stats: PolicyStats::default(),
+        })
+    }
+
+    /// The slack of the completeness fallback.
+    pub(crate) fn fallback_slack(&self) -> f64 {
+        self.opts.fallback_slack
+    }
+
+    /// Writes into `out[k]` the next cell of local agent `need[k]` (`out.len() == need.len()`).
+    /// With `base_only` the external policy is not asked (the completeness fallback). Returns
+    /// whether some move leaves every shortest path (the search then defers a base-policy
+    /// expansion of the node).
+    pub(crate) fn moves(&mut self, agents: &[u32], cfg: &[Cell], need: &[u32], out: &mut [Cell], base_only: bool) -> Result<bool> {
+        match self.opts.base {
+            BasePolicy::Optimal => {
+                for (o, &j) in out.iter_mut().zip(need) {
+                    *o = self.tables[agents[j as usize] as usize].phi(cfg[j as usize]);
+                }
+            }
+            BasePolicy::Avoid => self.avoid.moves(self.grid, self.tables, agents, cfg, need, out),
+        }
+        if base_only || self.external.is_none() || need.is_empty() {
+            return Ok(false);
+        }
+        self.stats.queries += need.len() as u64;
+        self.select(agents, cfg, need);
+        if self.ask.is_empty() {
+            return Ok(false);
+        }
+        self.stats.asked += self.ask.len() as u64;
+        self.answers.clear();
+        self.answers.resize(self.ask.len(), Answer::Cell(NO_CELL));
+        let t0 = Instant::now();
+        let external = self.external.as_mut().expect("checked above");
+        let r = external.answer(agents, cfg, &self.ask, &mut self.answers);
+        self.stats.time_s += t0.elapsed().as_secs_f64();
+        r?;
+        let mut departs = false;
+        for ((&j, &k), &answer) in self.ask.iter().zip(&self.ask_at).zip(&self.answers) {
+            let (j, global) = (j as usize, agents[j as usize]);
+            let from = cfg[j];
+            let table = &self.tables[global as usize];
+            let tie_break = self.opts.mode == PolicyMode::TieBreak;
+            let chosen = match answer {
+                Answer::Cell(to) => {
+                    if to == NO_CELL || self.grid.action_between(from, to).is_none() {
+                        return Err(CoreError::Policy(format!(
+                            "the individual policy moved agent {global} from cell {:?} to {:?}, which is not a legal move",
+                            self.grid.row_col(from),
+                            if (to as usize) < self.grid.num_cells() { Some(self.grid.row_col(to)) } else { None }
+                        )));
+                    }
+                    (!tie_break || is_shortest(table, from, to)).then_some(to)
+                }
+                Answer::Scores(scores) => {
+                    let mut best: Option<(Cell, f32)> = None;
+                    for (a, &s) in scores.iter().enumerate() {
+                        let q = self.grid.step(from, a);
+                        if q == NO_CELL || s.is_nan() || (tie_break && !is_shortest(table, from, q)) {
+                            continue;
+                        }
+                        if best.is_none_or(|(_, b)| s > b) {
+                            best = Some((q, s));
+                        }
+                    }
+                    best.map(|(q, _)| q)
+                }
+            };
+            if let Some(q) = chosen {
+                out[k] = q;
+                departs |= !is_shortest(table, from, q);
+            }
+        }
+        Ok(departs)
+    }
+
+    /// Fills `ask` / `ask_at` with the agents of `need` the external policy is asked about.
+    fn select(&mut self, agents: &[u32], cfg: &[Cell], need: &[u32]) {
+        self.ask.clear();
+        self.ask_at.clear();
+        let gated = self.opts.gate_radius.is_some();
+        if gated {
+            self.occ.clear();
+            for (j, &c) in cfg.iter().enumerate() {
+                self.occ.set(c, j as u32);
+            }
+        }
+        let (h, w) = (self.grid.height() as i32, self.grid.width() as i32);
+        for (k, &j) in need.iter().enumerate() {
+            let from = cfg[j as usize];
+            if self.opts.mode == PolicyMode::TieBreak
+                && shortest_moves(self.grid, &self.tables[agents[j as usize] as usize], from) < 2
+            {
+                continue;
+            }
+            if gated {
+                let (r, c) = ((from as usize / w as usize) as i32, (from as usize % w as usize) as i32);
+                let near = self.gate_offsets.iter().any(|&(dr, dc)| {
+                    let (rr, cc) = (r + dr, c + dc);
+                    rr >= 0 && cc >= 0 && rr < h && cc < w && self.occ.get((rr * w + cc) as Cell) != UNSET
+                });
+                if !near {
+                    continue;
+                }
+            }
+            self.ask.push(j);
+            self.ask_at.push(k);
+        }
+    }
+}

@@ -1,0 +1,101 @@
+"""The collision-aware optimal policy ``avoid`` and the policy rules (mode, gate) from Python."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lmstar
+from tests.helpers import assert_valid, brute_force_sum_of_loss
+
+PLANNERS = ["mstar", "rmstar", "odmstar", "odrmstar"]
+
+
+def tiny_instances(count: int, size: int = 5, agents: int = 3):
+    for seed in range(count):
+        grid = lmstar.random_map(size, size, 0.1, 500 + seed)
+        starts, goals = lmstar.random_instance(grid, agents, 900 + seed)
+        yield grid, [tuple(s) for s in starts], [tuple(g) for g in goals]
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_avoid_is_optimal_at_eps_one_and_within_the_bound(planner):
+    for grid, starts, goals in tiny_instances(6):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        assert opt is not None
+        r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid")
+        assert r.policy == "avoid"
+        assert_valid(grid, starts, goals, r)
+        assert r.sum_of_loss == opt
+        for eps in (1.5, 10.0):
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid", inflation=eps)
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss <= eps * opt
+
+
+def test_avoid_is_deterministic_and_cuts_coupling_on_the_demo_instance():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    a, b = (lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1) for _ in range(2))
+    assert a.paths == b.paths and (a.expanded, a.generated) == (b.expanded, b.generated)
+    phi = lmstar.solve(grid, starts, goals, inflation=1.1)
+    assert_valid(grid, starts, goals, a)
+    # Measured on this instance (docs/benchmarks.md): 10 -> 7 and 106 k -> 42 k nodes.
+    assert a.max_collision_set < phi.max_collision_set and a.generated < phi.generated
+    assert a.policy_queries == 0 and a.policy_time_s == 0.0  # native: no external policy
+
+
+def test_tie_break_mode_keeps_optimality_with_an_adversarial_callable():
+    def prefer_wait(agents, positions, need):
+        return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
+
+    for grid, starts, goals in tiny_instances(4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for planner in PLANNERS:
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy=prefer_wait, policy_mode="tie-break")
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss == opt and r.policy_mode == "tie-break"
+            assert 0 <= r.policy_asked <= r.policy_queries
+
+
+def test_the_gate_limits_what_the_callable_is_asked():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 15)
+    asked = []
+
+    def phi_like(agents, positions, need):
+        asked.append(len(need))
+        return np.zeros((len(need), 5))  # all ties: the first allowed action
+
+    r = lmstar.solve(grid, starts, goals, inflation=1.1, policy=phi_like, policy_mode="tie-break", gate_radius=2)
+    assert r.policy_asked == sum(asked) and 0 < r.policy_asked < r.policy_queries
+    r0 = lmstar.solve(grid, starts, goals, inflation=1.1, policy=phi_like, gate_radius=0)
+    assert r0.gate_radius is None and r0.policy_asked == r0.policy_queries  # free mode, no gate: every agent
+
+
+def test_bad_policy_rules_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    with pytest.raises(lmstar.InvalidInputError, match="policy must be one of"):
+        lmstar.solve(grid, starts, goals, policy="greedy")
+    with pytest.raises(lmstar.InvalidInputError, match="policy_mode"):
+        lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), policy_mode="loose")
+    with pytest.raises(lmstar.InvalidInputError, match="gate_radius"):
+        lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), gate_radius=-1)
+    with pytest.raises(lmstar.InvalidInputError, match="apply to the model or a callable"):
+        lmstar.solve(grid, starts, goals, policy="avoid", policy_mode="free")
+    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
+        lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), fallback_slack=-1.0)
+
+
+def test_cli_solve_with_avoid(lmstar_cli, tmp_path):
+    m, s = str(lmstar.data_path("random-32-32-20.map")), str(lmstar.data_path("random-32-32-20-random-1.scen"))
+    run = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "avoid", "-e", 1.1, "--json")
+    assert run.code == 0, run.err
+    import json
+
+    d = json.loads(run.out)
+    assert d["policy"] == "avoid" and d["status"] == "solved" and d["policy_queries"] == 0
+    table = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "avoid", "-e", 1.1)
+    assert "ODrM* + avoid" in table.out
+    bad = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "avoid", "--gate-radius", 2)
+    assert bad.code == 2 and "--gate-radius is used with --policy model" in bad.err
