@@ -72,6 +72,8 @@ def solve(
     policy_mode: str = "free",
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    model: Optional["NativeModel"] = None,
+    phi_prior: float = 0.0,
 ) -> Dict[str, Any]:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -133,7 +135,7 @@ class ObservationBuilder:
 class SampleBuilder:
     """Training samples ``(instance, t, agent)`` rebuilt from solved instances."""
 
-    def __new__(cls, capacity: int = 1024) -> "SampleBuilder": ...
+    def __new__(cls, capacity: int = 1024, observation: str = "paper") -> "SampleBuilder": ...
     def __len__(self) -> int: ...
     def add(self, grid: _Grid, goals: _CellsLike, paths: npt.NDArray[np.int64]) -> int: ...
     def fill(
@@ -142,6 +144,28 @@ class SampleBuilder:
         t: npt.NDArray[np.int64],
         agent: npt.NDArray[np.int64],
     ) -> Tuple[_Obs, npt.NDArray[np.int64], npt.NDArray[np.int64]]: ...
+    def fill_local(
+        self,
+        instance: npt.NDArray[np.int64],
+        t: npt.NDArray[np.int64],
+        agent: npt.NDArray[np.int64],
+        radius: int = 2,
+    ) -> Tuple[_Obs, npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64],
+               npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """``(obs (B, 8, 11, 11), expert, optimal, avoid, shortest (B, 5), interacting)``."""
+
+class NativeModel:
+    """An agent-centred ONNX model (``obs (B, 8, 11, 11) -> logits (B, 5)``) loaded in the core."""
+
+    def __new__(cls, path: _StrPath) -> "NativeModel": ...
+    @property
+    def path(self) -> str: ...
+    def predict_logits(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+
+def local_observations(
+    grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[_Indices] = None
+) -> _Obs:
+    """``(len(agents), 8, 11, 11)`` float32 agent-centred observations (any map size)."""
 
 def training_map(seed: int, index: int) -> Tuple[float, _Grid]: ...
 def unseen_map(seed: int, index: int) -> _Grid: ...

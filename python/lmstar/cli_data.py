@@ -53,6 +53,13 @@ def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
             if not isinstance(value, _EXTRA_KEYS[key]) or isinstance(value, bool):
                 raise InvalidInputError(f"{path}: '{key}' must be a {_EXTRA_KEYS[key].__name__}, got {value!r}")
             extras[key] = value
+        elif key == "maps_from":
+            if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+                raise InvalidInputError(f"{path}: 'maps_from' must be a list of .map files or folders, got {value!r}")
+            from .datagen import resolve_map_files
+
+            base = Path(path).parent
+            values["maps_from"] = resolve_map_files([str(base / v) for v in value])
         elif key in types:
             want = types[key]
             ok = {"int": isinstance(value, int) and not isinstance(value, bool),
@@ -87,6 +94,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         overrides["agents_min"], overrides["agents_max"] = args.agents
     if args.no_time_limit:
         overrides["time_limit"] = None
+    if args.maps_from:
+        from .datagen import resolve_map_files
+
+        overrides["maps_from"] = resolve_map_files(args.maps_from)
     cfg = replace(cfg, **overrides)
     out = args.out or extras.get("out")
     if not out:
@@ -136,7 +147,7 @@ def register(sub: Any) -> None:
     dsub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True, parser_class=_Parser)
 
     p = dsub.add_parser("generate", help="generate and solve training instances (resumable)",
-                        description="Generate random 32x32 training maps and instances and solve them with the "
+                        description="Generate random 32x32 training maps (or use your own, --maps-from) and instances and solve them with the "
                                     "expert (ODrM*, eps 1.1). Writes Parquet shards and manifest.json to DIR; "
                                     "rerunning in DIR resumes where it stopped.")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="settings (flags override them)")
@@ -156,6 +167,9 @@ def register(sub: Any) -> None:
                    help="expert inflation (default: 1.1)")
     p.add_argument("--maps-per-shard", type=_positive_int, default=None, metavar="K",
                    help="maps per Parquet shard (default: 10)")
+    p.add_argument("--maps-from", nargs="+", default=None, metavar="DIR_OR_FILE",
+                   help="use these MovingAI .map files (or every .map under these folders; any size) "
+                        "instead of random 32x32 maps: map m is file m mod count; --maps sets how many")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="K", help="local processes (default: all cores)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (ADDRESS as for ray.init, or 'local' for a local Ray)")

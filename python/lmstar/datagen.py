@@ -6,6 +6,11 @@ generated in any order, on any worker. Each map is one task: instances ``N = lo.
 by the expert (ODrM*, eps = 1.1 by default) in increasing ``N``; after the first failure the
 larger ``N`` of that map are recorded as ``skipped`` (unless ``stop_after_failure`` is off).
 
+With ``maps_from`` (``lmstar data generate --maps-from DIR_OR_FILES``) the maps are a user's
+own MovingAI ``.map`` files of any size instead: map ``m`` is file ``m mod len(maps_from)``
+(sorted), its instances are drawn as for the random maps (seeded by ``(S, m, N)``) and ``p`` is
+the map's blocked fraction.
+
 Maps are grouped into shards of ``maps_per_shard`` maps, written atomically once all their
 maps are done. A rerun in the same folder keeps the finished shards and redoes only the
 others, so a killed run resumes with no duplicate and no lost instance. With a time limit the
@@ -21,13 +26,13 @@ import platform
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from . import _lmstar
 from ._lmstar import InvalidInputError, LmstarIOError
 from .shards import list_shards, read_shard, shard_name, write_shard
 
-__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "MANIFEST"]
+__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "resolve_map_files", "MANIFEST"]
 
 #: The manifest file of a data-set folder.
 MANIFEST = "manifest.json"
@@ -49,6 +54,8 @@ class GenerateConfig:
     inflation: float = 1.1
     maps_per_shard: int = 10
     stop_after_failure: bool = True
+    #: MovingAI ``.map`` files (absolute paths, sorted) used instead of random 32 x 32 maps.
+    maps_from: Tuple[str, ...] = ()
 
     def validate(self) -> None:
         """Raises InvalidInputError for values out of range."""
@@ -66,6 +73,9 @@ class GenerateConfig:
             raise InvalidInputError(f"maps_per_shard must be >= 1, got {self.maps_per_shard}")
         if not 0 <= self.seed < 2**64:
             raise InvalidInputError(f"seed must be in [0, 2^64), got {self.seed}")
+        for f in self.maps_from:
+            if not Path(f).is_file():
+                raise InvalidInputError(f"maps_from: {f}: no such map file")
 
     @property
     def num_shards(self) -> int:
@@ -74,6 +84,34 @@ class GenerateConfig:
     def shard_maps(self, shard: int) -> range:
         """The map indices of shard ``shard``."""
         return range(shard * self.maps_per_shard, min(self.maps, (shard + 1) * self.maps_per_shard))
+
+
+def resolve_map_files(items: Sequence[str]) -> Tuple[str, ...]:
+    """The ``.map`` files named by ``items`` (files, or folders searched for ``*.map``), as
+    sorted absolute paths. Raises InvalidInputError when an item is missing or none is found."""
+    files: List[str] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(str(p.resolve()) for p in path.rglob("*.map"))
+            if not found:
+                raise InvalidInputError(f"--maps-from: no .map file in {path}")
+            files.extend(found)
+        elif path.is_file():
+            files.append(str(path.resolve()))
+        else:
+            raise InvalidInputError(f"--maps-from: {path}: no such file or folder")
+    if not files:
+        raise InvalidInputError("--maps-from: no map files given")
+    return tuple(sorted(set(files)))
+
+
+def _map_of(cfg: GenerateConfig, map_index: int) -> Tuple[float, Any]:
+    """``(p, grid)`` of map ``map_index``: a seeded random 32 x 32 map, or a user's map file."""
+    if not cfg.maps_from:
+        return _lmstar.training_map(cfg.seed, map_index)
+    grid = _lmstar.read_map(cfg.maps_from[map_index % len(cfg.maps_from)])
+    return round(1.0 - float(grid.mean()), 2), grid
 
 
 def _pairs(cells: Any) -> List[int]:
@@ -86,7 +124,7 @@ def solve_map(cfg: GenerateConfig, map_index: int) -> List[Dict[str, Any]]:
 
     from .planner import solve
 
-    p, grid = _lmstar.training_map(cfg.seed, map_index)
+    p, grid = _map_of(cfg, map_index)
     h, w = grid.shape
     base = {"map_index": map_index, "p": p, "height": h, "width": w, "map": grid.astype(np.uint8).tobytes()}
     rows: List[Dict[str, Any]] = []
@@ -186,7 +224,8 @@ def _existing(out: Path, cfg: GenerateConfig) -> Dict[str, Any]:
     """Counts of the shards already in ``out`` (checks that they belong to this config)."""
     manifest = load_manifest(out)
     if manifest is not None:
-        old = manifest["config"]
+        old = dict(manifest["config"])
+        old["maps_from"] = tuple(old.get("maps_from", ()))
         new = asdict(cfg)
         diff = [k for k in new if old.get(k) != new[k]]
         # Growing a data set keeps its shards when they are all full: shard k always holds maps

@@ -1,4 +1,10 @@
-"""LM*'s individual policy: the learned model, run through ONNX Runtime (SPEC section 8).
+"""LM*'s individual policy: the learned model (docs/architecture.md, "LM*").
+
+Two kinds of exported model are accepted. A model over the agent-centred ``(B, 8, 11, 11)``
+observation (the ``local`` preset, the shipped default) runs **inside the core**: observations,
+gate, cache and inference (tract) are Rust, with no Python call per query; any map size.
+A model over the paper's whole-map ``(B, 10, 32, 32)`` observation (maps up to 32 x 32) runs
+through :class:`ModelPolicy` below: ONNX Runtime called from the search's policy hook.
 
 The search asks the policy for the next move of the agents that need one (those outside the
 collision set) in one batch per expanded joint configuration. :class:`ModelPolicy` builds their
@@ -39,23 +45,29 @@ from typing import Any, Dict, Optional, Tuple, Union
 import numpy as np
 import numpy.typing as npt
 
-from ._lmstar import InvalidInputError, ObservationBuilder
+from ._lmstar import InvalidInputError, NativeModel, ObservationBuilder
 from .inference import OnnxModel
 
-__all__ = ["ModelPolicy", "default_model_path", "load_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
-           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS"]
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
+           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR"]
 
 #: The model shipped inside the package (see docs/model-card.md).
 DEFAULT_MODEL = "lmstar-cpu-tiny.onnx"
-#: The default optimal-policy prior (log-probability bonus of phi_i's action).
+#: The default optimal-policy prior (log-probability bonus of phi_i's action) of a
+#: paper-observation model (:class:`ModelPolicy`).
 DEFAULT_PHI_PRIOR = 2.0
+#: The default prior of an agent-centred model run in the core: 0, the model's top allowed
+#: move (a prior on phi_i's move would undo the ``avoid`` base policy exactly where the model
+#: is asked; measured, docs/benchmarks.md).
+DEFAULT_NATIVE_PHI_PRIOR = 0.0
 #: What the model may choose by default (see the module docstring; measured, docs/benchmarks.md).
 DEFAULT_MODE = "tie-break"
 #: The model is asked about agents with another agent within this many steps (measured).
 DEFAULT_GATE_RADIUS = 2
 
-ModelLike = Union[None, str, Path, OnnxModel]
+ModelLike = Union[None, str, Path, OnnxModel, NativeModel]
 _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
+_NATIVE: Dict[str, NativeModel] = {}
 
 
 def default_model_path() -> Path:
@@ -77,18 +89,46 @@ def model_threads() -> int:
     return value
 
 
+def _model_file(model: "str | Path | None") -> Path:
+    path = default_model_path() if model is None else Path(model)
+    if model is None and not path.is_file():
+        raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
+                                "pass model='path/to/model.onnx'")
+    return path
+
+
+def load_policy_model(model: ModelLike = None) -> Union[NativeModel, OnnxModel]:
+    """The model LM* runs: a :class:`lmstar._lmstar.NativeModel` (run in the core) for a model
+    over the agent-centred observation, else an :class:`OnnxModel` for a paper-observation
+    model (see the module docstring). Loaded models are kept per process."""
+    if isinstance(model, (NativeModel, OnnxModel)):
+        return model
+    path = _model_file(model)
+    key = str(path.resolve()) if path.exists() else str(path)
+    if key in _NATIVE:
+        return _NATIVE[key]
+    if key not in {k for k, _ in _MODELS}:
+        if not path.is_file():
+            raise InvalidInputError(f"{path}: no such model file")
+        try:
+            _NATIVE[key] = NativeModel(str(path))
+            return _NATIVE[key]
+        except InvalidInputError:
+            pass  # not an agent-centred model: try the paper observation below
+    return load_model(path)
+
+
 def load_model(model: ModelLike = None, threads: Optional[int] = None) -> OnnxModel:
     """An :class:`OnnxModel` for ``model`` (a path, an OnnxModel, or None for the shipped
     model) with ``threads`` ONNX Runtime threads (None: :func:`model_threads`). Sessions are
     kept per process, so repeated solves do not reload the file."""
     if isinstance(model, OnnxModel):
         return model
+    if isinstance(model, NativeModel):
+        raise InvalidInputError(f"{model.path} is an agent-centred model: it runs in the core, not in ONNX Runtime")
     if threads is None:
         threads = model_threads()
-    path = default_model_path() if model is None else Path(model)
-    if model is None and not path.is_file():
-        raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
-                                "pass model='path/to/model.onnx'")
+    path = _model_file(model)
     key = (str(path.resolve()) if path.exists() else str(path), threads)
     if key not in _MODELS:
         _MODELS[key] = OnnxModel(path, threads=threads)
@@ -103,7 +143,7 @@ class ModelPolicy:
     Runtime) and ``observe_s`` (time building observations).
     """
 
-    def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: ModelLike = None,
+    def __init__(self, grid: npt.NDArray[np.bool_], goals: Any, model: Union[None, str, Path, OnnxModel] = None,
                  threads: Optional[int] = None, cache_limit: int = 1_000_000,
                  phi_prior: float = DEFAULT_PHI_PRIOR,
                  fallback_slack: Optional[float] = None) -> None:

@@ -160,6 +160,8 @@ def solve(
             raise InvalidInputError("planner='lmstar' is M* with the learned model; it takes no other policy")
         planner, policy = "mstar", "model"
     learned = None
+    native: Any = None
+    prior = 0.0
     callable_policy: Optional[PolicyCallable] = None
     base = "optimal"
     if isinstance(policy, str):
@@ -171,13 +173,22 @@ def solve(
         if policy == "avoid":
             base = "avoid"
         elif policy == "model":
-            from .learned import DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_PHI_PRIOR, ModelPolicy
+            from .learned import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
+                                  ModelPolicy, load_policy_model)
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
-            learned = ModelPolicy(np.asarray(grid), goals, model,
-                                  phi_prior=DEFAULT_PHI_PRIOR if phi_prior is None else phi_prior)
-            callable_policy = learned
+            handle = load_policy_model(model)
+            if phi_prior is None:
+                phi_prior = DEFAULT_NATIVE_PHI_PRIOR if isinstance(handle, _lmstar.NativeModel) else DEFAULT_PHI_PRIOR
+            prior = phi_prior
+            if not (isinstance(prior, (int, float)) and np.isfinite(prior) and prior >= 0):
+                raise InvalidInputError(f"phi_prior must be a finite number >= 0, got {prior!r}")
+            if isinstance(handle, _lmstar.NativeModel):
+                native = handle
+            else:
+                learned = ModelPolicy(np.asarray(grid), goals, handle, phi_prior=prior)
+                callable_policy = learned
             base = "avoid"
             policy_mode = DEFAULT_MODE if policy_mode is None else policy_mode
             gate_radius = DEFAULT_GATE_RADIUS if gate_radius is None else gate_radius
@@ -186,7 +197,7 @@ def solve(
         kind = "callable"
     else:
         raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {type(policy).__name__}")
-    if callable_policy is None:
+    if callable_policy is None and native is None:
         if policy_mode is not None or gate_radius is not None:
             raise InvalidInputError(f"policy_mode= and gate_radius= apply to the model or a callable policy, not {kind!r}")
     else:
@@ -212,9 +223,12 @@ def solve(
         policy_mode=policy_mode or "free",
         gate_radius=gate_radius,
         fallback_slack=None if fallback_slack is None else float(fallback_slack),
+        model=native,
+        phi_prior=float(prior),
     )
+    raw.pop("cache_hits", None)
     extra: Dict[str, Any] = {"policy": kind}
-    if callable_policy is not None:
+    if callable_policy is not None or native is not None:
         extra.update(policy_mode=policy_mode, gate_radius=gate_radius)
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)

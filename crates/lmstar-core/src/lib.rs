@@ -9,7 +9,8 @@
 //! - [`gen`]: the seeded random map / instance generator;
 //! - [`policy`]: the individual-policy abstraction (where LM* plugs its model in);
 //! - [`mstar`]: M*, rM*, ODM* and ODrM*;
-//! - [`obs`]: the 10 x 32 x 32 observation of the learned policy, built in batches;
+//! - [`obs`]: the observations of the learned policy (the paper's 10 x 32 x 32 and the
+//!   agent-centred window);
 //! - [`samples`]: training samples rebuilt from solved instances.
 //!
 //! Inside the crate cells are `(row, col)` or dense indices `row * width + col`.

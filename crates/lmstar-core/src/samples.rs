@@ -11,9 +11,13 @@ use std::sync::Arc;
 
 use hashbrown::HashMap;
 
+use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
-use crate::grid::{Cell, Grid};
+use crate::grid::{Cell, Grid, NO_CELL};
+use crate::obs::local::{LocalObs, LOCAL_LEN};
 use crate::obs::{ObsTables, OBS_LEN};
+use crate::policy::avoid::Avoid;
+use crate::policy::is_shortest;
 
 /// One solved instance.
 #[derive(Clone, Debug)]
@@ -25,13 +29,46 @@ struct Solved {
     steps: usize,
 }
 
+/// Which observation a [`SampleBuilder`] builds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObsKind {
+    /// The paper's 10 x 32 x 32 observation ([`SampleBuilder::fill`]; maps up to 32 x 32).
+    Paper,
+    /// The agent-centred window ([`SampleBuilder::fill_local`]; any map size).
+    Local,
+}
+
+/// Per-instance tables of a [`SampleBuilder`].
+#[derive(Debug)]
+enum Tables {
+    Paper(Arc<ObsTables>),
+    Local(Arc<Vec<DistTable>>),
+}
+
+/// The labels of a batch of agent-centred samples ([`SampleBuilder::fill_local`]), one entry
+/// per sample (`shortest`: five per sample).
+#[derive(Debug)]
+pub struct LocalLabels<'a> {
+    /// The expert's action `t -> t + 1`.
+    pub expert: &'a mut [u8],
+    /// `phi_i`'s action.
+    pub optimal: &'a mut [u8],
+    /// The `avoid` policy's action (all agents of the configuration free).
+    pub avoid: &'a mut [u8],
+    /// `shortest[5 b + a]`: whether action `a` is a shortest move (waiting on the goal included).
+    pub shortest: &'a mut [u8],
+    /// Whether another agent is within the radius given to `fill_local`.
+    pub interacting: &'a mut [u8],
+}
+
 /// Builds batches of training observations and labels from solved instances.
 #[derive(Debug)]
 pub struct SampleBuilder {
     instances: Vec<Solved>,
-    cache: HashMap<u32, (Arc<ObsTables>, u64)>,
+    cache: HashMap<u32, (Tables, u64)>,
     capacity: usize,
     clock: u64,
+    kind: ObsKind,
 }
 
 /// The expert's action between two cells of a grid of width `w` (`None` if not a legal move).
@@ -47,9 +84,20 @@ fn action(from: Cell, to: Cell, w: usize) -> Option<u8> {
 }
 
 impl SampleBuilder {
-    /// An empty builder caching the tables of up to `capacity` instances (at least 1).
+    /// An empty builder of the paper's observation caching the tables of up to `capacity`
+    /// instances (at least 1).
     pub fn new(capacity: usize) -> SampleBuilder {
-        SampleBuilder { instances: Vec::new(), cache: HashMap::new(), capacity: capacity.max(1), clock: 0 }
+        SampleBuilder::with_kind(capacity, ObsKind::Paper)
+    }
+
+    /// An empty builder of observations of `kind`.
+    pub fn with_kind(capacity: usize, kind: ObsKind) -> SampleBuilder {
+        SampleBuilder { instances: Vec::new(), cache: HashMap::new(), capacity: capacity.max(1), clock: 0, kind }
+    }
+
+    /// The observation this builder builds.
+    pub fn kind(&self) -> ObsKind {
+        self.kind
     }
 
     /// Number of instances added.
@@ -89,8 +137,10 @@ impl SampleBuilder {
             }
         }
         // Checks the size and the goals once, here, rather than at the first batch.
-        if let Err(e) = ObsTables::new(&grid, &goals) {
-            return bad(e.to_string());
+        if self.kind == ObsKind::Paper {
+            if let Err(e) = ObsTables::new(&grid, &goals) {
+                return bad(e.to_string());
+            }
         }
         self.instances.push(Solved { grid, goals, cells, steps });
         Ok(self.instances.len() - 1)
@@ -101,21 +151,92 @@ impl SampleBuilder {
         self.instances.get(k).map(|s| (s.goals.len(), s.steps))
     }
 
-    fn tables(&mut self, k: u32) -> Result<Arc<ObsTables>> {
+    fn tables(&mut self, k: u32) -> Result<&Tables> {
         self.clock += 1;
-        if let Some((t, used)) = self.cache.get_mut(&k) {
-            *used = self.clock;
-            return Ok(t.clone());
+        let clock = self.clock;
+        if !self.cache.contains_key(&k) {
+            if self.cache.len() >= self.capacity {
+                if let Some(oldest) = self.cache.iter().min_by_key(|(_, (_, used))| *used).map(|(&key, _)| key) {
+                    self.cache.remove(&oldest);
+                }
+            }
+            let s = &self.instances[k as usize];
+            let t = match self.kind {
+                ObsKind::Paper => Tables::Paper(Arc::new(ObsTables::new(&s.grid, &s.goals)?)),
+                ObsKind::Local => Tables::Local(Arc::new(s.goals.iter().map(|&g| DistTable::new(&s.grid, g)).collect())),
+            };
+            self.cache.insert(k, (t, clock));
         }
-        if self.cache.len() >= self.capacity {
-            if let Some(oldest) = self.cache.iter().min_by_key(|(_, (_, used))| *used).map(|(&key, _)| key) {
-                self.cache.remove(&oldest);
+        let entry = self.cache.get_mut(&k).expect("inserted above");
+        entry.1 = clock;
+        Ok(&entry.0)
+    }
+
+    /// Checks sample indices against the stored instances.
+    fn check_samples(&self, instance: &[u32], t: &[u32], agent: &[u32]) -> Result<()> {
+        for j in 0..instance.len() {
+            let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
+            let Some((n, steps)) = self.shape(k) else {
+                return Err(CoreError::InvalidArgument(format!("sample {j}: instance {k} out of range ({} instances)", self.len())));
+            };
+            if a >= n || tt + 1 >= steps {
+                return Err(CoreError::InvalidArgument(format!(
+                    "sample {j}: (t = {tt}, agent = {a}) out of range for instance {k} ({n} agents, t < {})",
+                    steps - 1
+                )));
             }
         }
-        let s = &self.instances[k as usize];
-        let t = Arc::new(ObsTables::new(&s.grid, &s.goals)?);
-        self.cache.insert(k, (t.clone(), self.clock));
-        Ok(t)
+        Ok(())
+    }
+
+    /// Fills a batch of agent-centred samples (a builder of [`ObsKind::Local`]): sample `b` is
+    /// `(instance[b], t[b], agent[b])`; its observation goes to `obs[b * LOCAL_LEN..]` and its
+    /// labels to `labels`; `radius` is the "interacting" distance.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidArgument`] for an index out of range, outputs of the wrong length, or
+    /// a builder of the paper's observation.
+    pub fn fill_local(&mut self, instance: &[u32], t: &[u32], agent: &[u32], radius: u32, obs: &mut [f32], labels: LocalLabels<'_>) -> Result<()> {
+        let b = instance.len();
+        let l = &labels;
+        if self.kind != ObsKind::Local {
+            return Err(CoreError::InvalidArgument("this sample builder builds the paper's observation, not the local one".into()));
+        }
+        if t.len() != b || agent.len() != b || obs.len() != b * LOCAL_LEN || l.expert.len() != b || l.optimal.len() != b
+            || l.avoid.len() != b || l.shortest.len() != 5 * b || l.interacting.len() != b
+        {
+            return Err(CoreError::InvalidArgument("sample index arrays and outputs must have one entry per sample".into()));
+        }
+        self.check_samples(instance, t, agent)?;
+        let LocalLabels { expert, optimal, avoid, shortest, interacting } = labels;
+        let mut av = Avoid::new(0);
+        let mut moves = Vec::new();
+        for j in 0..b {
+            let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
+            let Tables::Local(tables) = self.tables(k as u32)? else { unreachable!("a local builder holds local tables") };
+            let tables = tables.clone();
+            let s = &self.instances[k];
+            let n = s.goals.len();
+            let now = &s.cells[tt * n..(tt + 1) * n];
+            let ids: Vec<u32> = (0..n as u32).collect();
+            let builder = LocalObs::new(&s.grid, &tables);
+            builder.fill(&ids, now, a, &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN]);
+            let w = s.grid.width();
+            let here = now[a];
+            expert[j] = action(here, s.cells[(tt + 1) * n + a], w).unwrap_or(0);
+            optimal[j] = action(here, tables[a].phi(here), w).unwrap_or(0);
+            if av.cells() != s.grid.num_cells() {
+                av = Avoid::new(s.grid.num_cells());
+            }
+            moves.resize(n, NO_CELL);
+            av.moves(&s.grid, &tables, &ids, now, &ids, &mut moves);
+            avoid[j] = action(here, moves[a], w).unwrap_or(0);
+            for (x, &q) in s.grid.moves(here).iter().enumerate() {
+                shortest[5 * j + x] = u8::from(q != NO_CELL && is_shortest(&tables[a], here, q));
+            }
+            interacting[j] = u8::from(builder.interacting(now, a, radius));
+        }
+        Ok(())
     }
 
     /// Fills a batch: sample `b` is `(instance[b], t[b], agent[b])`. Writes its observation to
@@ -155,21 +276,14 @@ impl SampleBuilder {
         if t.len() != b || agent.len() != b || obs.len() != b * OBS_LEN || expert.len() != b || optimal.len() != b {
             return Err(CoreError::InvalidArgument("sample index arrays and outputs must have one entry per sample".into()));
         }
-        for j in 0..b {
-            let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let Some((n, steps)) = self.shape(k) else {
-                return Err(CoreError::InvalidArgument(format!("sample {j}: instance {k} out of range ({} instances)", self.len())));
-            };
-            if a >= n || tt + 1 >= steps {
-                return Err(CoreError::InvalidArgument(format!(
-                    "sample {j}: (t = {tt}, agent = {a}) out of range for instance {k} ({n} agents, t < {})",
-                    steps - 1
-                )));
-            }
+        if self.kind != ObsKind::Paper {
+            return Err(CoreError::InvalidArgument("this sample builder builds the local observation, not the paper's".into()));
         }
+        self.check_samples(instance, t, agent)?;
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let tables = self.tables(k as u32)?;
+            let Tables::Paper(tables) = self.tables(k as u32)? else { unreachable!("a paper builder holds paper tables") };
+            let tables = tables.clone();
             let s = &self.instances[k];
             let n = s.goals.len();
             let now = &s.cells[tt * n..(tt + 1) * n];

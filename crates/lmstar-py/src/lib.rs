@@ -9,6 +9,7 @@ mod checks;
 mod convert;
 mod errors;
 mod files;
+mod learned;
 mod obs;
 mod policy;
 mod solve;
@@ -40,5 +41,7 @@ fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(obs::dataset_instance, m)?)?;
     m.add_class::<obs::ObservationBuilder>()?;
     m.add_class::<obs::SampleBuilder>()?;
+    m.add_class::<learned::NativeModel>()?;
+    m.add_function(wrap_pyfunction!(obs::local_observations, m)?)?;
     Ok(())
 }

@@ -1,13 +1,16 @@
 //! Observations of the learned policy, training-sample batches and the data-set generators.
 //!
-//! Coordinates are `(row, col)`; observations are `(B, 10, 32, 32)` float32 arrays.
+//! Coordinates are `(row, col)`; observations are `(B, 10, 32, 32)` (the paper's) or
+//! `(B, 8, 11, 11)` (agent-centred) float32 arrays.
 
 use std::sync::Arc;
 
 use lmstar_core::gen;
 use lmstar_core::grid::{Cell, Grid};
+use lmstar_core::dist::DistTable;
+use lmstar_core::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 use lmstar_core::obs::{ObsTables, OBS_CHANNELS, OBS_LEN, OBS_SIDE};
-use lmstar_core::samples;
+use lmstar_core::samples::{self, LocalLabels, ObsKind};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray3};
 use pyo3::prelude::*;
@@ -57,6 +60,28 @@ fn indices(obj: Option<&Bound<'_, PyAny>>, bound: usize, name: &str, what: &str)
 fn to_obs<'py>(py: Python<'py>, values: Vec<f32>, b: usize) -> Result<Obs<'py>> {
     Ok(PyArray1::from_vec(py, values).reshape([b, OBS_CHANNELS, OBS_SIDE, OBS_SIDE])?)
 }
+
+fn to_local_obs<'py>(py: Python<'py>, values: Vec<f32>, b: usize) -> Result<Obs<'py>> {
+    Ok(PyArray1::from_vec(py, values).reshape([b, LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE])?)
+}
+
+/// Sample index arrays as `u32`.
+fn sample_indices(a: &PyReadonlyArray1<'_, i64>, name: &str) -> Result<Vec<u32>> {
+    a.as_array()
+        .iter()
+        .map(|&v| u32::try_from(v).map_err(|_| invalid(format!("{name} holds {v}, not a valid index"))))
+        .collect()
+}
+
+/// The local-sample batch returned to Python: obs, expert, optimal, avoid, shortest, interacting.
+type LocalBatch<'py> = (
+    Obs<'py>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<bool>>,
+    Bound<'py, PyArray1<bool>>,
+);
 
 /// The observation tables of one instance (map + goals), computed once; builds the
 /// `(B, 10, 32, 32)` observations of any joint configuration of it.
@@ -135,8 +160,9 @@ impl ObservationBuilder {
     }
 }
 
-/// Training samples rebuilt from solved instances; keeps the observation tables of up to
-/// `capacity` instances.
+/// Training samples rebuilt from solved instances; keeps the tables of up to `capacity`
+/// instances. `observation` is `"paper"` (`fill`: 10 x 32 x 32, maps up to 32 x 32) or
+/// `"local"` (`fill_local`: the agent-centred 8 x 11 x 11 window, any map size).
 #[pyclass(module = "lmstar._lmstar")]
 pub struct SampleBuilder {
     inner: samples::SampleBuilder,
@@ -145,9 +171,49 @@ pub struct SampleBuilder {
 #[pymethods]
 impl SampleBuilder {
     #[new]
-    #[pyo3(signature = (capacity=1024))]
-    fn new(capacity: usize) -> Self {
-        SampleBuilder { inner: samples::SampleBuilder::new(capacity) }
+    #[pyo3(signature = (capacity=1024, observation="paper"))]
+    fn new(capacity: usize, observation: &str) -> Result<Self> {
+        let kind = match observation {
+            "paper" => ObsKind::Paper,
+            "local" => ObsKind::Local,
+            other => return Err(invalid(format!("observation must be 'paper' or 'local', got {other:?}"))),
+        };
+        Ok(SampleBuilder { inner: samples::SampleBuilder::with_kind(capacity, kind) })
+    }
+
+    /// `(obs (B, 8, 11, 11), expert (B,), optimal (B,), avoid (B,), shortest (B, 5) bool,
+    /// interacting (B,) bool)` for the samples `(instance[b], t[b], agent[b])`: the
+    /// agent-centred observation, the expert's, `phi_i`'s and `avoid`'s actions, which actions
+    /// are shortest moves, and whether another agent is within `radius` steps.
+    #[pyo3(signature = (instance, t, agent, radius=2))]
+    fn fill_local<'py>(
+        &mut self,
+        py: Python<'py>,
+        instance: PyReadonlyArray1<'py, i64>,
+        t: PyReadonlyArray1<'py, i64>,
+        agent: PyReadonlyArray1<'py, i64>,
+        radius: u32,
+    ) -> Result<LocalBatch<'py>> {
+        let (inst, tt, ag) = (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
+        let b = inst.len();
+        let mut obs = vec![0.0f32; b * LOCAL_LEN];
+        let (mut expert, mut optimal, mut avoid, mut shortest, mut interacting) =
+            (vec![0u8; b], vec![0u8; b], vec![0u8; b], vec![0u8; 5 * b], vec![0u8; b]);
+        let inner = &mut self.inner;
+        py.detach(|| {
+            let labels = LocalLabels {
+                expert: &mut expert,
+                optimal: &mut optimal,
+                avoid: &mut avoid,
+                shortest: &mut shortest,
+                interacting: &mut interacting,
+            };
+            inner.fill_local(&inst, &tt, &ag, radius, &mut obs, labels)
+        })?;
+        let widen = |v: Vec<u8>| PyArray1::from_vec(py, v.into_iter().map(i64::from).collect());
+        let shortest = PyArray1::from_vec(py, shortest.into_iter().map(|x| x != 0).collect()).reshape([b, 5])?;
+        let interacting = PyArray1::from_vec(py, interacting.into_iter().map(|x| x != 0).collect());
+        Ok((to_local_obs(py, obs, b)?, widen(expert), widen(optimal), widen(avoid), shortest, interacting))
     }
 
     fn __len__(&self) -> usize {
@@ -185,13 +251,7 @@ impl SampleBuilder {
         t: PyReadonlyArray1<'py, i64>,
         agent: PyReadonlyArray1<'py, i64>,
     ) -> Result<(Obs<'py>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
-        let conv = |a: &PyReadonlyArray1<'py, i64>, name: &str| -> Result<Vec<u32>> {
-            a.as_array()
-                .iter()
-                .map(|&v| u32::try_from(v).map_err(|_| invalid(format!("{name} holds {v}, not a valid index"))))
-                .collect()
-        };
-        let (inst, tt, ag) = (conv(&instance, "instance")?, conv(&t, "t")?, conv(&agent, "agent")?);
+        let (inst, tt, ag) = (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
         let b = inst.len();
         let mut obs = vec![0.0f32; b * OBS_LEN];
         let (mut expert, mut optimal) = (vec![0u8; b], vec![0u8; b]);
@@ -220,6 +280,36 @@ pub fn observations<'py>(
         return Err(invalid(format!("positions has {} rows but goals has {n} (one (row, col) per agent)", pairs.len())));
     }
     builder.build(py, positions, agents, None)
+}
+
+/// Agent-centred observations `(len(agents), 8, 11, 11)` float32 of `agents` (default all) in
+/// the joint configuration `positions` with goals `goals` (both `(N, 2)` `(row, col)`), on a map
+/// of any size.
+#[pyfunction]
+#[pyo3(signature = (grid, positions, goals, agents=None))]
+pub fn local_observations<'py>(
+    py: Python<'py>,
+    grid: &Bound<'py, PyAny>,
+    positions: &Bound<'py, PyAny>,
+    goals: &Bound<'py, PyAny>,
+    agents: Option<&Bound<'py, PyAny>>,
+) -> Result<Obs<'py>> {
+    let grid = grid_from_py(grid, "grid")?;
+    let goals = free_cells(&grid, &pairs_from_py(goals, "goals")?, "goals")?;
+    let cells = free_cells(&grid, &pairs_from_py(positions, "positions")?, "positions")?;
+    let n = goals.len();
+    if cells.len() != n {
+        return Err(invalid(format!("positions has {} rows but goals has {n} (one (row, col) per agent)", cells.len())));
+    }
+    let who = indices(agents, n, "agents", "agent indices")?;
+    let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
+    let ids: Vec<u32> = (0..n as u32).collect();
+    let builder = LocalObs::new(&grid, &tables);
+    let mut obs = vec![0.0f32; who.len() * LOCAL_LEN];
+    for (k, &j) in who.iter().enumerate() {
+        builder.fill(&ids, &cells, j, &mut obs[k * LOCAL_LEN..(k + 1) * LOCAL_LEN]);
+    }
+    to_local_obs(py, obs, who.len())
 }
 
 /// Training map `index` of the data set with seed `seed`: `(p, grid)` (32 x 32, every cell

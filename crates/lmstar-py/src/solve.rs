@@ -11,7 +11,9 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 
 use crate::convert::{grid_from_py, pairs_from_py, paths_to_py, row_col};
 use crate::errors::{invalid, Result};
+use crate::learned::NativeModel;
 use crate::policy::PyPolicy;
+use lmstar_core::policy::learned::{LearnedPolicy, LearnedStats};
 
 /// Builds a validated instance from Python values (`(row, col)` coordinates).
 pub fn instance_from_py(grid: &Bound<'_, PyAny>, starts: &Bound<'_, PyAny>, goals: &Bound<'_, PyAny>) -> Result<Instance> {
@@ -47,7 +49,13 @@ pub fn node_limit_from(limit: Option<&Bound<'_, PyAny>>) -> Result<Option<u64>> 
     Ok(Some(value as u64))
 }
 
-fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: &SolveOptions) -> Result<Bound<'py, PyDict>> {
+fn output_to_py<'py>(
+    py: Python<'py>,
+    inst: &Instance,
+    out: &SolveOutput,
+    opts: &SolveOptions,
+    learned: Option<LearnedStats>,
+) -> Result<Bound<'py, PyDict>> {
     let grid = inst.grid();
     let d = PyDict::new(py);
     d.set_item("status", out.status.as_str())?;
@@ -79,6 +87,11 @@ fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: 
     d.set_item("memory_bytes", s.memory_bytes)?;
     d.set_item("planner", opts.planner.name())?;
     d.set_item("inflation", opts.inflation)?;
+    if let Some(l) = learned {
+        d.set_item("predictions", l.predictions)?;
+        d.set_item("cache_hits", l.cache_hits)?;
+        d.set_item("model_time_s", l.model_s)?;
+    }
     Ok(d)
 }
 
@@ -94,9 +107,9 @@ fn output_to_py<'py>(py: Python<'py>, inst: &Instance, out: &SolveOutput, opts: 
 #[pyfunction]
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
-                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None),
+                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
-                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None)"
+                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -113,6 +126,8 @@ pub fn solve<'py>(
     policy_mode: &str,
     gate_radius: Option<i64>,
     fallback_slack: Option<f64>,
+    model: Option<PyRef<'py, NativeModel>>,
+    phi_prior: f64,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -145,11 +160,23 @@ pub fn solve<'py>(
             return Err(invalid(format!("policy must be None or a callable, got {ty}")));
         }
     };
-    let result = run_interruptibly(py, &inst, &opts, py_policy.as_mut());
+    if let Some(model) = model {
+        if py_policy.is_some() {
+            return Err(invalid("give either a policy callable or a model, not both"));
+        }
+        if !(phi_prior.is_finite() && phi_prior >= 0.0) {
+            return Err(invalid(format!("phi_prior must be a finite number >= 0, got {phi_prior}")));
+        }
+        let model = model.inner.clone();
+        let mut learned = LearnedPolicy::new(&model, inst.grid_arc().clone(), inst.goals(), phi_prior as f32);
+        let result = run_interruptibly(py, &inst, &opts, Some(&mut learned));
+        return output_to_py(py, &inst, &result?, &opts, Some(learned.stats));
+    }
+    let result = run_interruptibly(py, &inst, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
     if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
         return Err(raised.into());
     }
-    output_to_py(py, &inst, &result?, &opts)
+    output_to_py(py, &inst, &result?, &opts, None)
 }
 
 /// Runs the search on a worker thread while this thread waits without the GIL and checks for
@@ -159,7 +186,7 @@ fn run_interruptibly(
     py: Python<'_>,
     inst: &Instance,
     opts: &SolveOptions,
-    policy: Option<&mut PyPolicy>,
+    policy: Option<&mut (dyn IndividualPolicy + Send)>,
 ) -> Result<SolveOutput> {
     let done = (Mutex::new(false), Condvar::new());
     std::thread::scope(|scope| {

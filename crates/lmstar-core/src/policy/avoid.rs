@@ -41,6 +41,11 @@ impl Avoid {
         Avoid { occ: StampMap::new(cells), claim: StampMap::new(cells), intent: StampMap::new(cells), plan: Vec::new() }
     }
 
+    /// The number of cells this scratch state is sized for.
+    pub(crate) fn cells(&self) -> usize {
+        self.occ.len()
+    }
+
     /// The `avoid` moves of local agents `need` (see the module documentation).
     pub(crate) fn moves(&mut self, grid: &Grid, tables: &[DistTable], agents: &[u32], cfg: &[Cell], need: &[u32], out: &mut [Cell]) {
         self.occ.clear();

@@ -20,6 +20,8 @@
 //! within `eps` of the optimum, optimal at `eps = 1`.
 
 pub mod avoid;
+#[cfg(feature = "onnx")]
+pub mod learned;
 
 use std::time::Instant;
 
@@ -174,6 +176,9 @@ pub(crate) const UNSET: u32 = u32::MAX;
 impl StampMap {
     pub(crate) fn new(cells: usize) -> StampMap {
         StampMap { stamp: vec![0; cells], val: vec![UNSET; cells], cur: 1 }
+    }
+    pub(crate) fn len(&self) -> usize {
+        self.stamp.len()
     }
     pub(crate) fn clear(&mut self) {
         self.cur = self.cur.wrapping_add(1);
