@@ -16,7 +16,8 @@ use lmstar_core::solution::validate;
 
 mod common;
 
-const MAPS: [(&str, usize); 4] = [("random-32-32-20", 1), ("room-32-32-4", 5), ("maze-32-32-2", 5), ("maze-32-32-4", 5)];
+const MAPS: [(&str, usize); 4] =
+    [("random-32-32-20", 1), ("room-32-32-4", 5), ("maze-32-32-2", 5), ("maze-32-32-4", 5)];
 
 fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
     args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).map(|s| s.as_str())
@@ -42,7 +43,8 @@ fn main() {
         .split(',')
         .map(|p| PlannerKind::from_name(p).expect("--planners"))
         .collect();
-    let epss: Vec<f64> = arg(&args, "--eps").unwrap_or("1.1,10").split(',').map(|e| e.parse().expect("--eps")).collect();
+    let epss: Vec<f64> =
+        arg(&args, "--eps").unwrap_or("1.1,10").split(',').map(|e| e.parse().expect("--eps")).collect();
     let ns: Vec<usize> = (5..=60).step_by(5).collect();
     let policies = [BasePolicy::Optimal, BasePolicy::Avoid];
     println!("avoid vs optimal, time limit {limit} s, maps: {}\n", MAPS.map(|m| m.0).join(", "));
@@ -78,7 +80,13 @@ fn main() {
                             assert!(validate(&inst, &out.paths).is_valid(), "{map} {scen} N={n} {policy:?}");
                             per_n[pi][k] += 1;
                             let s = &out.stats;
-                            runs[pi].push(Some((s.generated, s.expanded, s.runtime_s, s.max_collision_set, out.costs.unwrap().sum_of_loss)));
+                            runs[pi].push(Some((
+                                s.generated,
+                                s.expanded,
+                                s.runtime_s,
+                                s.max_collision_set,
+                                out.costs.unwrap().sum_of_loss,
+                            )));
                         }
                     }
                     total += ns.len();
@@ -98,7 +106,8 @@ fn main() {
                 }
                 println!(" {} |", per_n[pi].iter().sum::<usize>());
             }
-            let both: Vec<(Run, Run)> = runs[0].iter().zip(&runs[1]).filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
+            let both: Vec<(Run, Run)> =
+                runs[0].iter().zip(&runs[1]).filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
             let ratio = |f: &dyn Fn(&Run) -> f64| median(both.iter().map(|(a, b)| f(b) / f(a).max(1e-9)).collect());
             let mean = |f: &dyn Fn(&(Run, Run)) -> f64| both.iter().map(f).sum::<f64>() / both.len().max(1) as f64;
             println!(

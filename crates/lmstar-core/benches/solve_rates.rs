@@ -14,8 +14,10 @@ mod common;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let limit: f64 = args.iter().position(|a| a == "--limit").and_then(|i| args.get(i + 1)).map_or(10.0, |s| s.parse().unwrap());
-    let maps: [(&str, usize); 4] = [("random-32-32-20", 1), ("room-32-32-4", 5), ("maze-32-32-2", 5), ("maze-32-32-4", 5)];
+    let limit: f64 =
+        args.iter().position(|a| a == "--limit").and_then(|i| args.get(i + 1)).map_or(10.0, |s| s.parse().unwrap());
+    let maps: [(&str, usize); 4] =
+        [("random-32-32-20", 1), ("room-32-32-4", 5), ("maze-32-32-2", 5), ("maze-32-32-4", 5)];
     let ns: Vec<usize> = (5..=60).step_by(5).collect();
     println!("ODrM*, eps = 1.1, time limit {limit} s: solved / scenarios (mean time of solved runs, s)\n");
     print!("| map |");

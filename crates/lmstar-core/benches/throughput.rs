@@ -18,7 +18,13 @@ use lmstar_core::Instance;
 mod common;
 
 fn run(inst: &Instance, planner: PlannerKind, eps: f64, secs: f64, nodes: Option<u64>) -> SolveOutput {
-    let o = SolveOptions { planner, inflation: eps, time_limit: Some(Duration::from_secs_f64(secs)), node_limit: nodes, ..SolveOptions::default() };
+    let o = SolveOptions {
+        planner,
+        inflation: eps,
+        time_limit: Some(Duration::from_secs_f64(secs)),
+        node_limit: nodes,
+        ..SolveOptions::default()
+    };
     let out = solve(inst, &o, None).unwrap();
     if out.status == Status::Solved {
         let report = validate(inst, &out.paths);
@@ -86,7 +92,10 @@ fn throughput(limit: f64) {
         }
     }
     let overall = total_exp as f64 / total_time;
-    println!("\nODrM* overall: {total_exp} expansions in {total_time:.1} s = {:.0} k expansions/s (target >= 250 k)", overall / 1e3);
+    println!(
+        "\nODrM* overall: {total_exp} expansions in {total_time:.1} s = {:.0} k expansions/s (target >= 250 k)",
+        overall / 1e3
+    );
     assert!(overall >= 250e3, "below the 250 k expansions/s target");
 }
 

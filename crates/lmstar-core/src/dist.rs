@@ -41,11 +41,7 @@ impl DistTable {
                 if d == UNREACHABLE || d == 0 {
                     return c;
                 }
-                grid.moves(c)[1..]
-                    .iter()
-                    .copied()
-                    .find(|&m| m != NO_CELL && dist[m as usize] == d - 1)
-                    .unwrap_or(c)
+                grid.moves(c)[1..].iter().copied().find(|&m| m != NO_CELL && dist[m as usize] == d - 1).unwrap_or(c)
             })
             .collect();
         DistTable { goal, dist, phi }

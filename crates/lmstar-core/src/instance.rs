@@ -58,11 +58,7 @@ impl Instance {
     /// Builds and validates an instance from `(row, col)` starts and goals.
     pub fn new(grid: Arc<Grid>, starts: &[(i64, i64)], goals: &[(i64, i64)]) -> Result<Instance> {
         if starts.len() != goals.len() {
-            return Err(CoreError::InvalidInstance(format!(
-                "{} starts but {} goals",
-                starts.len(),
-                goals.len()
-            )));
+            return Err(CoreError::InvalidInstance(format!("{} starts but {} goals", starts.len(), goals.len())));
         }
         let s = to_cells(&grid, starts, "start")?;
         let g = to_cells(&grid, goals, "goal")?;
@@ -75,11 +71,7 @@ impl Instance {
             return Err(CoreError::InvalidInstance("an instance needs at least one agent".into()));
         }
         if starts.len() != goals.len() {
-            return Err(CoreError::InvalidInstance(format!(
-                "{} starts but {} goals",
-                starts.len(),
-                goals.len()
-            )));
+            return Err(CoreError::InvalidInstance(format!("{} starts but {} goals", starts.len(), goals.len())));
         }
         for (role, cells) in [("start", &starts), ("goal", &goals)] {
             for (i, &c) in cells.iter().enumerate() {
@@ -133,11 +125,7 @@ impl Instance {
                 self.num_agents()
             )));
         }
-        Ok(Instance {
-            grid: self.grid.clone(),
-            starts: self.starts[..k].to_vec(),
-            goals: self.goals[..k].to_vec(),
-        })
+        Ok(Instance { grid: self.grid.clone(), starts: self.starts[..k].to_vec(), goals: self.goals[..k].to_vec() })
     }
     /// One BFS distance table per agent (towards its goal).
     pub fn dist_tables(&self) -> Vec<DistTable> {

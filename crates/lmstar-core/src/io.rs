@@ -131,9 +131,11 @@ pub fn parse_map(text: &str, path: &Path) -> Result<Grid> {
         let seen = match key_lc.as_str() {
             "type" => ty.replace(no),
             "height" | "width" => {
-                let n: usize = value.parse().ok().filter(|&n| n > 0).ok_or_else(|| {
-                    err(no, format!("{key_lc} must be a positive integer, got '{value}'"))
-                })?;
+                let n: usize = value
+                    .parse()
+                    .ok()
+                    .filter(|&n| n > 0)
+                    .ok_or_else(|| err(no, format!("{key_lc} must be a positive integer, got '{value}'")))?;
                 let slot = if key_lc == "height" { &mut height } else { &mut width };
                 slot.replace((n, no)).map(|(_, l)| l)
             }
@@ -255,7 +257,8 @@ pub struct ScenEntry {
 }
 
 /// The names of the nine scenario fields, in file order.
-const SCEN_FIELDS: [&str; 9] = ["bucket", "map", "width", "height", "start_x", "start_y", "goal_x", "goal_y", "optimal_length"];
+const SCEN_FIELDS: [&str; 9] =
+    ["bucket", "map", "width", "height", "start_x", "start_y", "goal_x", "goal_y", "optimal_length"];
 
 /// Parses a MovingAI `.scen` file held in `text`; `path` is only used in error messages.
 ///
@@ -279,12 +282,7 @@ pub fn parse_scen(text: &str, path: &Path) -> Result<Vec<ScenEntry>> {
                 ["version", v] => {
                     return Err(err(no, format!("unsupported scenario version '{v}' (expected 'version 1')")))
                 }
-                _ => {
-                    return Err(err(
-                        no,
-                        format!("the first line must be 'version 1', got '{}'", line.trim()),
-                    ))
-                }
+                _ => return Err(err(no, format!("the first line must be 'version 1', got '{}'", line.trim()))),
             }
         }
     }
@@ -294,13 +292,13 @@ pub fn parse_scen(text: &str, path: &Path) -> Result<Vec<ScenEntry>> {
         if line.trim().is_empty() {
             continue;
         }
-        let fields: Vec<&str> =
-            if line.contains('\t') { line.split('\t').map(str::trim).collect() } else { line.split_whitespace().collect() };
+        let fields: Vec<&str> = if line.contains('\t') {
+            line.split('\t').map(str::trim).collect()
+        } else {
+            line.split_whitespace().collect()
+        };
         if fields.len() != 9 {
-            return Err(err(
-                no,
-                format!("expected 9 fields ({}), found {}", SCEN_FIELDS.join(", "), fields.len()),
-            ));
+            return Err(err(no, format!("expected 9 fields ({}), found {}", SCEN_FIELDS.join(", "), fields.len())));
         }
         let u = |k: usize| parse_uint::<usize>(path, no, SCEN_FIELDS[k], fields[k]);
         let bucket = parse_uint::<u32>(path, no, "bucket", fields[0])?;
@@ -501,8 +499,7 @@ impl ResultFile {
             crate::solution::Costs { soc_lb: crate::solution::soc_lb(instance), ..Default::default() }
         };
         let horizon = paths.iter().map(Vec::len).max().unwrap_or(0);
-        let solution =
-            (0..horizon).map(|t| paths.iter().map(|p| rc(p[t.min(p.len() - 1)])).collect()).collect();
+        let solution = (0..horizon).map(|t| paths.iter().map(|p| rc(p[t.min(p.len() - 1)])).collect()).collect();
         ResultFile {
             map_file: map_file.into(),
             agents: instance.num_agents(),
@@ -626,9 +623,8 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
             solution.push((parse_xy_list(list).map_err(|m| err(no, m))?, no));
             continue;
         }
-        let (key, value) = line
-            .split_once('=')
-            .ok_or_else(|| err(no, format!("malformed line '{line}' (expected 'key=value')")))?;
+        let (key, value) =
+            line.split_once('=').ok_or_else(|| err(no, format!("malformed line '{line}' (expected 'key=value')")))?;
         let (key, value) = (key.trim(), value.trim());
         let num = |v: &str| -> Result<u64> { parse_uint(path, no, key, v) };
         match key {
@@ -647,9 +643,10 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
             "makespan" => makespan = Some(num(value)?),
             "sum_of_loss" => sum_of_loss = Some(num(value)?),
             "comp_time" => {
-                comp_time_ms = Some(value.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).ok_or_else(
-                    || err(no, format!("comp_time must be a non-negative number of milliseconds, got '{value}'")),
-                )?)
+                comp_time_ms =
+                    Some(value.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).ok_or_else(|| {
+                        err(no, format!("comp_time must be a non-negative number of milliseconds, got '{value}'"))
+                    })?)
             }
             "starts" => starts = Some((parse_xy_list(value).map_err(|m| err(no, m))?, no)),
             "goals" => goals = Some((parse_xy_list(value).map_err(|m| err(no, m))?, no)),

@@ -120,7 +120,10 @@ impl SampleBuilder {
         let n = goals.len();
         let bad = |msg: String| Err(CoreError::InvalidArgument(format!("instance {}: {msg}", self.instances.len())));
         if n == 0 || steps < 2 || cells.len() != steps * n {
-            return bad(format!("{} cells for {n} agents over {steps} time steps (need at least 2 steps)", cells.len()));
+            return bad(format!(
+                "{} cells for {n} agents over {steps} time steps (need at least 2 steps)",
+                cells.len()
+            ));
         }
         let w = grid.width();
         for (k, &c) in cells.iter().enumerate() {
@@ -128,7 +131,12 @@ impl SampleBuilder {
                 return bad(format!("agent {} at t = {} is not on a free cell", k % n, k / n));
             }
             if k >= n && action(cells[k - n], c, w).is_none() {
-                return bad(format!("agent {} does not make a legal move from t = {} to t = {}", k % n, k / n - 1, k / n));
+                return bad(format!(
+                    "agent {} does not make a legal move from t = {} to t = {}",
+                    k % n,
+                    k / n - 1,
+                    k / n
+                ));
             }
         }
         for (i, &g) in goals.iter().enumerate() {
@@ -163,7 +171,9 @@ impl SampleBuilder {
             let s = &self.instances[k as usize];
             let t = match self.kind {
                 ObsKind::Paper => Tables::Paper(Arc::new(ObsTables::new(&s.grid, &s.goals)?)),
-                ObsKind::Local => Tables::Local(Arc::new(s.goals.iter().map(|&g| DistTable::new(&s.grid, g)).collect())),
+                ObsKind::Local => {
+                    Tables::Local(Arc::new(s.goals.iter().map(|&g| DistTable::new(&s.grid, g)).collect()))
+                }
             };
             self.cache.insert(k, (t, clock));
         }
@@ -177,7 +187,10 @@ impl SampleBuilder {
         for j in 0..instance.len() {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
             let Some((n, steps)) = self.shape(k) else {
-                return Err(CoreError::InvalidArgument(format!("sample {j}: instance {k} out of range ({} instances)", self.len())));
+                return Err(CoreError::InvalidArgument(format!(
+                    "sample {j}: instance {k} out of range ({} instances)",
+                    self.len()
+                )));
             };
             if a >= n || tt + 1 >= steps {
                 return Err(CoreError::InvalidArgument(format!(
@@ -196,16 +209,34 @@ impl SampleBuilder {
     /// # Errors
     /// [`CoreError::InvalidArgument`] for an index out of range, outputs of the wrong length, or
     /// a builder of the paper's observation.
-    pub fn fill_local(&mut self, instance: &[u32], t: &[u32], agent: &[u32], radius: u32, obs: &mut [f32], labels: LocalLabels<'_>) -> Result<()> {
+    pub fn fill_local(
+        &mut self,
+        instance: &[u32],
+        t: &[u32],
+        agent: &[u32],
+        radius: u32,
+        obs: &mut [f32],
+        labels: LocalLabels<'_>,
+    ) -> Result<()> {
         let b = instance.len();
         let l = &labels;
         if self.kind != ObsKind::Local {
-            return Err(CoreError::InvalidArgument("this sample builder builds the paper's observation, not the local one".into()));
+            return Err(CoreError::InvalidArgument(
+                "this sample builder builds the paper's observation, not the local one".into(),
+            ));
         }
-        if t.len() != b || agent.len() != b || obs.len() != b * LOCAL_LEN || l.expert.len() != b || l.optimal.len() != b
-            || l.avoid.len() != b || l.shortest.len() != 5 * b || l.interacting.len() != b
+        if t.len() != b
+            || agent.len() != b
+            || obs.len() != b * LOCAL_LEN
+            || l.expert.len() != b
+            || l.optimal.len() != b
+            || l.avoid.len() != b
+            || l.shortest.len() != 5 * b
+            || l.interacting.len() != b
         {
-            return Err(CoreError::InvalidArgument("sample index arrays and outputs must have one entry per sample".into()));
+            return Err(CoreError::InvalidArgument(
+                "sample index arrays and outputs must have one entry per sample".into(),
+            ));
         }
         self.check_samples(instance, t, agent)?;
         let LocalLabels { expert, optimal, avoid, shortest, interacting } = labels;
@@ -213,7 +244,9 @@ impl SampleBuilder {
         let mut moves = Vec::new();
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let Tables::Local(tables) = self.tables(k as u32)? else { unreachable!("a local builder holds local tables") };
+            let Tables::Local(tables) = self.tables(k as u32)? else {
+                unreachable!("a local builder holds local tables")
+            };
             let tables = tables.clone();
             let s = &self.instances[k];
             let n = s.goals.len();
@@ -274,15 +307,21 @@ impl SampleBuilder {
     ) -> Result<()> {
         let b = instance.len();
         if t.len() != b || agent.len() != b || obs.len() != b * OBS_LEN || expert.len() != b || optimal.len() != b {
-            return Err(CoreError::InvalidArgument("sample index arrays and outputs must have one entry per sample".into()));
+            return Err(CoreError::InvalidArgument(
+                "sample index arrays and outputs must have one entry per sample".into(),
+            ));
         }
         if self.kind != ObsKind::Paper {
-            return Err(CoreError::InvalidArgument("this sample builder builds the local observation, not the paper's".into()));
+            return Err(CoreError::InvalidArgument(
+                "this sample builder builds the local observation, not the paper's".into(),
+            ));
         }
         self.check_samples(instance, t, agent)?;
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let Tables::Paper(tables) = self.tables(k as u32)? else { unreachable!("a paper builder holds paper tables") };
+            let Tables::Paper(tables) = self.tables(k as u32)? else {
+                unreachable!("a paper builder holds paper tables")
+            };
             let tables = tables.clone();
             let s = &self.instances[k];
             let n = s.goals.len();

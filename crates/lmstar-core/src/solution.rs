@@ -95,12 +95,7 @@ fn bfs_distance(grid: &Grid, from: Cell, to: Cell) -> Option<u64> {
 /// `soc_lb` of an instance: the sum of BFS distances start -> goal (independent BFS).
 pub fn soc_lb(instance: &Instance) -> u64 {
     let grid = instance.grid();
-    instance
-        .starts()
-        .iter()
-        .zip(instance.goals())
-        .map(|(&s, &g)| bfs_distance(grid, s, g).unwrap_or(0))
-        .sum()
+    instance.starts().iter().zip(instance.goals()).map(|(&s, &g)| bfs_distance(grid, s, g).unwrap_or(0)).sum()
 }
 
 /// Costs of `paths` (one per agent, dense cells, possibly of different lengths; an agent stays
@@ -497,7 +492,10 @@ mod tests {
             r.violations[0].to_string(),
             "agent 0: the path starts at (row 1, col 0) instead of its start (row 0, col 0)"
         );
-        assert_eq!(r.violations[1].to_string(), "agent 0: the path ends at (row 1, col 1) instead of its goal (row 0, col 2)");
+        assert_eq!(
+            r.violations[1].to_string(),
+            "agent 0: the path ends at (row 1, col 1) instead of its goal (row 0, col 2)"
+        );
         assert!(!r.is_valid());
         assert_eq!(r.costs, None);
     }
@@ -508,7 +506,10 @@ mod tests {
         // Through the blocked (0,1), and an index past the end of the map.
         let r = validate(&i, &[p(3, &[(0, 0), (0, 1), (0, 2)])]);
         assert_eq!(r.violations, vec![Violation::OffMapOrBlocked { agent: 0, t: 1, cell: (0, 1) }]);
-        assert_eq!(r.violations[0].to_string(), "agent 0: at t = 1 it is on (row 0, col 1), which is off the map or blocked");
+        assert_eq!(
+            r.violations[0].to_string(),
+            "agent 0: at t = 1 it is on (row 0, col 1), which is off the map or blocked"
+        );
         let r = validate(&i, &[vec![0, 6, 2]]);
         assert_eq!(r.violations, vec![Violation::OffMapOrBlocked { agent: 0, t: 1, cell: (2, 0) }]);
     }
@@ -534,11 +535,7 @@ mod tests {
         let i = inst(&["...", "..."], &[(0, 0), (0, 2)], &[(1, 1), (0, 1)]);
         let paths = vec![p(3, &[(0, 0), (0, 1), (1, 1)]), p(3, &[(0, 2), (0, 1)])];
         let r = validate(&i, &paths);
-        assert_eq!(
-            r.violations,
-            vec![Violation::VertexConflict { a: 0, b: 1, t: 1, cell: (0, 1) }],
-            "{r}"
-        );
+        assert_eq!(r.violations, vec![Violation::VertexConflict { a: 0, b: 1, t: 1, cell: (0, 1) }], "{r}");
         assert_eq!(r.violations[0].to_string(), "vertex conflict: agents 0 and 1 are both on (row 0, col 1) at t = 1");
     }
 
@@ -566,11 +563,8 @@ mod tests {
     #[test]
     fn three_agents_on_one_cell() {
         let i = inst(&["...", "...", "..."], &[(0, 1), (1, 0), (1, 2)], &[(2, 1), (1, 1), (0, 0)]);
-        let paths = vec![
-            p(3, &[(0, 1), (1, 1), (2, 1)]),
-            p(3, &[(1, 0), (1, 1)]),
-            p(3, &[(1, 2), (1, 1), (0, 1), (0, 0)]),
-        ];
+        let paths =
+            vec![p(3, &[(0, 1), (1, 1), (2, 1)]), p(3, &[(1, 0), (1, 1)]), p(3, &[(1, 2), (1, 1), (0, 1), (0, 0)])];
         let r = validate(&i, &paths);
         assert_eq!(
             r.violations,

@@ -165,7 +165,11 @@ fn cancel_flag_stops_the_search() {
     use std::sync::atomic::{AtomicBool, Ordering};
     let inst = benchmark_instance(40);
     let flag = Arc::new(AtomicBool::new(false));
-    let o = SolveOptions { time_limit: Some(Duration::from_secs(60)), cancel: Some(flag.clone()), ..opts(PlannerKind::ODRMStar, 1.0) };
+    let o = SolveOptions {
+        time_limit: Some(Duration::from_secs(60)),
+        cancel: Some(flag.clone()),
+        ..opts(PlannerKind::ODRMStar, 1.0)
+    };
     let setter = std::thread::spawn(move || {
         std::thread::sleep(Duration::from_millis(200));
         flag.store(true, Ordering::Relaxed);

@@ -135,8 +135,16 @@ fn map_header_errors() {
     parse_err(parse_map("type octile\nheight 1\nwidth 1\n.\n", p()), 4, "unknown header line '.'");
     parse_err(parse_map("type octile\nheight 1\nwidth 1\n", p()), 4, "missing 'map' line");
     parse_err(parse_map("", p()), 1, "missing 'map' line");
-    parse_err(parse_map("type octile\nheight abc\nwidth 1\nmap\n.\n", p()), 2, "height must be a positive integer, got 'abc'");
-    parse_err(parse_map("type octile\nheight 1\nwidth 0\nmap\n.\n", p()), 3, "width must be a positive integer, got '0'");
+    parse_err(
+        parse_map("type octile\nheight abc\nwidth 1\nmap\n.\n", p()),
+        2,
+        "height must be a positive integer, got 'abc'",
+    );
+    parse_err(
+        parse_map("type octile\nheight 1\nwidth 0\nmap\n.\n", p()),
+        3,
+        "width must be a positive integer, got '0'",
+    );
     parse_err(parse_map("type octile\nheight 1\nwidth -4\nmap\n.\n", p()), 3, "got '-4'");
     parse_err(parse_map("type octile\nheight 1\nheight 1\nwidth 1\nmap\n.\n", p()), 3, "repeated (first on line 2)");
     parse_err(parse_map("type\nheight 1\nwidth 1\nmap\n.\n", p()), 1, "has no value");
@@ -194,12 +202,24 @@ fn scen_errors() {
     parse_err(parse_scen("version 2\n", p()), 1, "unsupported scenario version '2'");
     parse_err(parse_scen("version 1\n0\tm\t5\t3\t0\t0\t1\t0\n", p()), 2, "expected 9 fields");
     parse_err(parse_scen("version 1\n\n0\tm\t5\t3\t0\t0\t1\t0\t1\t7\n", p()), 3, "found 10");
-    parse_err(parse_scen("version 1\n0\tm\t5\t3\ta\t0\t1\t0\t1\n", p()), 2, "start_x must be a non-negative integer, got 'a'");
+    parse_err(
+        parse_scen("version 1\n0\tm\t5\t3\ta\t0\t1\t0\t1\n", p()),
+        2,
+        "start_x must be a non-negative integer, got 'a'",
+    );
     parse_err(parse_scen("version 1\n0\tm\t5\t3\t0\t-1\t1\t0\t1\n", p()), 2, "start_y must be");
     parse_err(parse_scen("version 1\nb\tm\t5\t3\t0\t0\t1\t0\t1\n", p()), 2, "bucket must be");
     parse_err(parse_scen("version 1\n0\tm\t5\tx\t0\t0\t1\t0\t1\n", p()), 2, "height must be");
-    parse_err(parse_scen("version 1\n0\tm\t5\t3\t0\t0\t1\t0\tnan\n", p()), 2, "optimal_length must be a non-negative number");
-    parse_err(parse_scen("version 1\n0\tm\t5\t3\t5\t0\t1\t0\t1\n", p()), 2, "start x=5 y=0 is outside the entry's own 5x3");
+    parse_err(
+        parse_scen("version 1\n0\tm\t5\t3\t0\t0\t1\t0\tnan\n", p()),
+        2,
+        "optimal_length must be a non-negative number",
+    );
+    parse_err(
+        parse_scen("version 1\n0\tm\t5\t3\t5\t0\t1\t0\t1\n", p()),
+        2,
+        "start x=5 y=0 is outside the entry's own 5x3",
+    );
     parse_err(parse_scen("version 1\n0\tm\t5\t3\t0\t0\t1\t3\t1\n", p()), 2, "goal x=1 y=3 is outside");
     let e = read_scen("/nonexistent/x.scen").unwrap_err();
     assert!(matches!(e, CoreError::Io { .. }), "{e}");
@@ -247,7 +267,11 @@ fn scen_instance_validation_errors_name_file_and_line() {
         assert!(s.starts_with(&format!("dir/s.scen:{line}: agent 1: ")), "{s}");
         assert!(s.contains(needle), "'{s}' does not contain '{needle}'");
     };
-    check(ScenEntry { width: 32, ..entry((0, 2), (0, 3)) }, 3, "width 32 and height 3, but the map is width 5, height 3");
+    check(
+        ScenEntry { width: 32, ..entry((0, 2), (0, 3)) },
+        3,
+        "width 32 and height 3, but the map is width 5, height 3",
+    );
     check(entry((1, 1), (0, 3)), 3, "start x=1 y=1 (row 1, col 1) is a blocked cell");
     check(entry((0, 2), (2, 4)), 3, "goal x=4 y=2 (row 2, col 4) is a blocked cell");
     check(entry((0, 0), (0, 3)), 3, "start x=0 y=0 (row 0, col 0) is also the start of agent 0 (line 2)");
@@ -362,8 +386,16 @@ fn result_errors() {
     parse_err(parse_result(&replace("comp_time=1.500", "comp_time=-1"), p()), 9, "comp_time must be");
     parse_err(parse_result(&replace("starts=(4,1),", "starts=(4;1),"), p()), 10, "malformed coordinate pair");
     parse_err(parse_result(&replace("starts=(4,1),", "starts=4,1),"), p()), 10, "expected '(x,y)'");
-    parse_err(parse_result(&replace("goals=(4,0),(2,0),", "goals=(4,0),"), p()), 11, "goals has 1 agents, but agents=2");
-    parse_err(parse_result(&replace("1:(4,0),(1,0),", "1:(4,0),"), p()), 14, "the solution line for t = 1 has 1 agents");
+    parse_err(
+        parse_result(&replace("goals=(4,0),(2,0),", "goals=(4,0),"), p()),
+        11,
+        "goals has 1 agents, but agents=2",
+    );
+    parse_err(
+        parse_result(&replace("1:(4,0),(1,0),", "1:(4,0),"), p()),
+        14,
+        "the solution line for t = 1 has 1 agents",
+    );
     parse_err(parse_result(&replace("1:(4,0)", "5:(4,0)"), p()), 14, "solution line for t = 5, expected t = 1");
     parse_err(parse_result(&replace("1:(4,0),(1,0),", "(4,0),(1,0),"), p()), 14, "malformed solution line");
     parse_err(parse_result(&replace("solution=", "solution=x"), p()), 12, "unexpected text after 'solution='");

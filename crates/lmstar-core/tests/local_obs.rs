@@ -42,7 +42,7 @@ fn channels_by_hand() {
     assert_eq!(at(&obs, 1, 0, -1), -1.0 / r);
     assert_eq!(at(&obs, 1, 0, 4), 4.0 / r);
     assert_eq!(at(&obs, 1, 1, 1), 0.0); // the wall
-    // Channel 2: the own goal four columns to the right.
+                                        // Channel 2: the own goal four columns to the right.
     assert_eq!(at(&obs, 2, 0, 4), 1.0);
     assert_eq!(obs[2 * LOCAL_PLANE..3 * LOCAL_PLANE].iter().sum::<f32>(), 1.0);
     // Channel 3: the other two agents.

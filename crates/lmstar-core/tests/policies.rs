@@ -61,7 +61,8 @@ struct RandomMoves(Lcg, Arc<Grid>);
 impl IndividualPolicy for RandomMoves {
     fn answer(&mut self, _: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
         for (o, &j) in out.iter_mut().zip(ask) {
-            let legal: Vec<u32> = self.1.moves(config[j as usize]).iter().copied().filter(|&c| c != lmstar_core::grid::NO_CELL).collect();
+            let legal: Vec<u32> =
+                self.1.moves(config[j as usize]).iter().copied().filter(|&c| c != lmstar_core::grid::NO_CELL).collect();
             *o = Answer::Cell(legal[self.0.below(legal.len() as u64) as usize]);
         }
         Ok(())
@@ -233,7 +234,11 @@ fn the_gate_asks_only_about_agents_near_another() {
     let builtin = solve(&inst, &opts(PlannerKind::ODRMStar, 1.1, PolicyOptions::default()), None).unwrap();
     // phi_i answering the gated queries is phi_i everywhere: the same search.
     assert_eq!((gated.paths.clone(), gated.stats.expanded), (builtin.paths, builtin.stats.expanded));
-    assert!(gated.stats.policy_asked > 0 && gated.stats.policy_asked < gated.stats.policy_queries / 2, "{:?}", gated.stats);
+    assert!(
+        gated.stats.policy_asked > 0 && gated.stats.policy_asked < gated.stats.policy_queries / 2,
+        "{:?}",
+        gated.stats
+    );
     // A single agent is never near another: never asked.
     let one = inst.first_agents(1).unwrap();
     let mut phi = Phi(one.dist_tables());
@@ -250,7 +255,10 @@ fn avoid_is_phi_for_an_agent_alone_and_deterministic() {
         let b = solve(&inst, &o, None).unwrap();
         assert_eq!(a.status, Status::Solved, "{planner:?}");
         assert_eq!(a.paths, b.paths, "{planner:?}");
-        assert_eq!((a.stats.expanded, a.stats.generated, a.stats.conflicts), (b.stats.expanded, b.stats.generated, b.stats.conflicts));
+        assert_eq!(
+            (a.stats.expanded, a.stats.generated, a.stats.conflicts),
+            (b.stats.expanded, b.stats.generated, b.stats.conflicts)
+        );
         assert!(validate(&inst, &a.paths).is_valid());
     }
     let one = inst.first_agents(1).unwrap();
@@ -305,7 +313,13 @@ fn bad_policy_options_are_errors() {
         assert!(matches!(err, CoreError::InvalidArgument(_)), "{bad:?}: {err}");
     }
     let mut p = WaitWithSlack(-2.0);
-    assert!(matches!(solve(&inst, &opts(PlannerKind::MStar, 1.0, PolicyOptions::default()), Some(&mut p)), Err(CoreError::InvalidArgument(_))));
+    assert!(matches!(
+        solve(&inst, &opts(PlannerKind::MStar, 1.0, PolicyOptions::default()), Some(&mut p)),
+        Err(CoreError::InvalidArgument(_))
+    ));
     assert!(BasePolicy::from_name("greedy").is_err() && PolicyMode::from_name("loose").is_err());
-    assert_eq!((BasePolicy::from_name("avoid").unwrap(), PolicyMode::from_name("tie-break").unwrap()), (BasePolicy::Avoid, PolicyMode::TieBreak));
+    assert_eq!(
+        (BasePolicy::from_name("avoid").unwrap(), PolicyMode::from_name("tie-break").unwrap()),
+        (BasePolicy::Avoid, PolicyMode::TieBreak)
+    );
 }

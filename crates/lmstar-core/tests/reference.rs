@@ -78,7 +78,10 @@ fn same_input_gives_same_paths_and_counts() {
             let b = solve(&inst, &opts(planner, 1.1), None).unwrap();
             assert_eq!(a.status, b.status);
             assert_eq!(a.paths, b.paths);
-            assert_eq!((a.stats.expanded, a.stats.generated, a.stats.conflicts), (b.stats.expanded, b.stats.generated, b.stats.conflicts));
+            assert_eq!(
+                (a.stats.expanded, a.stats.generated, a.stats.conflicts),
+                (b.stats.expanded, b.stats.generated, b.stats.conflicts)
+            );
             assert_eq!(a.stats.max_collision_set, b.stats.max_collision_set);
             assert_eq!(a.stats.conflict_cells, b.stats.conflict_cells);
         }

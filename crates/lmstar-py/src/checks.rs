@@ -110,7 +110,8 @@ pub fn random_map<'py>(
     }
     let (h, w) = (height as usize, width as usize);
     let mut rng = Rng::new(seed);
-    let grid = py.detach(|| if exact { gen::random_map_exact(h, w, p, &mut rng) } else { gen::random_map(h, w, p, &mut rng) });
+    let grid =
+        py.detach(|| if exact { gen::random_map_exact(h, w, p, &mut rng) } else { gen::random_map(h, w, p, &mut rng) });
     grid_to_py(py, &grid)
 }
 

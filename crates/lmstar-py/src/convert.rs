@@ -156,11 +156,7 @@ pub fn ints_to_py<'py>(py: Python<'py>, values: Vec<i64>) -> Bound<'py, PyArray1
 /// An integer argument in `[min, max]` (bools and non-integers are rejected), with an error
 /// naming the argument instead of Python's bare `OverflowError`/`TypeError`.
 pub fn int_arg(obj: &Bound<'_, PyAny>, name: &str, min: i128, max: i128) -> Result<i128> {
-    let value = if obj.is_instance_of::<pyo3::types::PyBool>() {
-        None
-    } else {
-        obj.extract::<i128>().ok()
-    };
+    let value = if obj.is_instance_of::<pyo3::types::PyBool>() { None } else { obj.extract::<i128>().ok() };
     match value {
         Some(v) if (min..=max).contains(&v) => Ok(v),
         Some(v) => Err(invalid(format!("{name} must be an integer in [{min}, {max}], got {v}"))),

@@ -40,9 +40,12 @@ fn new_type<'py>(py: Python<'py>, name: &str, doc: &str, bases: Vec<Bound<'py, P
 
 fn types(py: Python<'_>) -> PyResult<&'static ExceptionTypes> {
     TYPES.get_or_try_init(py, || {
-        let base = new_type(py, "LmstarError", "Base class of every error raised by lmstar.", vec![
-            py.get_type::<PyException>(),
-        ])?;
+        let base = new_type(
+            py,
+            "LmstarError",
+            "Base class of every error raised by lmstar.",
+            vec![py.get_type::<PyException>()],
+        )?;
         let invalid_input = new_type(
             py,
             "InvalidInputError",
@@ -58,10 +61,12 @@ fn types(py: Python<'_>) -> PyResult<&'static ExceptionTypes> {
              action values).",
             vec![base.bind(py).clone(), py.get_type::<PyRuntimeError>()],
         )?;
-        let io = new_type(py, "LmstarIOError", "A file could not be read or written.", vec![
-            base.bind(py).clone(),
-            py.get_type::<PyOSError>(),
-        ])?;
+        let io = new_type(
+            py,
+            "LmstarIOError",
+            "A file could not be read or written.",
+            vec![base.bind(py).clone(), py.get_type::<PyOSError>()],
+        )?;
         Ok(ExceptionTypes { base, invalid_input, policy, io })
     })
 }

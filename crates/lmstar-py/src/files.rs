@@ -83,7 +83,11 @@ pub fn load_instance<'py>(
     let entries = io::read_scen(&scen_path)?;
     let inst = io::scen_instance(grid, &entries, n, &scen_path)?;
     let g = inst.grid();
-    Ok((grid_to_py(py, g)?, pairs_to_py(py, &cells_to_pairs(g, inst.starts()))?, pairs_to_py(py, &cells_to_pairs(g, inst.goals()))?))
+    Ok((
+        grid_to_py(py, g)?,
+        pairs_to_py(py, &cells_to_pairs(g, inst.starts()))?,
+        pairs_to_py(py, &cells_to_pairs(g, inst.goals()))?,
+    ))
 }
 
 /// Writes a MovingAI `.scen` file for an instance (`(row, col)` starts/goals, written as
@@ -163,7 +167,11 @@ pub fn write_result(
     let inst: Instance = crate::solve::instance_from_py(grid, starts, goals)?;
     let pairs = paths_from_py(paths, "paths")?;
     if !pairs.is_empty() && pairs.len() != inst.num_agents() {
-        return Err(invalid(format!("{} paths for {} agents (give one per agent, or none if unsolved)", pairs.len(), inst.num_agents())));
+        return Err(invalid(format!(
+            "{} paths for {} agents (give one per agent, or none if unsolved)",
+            pairs.len(),
+            inst.num_agents()
+        )));
     }
     if !(comp_time_ms.is_finite() && comp_time_ms >= 0.0) {
         return Err(invalid(format!("comp_time_ms must be a non-negative number, got {comp_time_ms}")));

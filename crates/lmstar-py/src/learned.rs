@@ -32,10 +32,16 @@ impl NativeModel {
     }
 
     /// Logits `(B, 5)` float32 of observations `(B, 8, 11, 11)` float32.
-    fn predict_logits<'py>(&self, py: Python<'py>, obs: PyReadonlyArray4<'py, f32>) -> Result<Bound<'py, PyArray2<f32>>> {
+    fn predict_logits<'py>(
+        &self,
+        py: Python<'py>,
+        obs: PyReadonlyArray4<'py, f32>,
+    ) -> Result<Bound<'py, PyArray2<f32>>> {
         let shape = obs.shape().to_vec();
         if shape[1..] != [LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE] {
-            return Err(invalid(format!("obs must have shape (B, {LOCAL_CHANNELS}, {LOCAL_SIDE}, {LOCAL_SIDE}), got {shape:?}")));
+            return Err(invalid(format!(
+                "obs must have shape (B, {LOCAL_CHANNELS}, {LOCAL_SIDE}, {LOCAL_SIDE}), got {shape:?}"
+            )));
         }
         let b = shape[0];
         let values: Vec<f32> = obs.as_array().iter().copied().collect();

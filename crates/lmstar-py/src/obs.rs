@@ -5,9 +5,9 @@
 
 use std::sync::Arc;
 
+use lmstar_core::dist::DistTable;
 use lmstar_core::gen;
 use lmstar_core::grid::{Cell, Grid};
-use lmstar_core::dist::DistTable;
 use lmstar_core::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 use lmstar_core::obs::{ObsTables, OBS_CHANNELS, OBS_LEN, OBS_SIDE};
 use lmstar_core::samples::{self, LocalLabels, ObsKind};
@@ -42,9 +42,8 @@ fn indices(obj: Option<&Bound<'_, PyAny>>, bound: usize, name: &str, what: &str)
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok((0..bound).collect());
     };
-    let values: Vec<i64> = obj
-        .extract()
-        .map_err(|_| invalid(format!("{name} must be a sequence of integer indices")))?;
+    let values: Vec<i64> =
+        obj.extract().map_err(|_| invalid(format!("{name} must be a sequence of integer indices")))?;
     values
         .iter()
         .map(|&v| {
@@ -155,7 +154,8 @@ impl ObservationBuilder {
             return Err(invalid(format!("positions has {} rows for {} agents", pairs.len(), members.len())));
         }
         let cells = free_cells(&self.grid, &pairs, "positions")?;
-        let acts: Vec<i64> = members.iter().zip(&cells).map(|(&m, &c)| self.tables.optimal_action(m, c) as i64).collect();
+        let acts: Vec<i64> =
+            members.iter().zip(&cells).map(|(&m, &c)| self.tables.optimal_action(m, c) as i64).collect();
         Ok(PyArray1::from_vec(py, acts))
     }
 }
@@ -194,7 +194,8 @@ impl SampleBuilder {
         agent: PyReadonlyArray1<'py, i64>,
         radius: u32,
     ) -> Result<LocalBatch<'py>> {
-        let (inst, tt, ag) = (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
+        let (inst, tt, ag) =
+            (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
         let b = inst.len();
         let mut obs = vec![0.0f32; b * LOCAL_LEN];
         let (mut expert, mut optimal, mut avoid, mut shortest, mut interacting) =
@@ -222,19 +223,29 @@ impl SampleBuilder {
 
     /// Adds a solved instance; `paths` is `(T + 1, N, 2)` int64 `(row, col)`, time-major.
     /// Returns its index.
-    fn add(&mut self, grid: &Bound<'_, PyAny>, goals: &Bound<'_, PyAny>, paths: PyReadonlyArray3<'_, i64>) -> Result<usize> {
+    fn add(
+        &mut self,
+        grid: &Bound<'_, PyAny>,
+        goals: &Bound<'_, PyAny>,
+        paths: PyReadonlyArray3<'_, i64>,
+    ) -> Result<usize> {
         let grid = grid_from_py(grid, "grid")?;
         let goals = free_cells(&grid, &pairs_from_py(goals, "goals")?, "goals")?;
         let arr = paths.as_array();
         let (steps, n, two) = arr.dim();
         if two != 2 || n != goals.len() {
-            return Err(invalid(format!("paths must have shape (T + 1, {}, 2), got ({steps}, {n}, {two})", goals.len())));
+            return Err(invalid(format!(
+                "paths must have shape (T + 1, {}, 2), got ({steps}, {n}, {two})",
+                goals.len()
+            )));
         }
         let mut cells = Vec::with_capacity(steps * n);
         for t in 0..steps {
             for i in 0..n {
                 let (r, c) = (arr[[t, i, 0]], arr[[t, i, 1]]);
-                let cell = grid.cell(r, c).ok_or_else(|| invalid(format!("paths[{t}, {i}] = ({r}, {c}) is outside the map")))?;
+                let cell = grid
+                    .cell(r, c)
+                    .ok_or_else(|| invalid(format!("paths[{t}, {i}] = ({r}, {c}) is outside the map")))?;
                 cells.push(cell);
             }
         }
@@ -251,7 +262,8 @@ impl SampleBuilder {
         t: PyReadonlyArray1<'py, i64>,
         agent: PyReadonlyArray1<'py, i64>,
     ) -> Result<(Obs<'py>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
-        let (inst, tt, ag) = (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
+        let (inst, tt, ag) =
+            (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
         let b = inst.len();
         let mut obs = vec![0.0f32; b * OBS_LEN];
         let (mut expert, mut optimal) = (vec![0u8; b], vec![0u8; b]);
@@ -277,7 +289,10 @@ pub fn observations<'py>(
     let n = builder.tables.num_agents();
     let pairs = pairs_from_py(positions, "positions")?;
     if pairs.len() != n {
-        return Err(invalid(format!("positions has {} rows but goals has {n} (one (row, col) per agent)", pairs.len())));
+        return Err(invalid(format!(
+            "positions has {} rows but goals has {n} (one (row, col) per agent)",
+            pairs.len()
+        )));
     }
     builder.build(py, positions, agents, None)
 }
@@ -299,7 +314,10 @@ pub fn local_observations<'py>(
     let cells = free_cells(&grid, &pairs_from_py(positions, "positions")?, "positions")?;
     let n = goals.len();
     if cells.len() != n {
-        return Err(invalid(format!("positions has {} rows but goals has {n} (one (row, col) per agent)", cells.len())));
+        return Err(invalid(format!(
+            "positions has {} rows but goals has {n} (one (row, col) per agent)",
+            cells.len()
+        )));
     }
     let who = indices(agents, n, "agents", "agent indices")?;
     let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
@@ -315,7 +333,11 @@ pub fn local_observations<'py>(
 /// Training map `index` of the data set with seed `seed`: `(p, grid)` (32 x 32, every cell
 /// blocked with probability p, p drawn from {0, 0.1, ..., 0.5}).
 #[pyfunction]
-pub fn training_map<'py>(py: Python<'py>, seed: &Bound<'py, PyAny>, index: &Bound<'py, PyAny>) -> Result<(f64, Bound<'py, PyArray2<bool>>)> {
+pub fn training_map<'py>(
+    py: Python<'py>,
+    seed: &Bound<'py, PyAny>,
+    index: &Bound<'py, PyAny>,
+) -> Result<(f64, Bound<'py, PyArray2<bool>>)> {
     let (seed, index) = (u64_arg(seed, "seed")?, u64_arg(index, "index")?);
     let (p, grid) = gen::training_map(seed, index);
     Ok((p, grid_to_py(py, &grid)?))
@@ -323,7 +345,11 @@ pub fn training_map<'py>(py: Python<'py>, seed: &Bound<'py, PyAny>, index: &Boun
 
 /// The unseen test map `index`: 32 x 32 with exactly 20 % blocked cells.
 #[pyfunction]
-pub fn unseen_map<'py>(py: Python<'py>, seed: &Bound<'py, PyAny>, index: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray2<bool>>> {
+pub fn unseen_map<'py>(
+    py: Python<'py>,
+    seed: &Bound<'py, PyAny>,
+    index: &Bound<'py, PyAny>,
+) -> Result<Bound<'py, PyArray2<bool>>> {
     grid_to_py(py, &gen::unseen_map(u64_arg(seed, "seed")?, u64_arg(index, "index")?))
 }
 

@@ -63,7 +63,9 @@ impl PyPolicy {
                 Ok(v) if v.is_none() => Ok(Some(f64::INFINITY)),
                 Ok(v) => match v.extract::<f64>() {
                     Ok(x) if x >= 0.0 && !x.is_nan() => Ok(Some(x)),
-                    _ => Err(crate::errors::invalid(format!("the policy's fallback_slack must be a number >= 0, got {v}"))),
+                    _ => Err(crate::errors::invalid(format!(
+                        "the policy's fallback_slack must be a number >= 0, got {v}"
+                    ))),
                 },
             }
         })?;
@@ -75,11 +77,19 @@ impl PyPolicy {
         self.raised.take()
     }
 
-    fn call(&self, py: Python<'_>, agents: &[u32], config: &[Cell], need: &[u32], out: &mut [Answer]) -> Result<(), Failure> {
+    fn call(
+        &self,
+        py: Python<'_>,
+        agents: &[u32],
+        config: &[Cell],
+        need: &[u32],
+        out: &mut [Answer],
+    ) -> Result<(), Failure> {
         let k = need.len();
         let ids = ints_to_py(py, agents.iter().map(|&a| a as i64).collect());
         let positions: Vec<(i64, i64)> = config.iter().map(|&c| row_col(&self.grid, c)).collect();
-        let positions = pairs_to_py(py, &positions).map_err(|_| Failure::Unusable("could not build positions".into()))?;
+        let positions =
+            pairs_to_py(py, &positions).map_err(|_| Failure::Unusable("could not build positions".into()))?;
         let need_arr = ints_to_py(py, need.iter().map(|&j| j as i64).collect());
         let result = self.callable.bind(py).call1((ids, positions, need_arr))?;
         let arr = match result.cast::<PyUntypedArray>() {
@@ -88,9 +98,12 @@ impl PyPolicy {
                 .import("numpy")?
                 .call_method1("asarray", (&result,))
                 .and_then(|a| Ok(a.cast_into::<PyUntypedArray>()?))
-                .map_err(|_| Failure::Unusable(format!("the policy returned a {} that is not array-like", type_name(&result))))?,
+                .map_err(|_| {
+                    Failure::Unusable(format!("the policy returned a {} that is not array-like", type_name(&result)))
+                })?,
         };
-        let expected = format!("expected ({k},) integer actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ({k}, 5) scores");
+        let expected =
+            format!("expected ({k},) integer actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ({k}, 5) scores");
         let kind = arr.dtype().kind();
         let current = |j: usize| config[need[j] as usize];
         match arr.shape() {

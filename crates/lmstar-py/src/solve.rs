@@ -16,7 +16,11 @@ use crate::policy::PyPolicy;
 use lmstar_core::policy::learned::{LearnedPolicy, LearnedStats};
 
 /// Builds a validated instance from Python values (`(row, col)` coordinates).
-pub fn instance_from_py(grid: &Bound<'_, PyAny>, starts: &Bound<'_, PyAny>, goals: &Bound<'_, PyAny>) -> Result<Instance> {
+pub fn instance_from_py(
+    grid: &Bound<'_, PyAny>,
+    starts: &Bound<'_, PyAny>,
+    goals: &Bound<'_, PyAny>,
+) -> Result<Instance> {
     let grid = Arc::new(grid_from_py(grid, "grid")?);
     let starts = pairs_from_py(starts, "starts")?;
     let goals = pairs_from_py(goals, "goals")?;
@@ -27,9 +31,9 @@ pub fn instance_from_py(grid: &Bound<'_, PyAny>, starts: &Bound<'_, PyAny>, goal
 pub fn time_limit_from(seconds: Option<f64>) -> Result<Option<Duration>> {
     match seconds {
         None => Ok(None),
-        Some(s) if s.is_finite() && s > 0.0 => Duration::try_from_secs_f64(s)
-            .map(Some)
-            .map_err(|_| invalid(format!("time_limit {s} is too large"))),
+        Some(s) if s.is_finite() && s > 0.0 => {
+            Duration::try_from_secs_f64(s).map(Some).map_err(|_| invalid(format!("time_limit {s} is too large")))
+        }
         Some(s) => Err(invalid(format!("time_limit must be a positive number of seconds or None, got {s}"))),
     }
 }
@@ -40,9 +44,12 @@ pub fn node_limit_from(limit: Option<&Bound<'_, PyAny>>) -> Result<Option<u64>> 
     if obj.is_instance_of::<pyo3::types::PyBool>() {
         return Err(invalid("node_limit must be a positive integer or None, got a bool"));
     }
-    let value: i128 = obj
-        .extract()
-        .map_err(|_| invalid(format!("node_limit must be a positive integer or None, got {}", obj.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+    let value: i128 = obj.extract().map_err(|_| {
+        invalid(format!(
+            "node_limit must be a positive integer or None, got {}",
+            obj.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))
+    })?;
     if value <= 0 || value > u64::MAX as i128 {
         return Err(invalid(format!("node_limit must be a positive integer or None, got {value}")));
     }
@@ -131,7 +138,10 @@ pub fn solve<'py>(
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
-        Some(r) => Some(u32::try_from(r).map_err(|_| invalid(format!("gate_radius must be a positive integer or None, got {r}")))?),
+        Some(r) => Some(
+            u32::try_from(r)
+                .map_err(|_| invalid(format!("gate_radius must be a positive integer or None, got {r}")))?,
+        ),
     };
     let policy_opts = PolicyOptions {
         base: BasePolicy::from_name(base)?,
@@ -172,7 +182,8 @@ pub fn solve<'py>(
         let result = run_interruptibly(py, &inst, &opts, Some(&mut learned));
         return output_to_py(py, &inst, &result?, &opts, Some(learned.stats));
     }
-    let result = run_interruptibly(py, &inst, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
+    let result =
+        run_interruptibly(py, &inst, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
     if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
         return Err(raised.into());
     }

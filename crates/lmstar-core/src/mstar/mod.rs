@@ -33,7 +33,8 @@ pub enum PlannerKind {
 
 impl PlannerKind {
     /// All variants, in the order of their names.
-    pub const ALL: [PlannerKind; 4] = [PlannerKind::MStar, PlannerKind::RMStar, PlannerKind::ODMStar, PlannerKind::ODRMStar];
+    pub const ALL: [PlannerKind; 4] =
+        [PlannerKind::MStar, PlannerKind::RMStar, PlannerKind::ODMStar, PlannerKind::ODRMStar];
 
     /// Parses `mstar`, `rmstar`, `odmstar` or `odrmstar`.
     pub fn from_name(name: &str) -> Result<PlannerKind> {
@@ -172,9 +173,16 @@ pub struct SolveOutput {
 ///
 /// Running out of time or nodes, and proven infeasibility, are statuses of the output; errors
 /// are reserved for bad options and for a failing policy.
-pub fn solve(instance: &Instance, opts: &SolveOptions, policy: Option<&mut dyn IndividualPolicy>) -> Result<SolveOutput> {
+pub fn solve(
+    instance: &Instance,
+    opts: &SolveOptions,
+    policy: Option<&mut dyn IndividualPolicy>,
+) -> Result<SolveOutput> {
     if !(opts.inflation.is_finite() && opts.inflation >= 1.0) {
-        return Err(CoreError::InvalidArgument(format!("inflation must be a finite number >= 1, got {}", opts.inflation)));
+        return Err(CoreError::InvalidArgument(format!(
+            "inflation must be a finite number >= 1, got {}",
+            opts.inflation
+        )));
     }
     if let Some(t) = opts.time_limit {
         if t.is_zero() {

@@ -25,9 +25,7 @@ use std::time::Instant;
 use rustc_hash::FxHashMap;
 
 use super::cset::{CsetId, CsetTable, EMPTY};
-use super::store::{
-    Node, Store, ACTION_SHIFT, CACHED, CELL_MASK, DEAD_END, INF, INTERMEDIATE, IN_OPEN, MOVED, NONE,
-};
+use super::store::{Node, Store, ACTION_SHIFT, CACHED, CELL_MASK, DEAD_END, INF, INTERMEDIATE, IN_OPEN, MOVED, NONE};
 use super::{SolveOptions, Stats, Status};
 use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
@@ -235,7 +233,14 @@ impl Ctx<'_, '_> {
 
     /// Asks the individual policy for the next cells of the local agents `need`; returns
     /// whether some move leaves every shortest path (see [`Policy::moves`]).
-    fn policy_moves(&mut self, p: &Planner, cfg: &[Cell], need: &[u32], out: &mut Vec<Cell>, base_only: bool) -> SResult<bool> {
+    fn policy_moves(
+        &mut self,
+        p: &Planner,
+        cfg: &[Cell],
+        need: &[u32],
+        out: &mut Vec<Cell>,
+        base_only: bool,
+    ) -> SResult<bool> {
         out.clear();
         out.resize(need.len(), NO_CELL);
         if need.is_empty() {
@@ -395,7 +400,8 @@ impl Ctx<'_, '_> {
             } else if self.od {
                 self.od_first_step(p, v, cfg, &mut next, &coupled, cs, &mut pending)?;
             } else {
-                let base: u32 = (0..n).filter(|&j| next[j] != NO_CELL).map(|j| step_cost(cfg[j], next[j], p.goal[j])).sum();
+                let base: u32 =
+                    (0..n).filter(|&j| next[j] != NO_CELL).map(|j| step_cost(cfg[j], next[j], p.goal[j])).sum();
                 self.enumerate(p, v, cfg, &mut next, &coupled, 0, base, cs, &mut pending)?;
             }
         }

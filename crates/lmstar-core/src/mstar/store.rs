@@ -165,7 +165,12 @@ fn spread(h: u32) -> u64 {
 
 impl Store {
     pub(crate) fn new(width: usize) -> Store {
-        Store { configs: Chunked::new(width), nodes: Nodes(Chunked::new(1)), index: HashTable::new(), edges: Chunked::new(1) }
+        Store {
+            configs: Chunked::new(width),
+            nodes: Nodes(Chunked::new(1)),
+            index: HashTable::new(),
+            edges: Chunked::new(1),
+        }
     }
 
     /// The (encoded) configuration of node `id`.

@@ -129,6 +129,9 @@ impl<'a> LocalObs<'a> {
     pub fn interacting(&self, cells: &[Cell], who: usize, radius: u32) -> bool {
         let w = self.grid.width() as i64;
         let (r, c) = (cells[who] as i64 / w, cells[who] as i64 % w);
-        cells.iter().enumerate().any(|(j, &x)| j != who && ((x as i64 / w - r).abs() + (x as i64 % w - c).abs()) <= radius as i64)
+        cells
+            .iter()
+            .enumerate()
+            .any(|(j, &x)| j != who && ((x as i64 / w - r).abs() + (x as i64 % w - c).abs()) <= radius as i64)
     }
 }

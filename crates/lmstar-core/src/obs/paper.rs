@@ -270,10 +270,11 @@ fn check_and_tables(grid: &Grid, goals: &[Cell]) -> Result<Vec<DistTable>> {
         .map(|(i, &g)| {
             if (g as usize) >= grid.num_cells() || !grid.is_free(g) {
                 let (r, c) = ((g as usize) / grid.width(), (g as usize) % grid.width());
-                return Err(CoreError::InvalidArgument(format!("goal of agent {i} at (row {r}, col {c}) is not a free cell")));
+                return Err(CoreError::InvalidArgument(format!(
+                    "goal of agent {i} at (row {r}, col {c}) is not a free cell"
+                )));
             }
             Ok(DistTable::new(grid, g))
         })
         .collect()
 }
-

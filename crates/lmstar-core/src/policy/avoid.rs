@@ -47,7 +47,15 @@ impl Avoid {
     }
 
     /// The `avoid` moves of local agents `need` (see the module documentation).
-    pub(crate) fn moves(&mut self, grid: &Grid, tables: &[DistTable], agents: &[u32], cfg: &[Cell], need: &[u32], out: &mut [Cell]) {
+    pub(crate) fn moves(
+        &mut self,
+        grid: &Grid,
+        tables: &[DistTable],
+        agents: &[u32],
+        cfg: &[Cell],
+        need: &[u32],
+        out: &mut [Cell],
+    ) {
         self.occ.clear();
         self.claim.clear();
         self.intent.clear();

@@ -57,7 +57,10 @@ impl PolicyModel {
     pub fn from_bytes(bytes: &[u8], name: &str) -> Result<PolicyModel> {
         let model = tract_onnx::onnx().model_for_read(&mut &bytes[..]).map_err(|e| load_error(name, e))?;
         if model.inputs.len() != 1 || model.outputs.is_empty() {
-            return Err(load_error(name, format!("{} inputs and {} outputs, expected 1 input", model.inputs.len(), model.outputs.len())));
+            return Err(load_error(
+                name,
+                format!("{} inputs and {} outputs, expected 1 input", model.inputs.len(), model.outputs.len()),
+            ));
         }
         let plan = model.into_optimized().and_then(|m| m.into_runnable()).map_err(|e| load_error(name, e))?;
         let m = PolicyModel { plan, name: name.to_string() };
@@ -80,7 +83,8 @@ impl PolicyModel {
     /// [`CoreError::Policy`] if the model fails or returns another shape.
     pub fn run(&self, obs: &[f32], b: usize) -> Result<Vec<f32>> {
         let fail = |e: String| CoreError::Policy(format!("model {}: {e}", self.name));
-        let input = Tensor::from_shape(&[b, LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE], obs).map_err(|e| fail(e.to_string()))?;
+        let input =
+            Tensor::from_shape(&[b, LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE], obs).map_err(|e| fail(e.to_string()))?;
         let out = self.plan.run(tvec!(input.into())).map_err(|e| fail(e.to_string()))?;
         let view = out[0].to_plain_array_view::<f32>().map_err(|e| fail(e.to_string()))?;
         if view.shape() != [b, 5] {

@@ -51,7 +51,9 @@ impl BasePolicy {
         match name {
             "optimal" => Ok(BasePolicy::Optimal),
             "avoid" => Ok(BasePolicy::Avoid),
-            other => Err(CoreError::InvalidArgument(format!("unknown base policy '{other}' (expected optimal or avoid)"))),
+            other => {
+                Err(CoreError::InvalidArgument(format!("unknown base policy '{other}' (expected optimal or avoid)")))
+            }
         }
     }
     /// The name accepted by [`BasePolicy::from_name`].
@@ -78,7 +80,9 @@ impl PolicyMode {
         match name {
             "tie-break" => Ok(PolicyMode::TieBreak),
             "free" => Ok(PolicyMode::Free),
-            other => Err(CoreError::InvalidArgument(format!("unknown policy mode '{other}' (expected tie-break or free)"))),
+            other => {
+                Err(CoreError::InvalidArgument(format!("unknown policy mode '{other}' (expected tie-break or free)")))
+            }
         }
     }
     /// The name accepted by [`PolicyMode::from_name`].
@@ -109,7 +113,12 @@ pub struct PolicyOptions {
 
 impl Default for PolicyOptions {
     fn default() -> Self {
-        PolicyOptions { base: BasePolicy::Optimal, mode: PolicyMode::Free, gate_radius: None, fallback_slack: DEFAULT_FALLBACK_SLACK }
+        PolicyOptions {
+            base: BasePolicy::Optimal,
+            mode: PolicyMode::Free,
+            gate_radius: None,
+            fallback_slack: DEFAULT_FALLBACK_SLACK,
+        }
     }
 }
 
@@ -117,7 +126,10 @@ impl PolicyOptions {
     /// Checks the ranges.
     pub fn check(&self) -> Result<()> {
         if self.fallback_slack.is_nan() || self.fallback_slack < 0.0 {
-            return Err(CoreError::InvalidArgument(format!("fallback_slack must be a number >= 0, got {}", self.fallback_slack)));
+            return Err(CoreError::InvalidArgument(format!(
+                "fallback_slack must be a number >= 0, got {}",
+                self.fallback_slack
+            )));
         }
         if let Some(r) = self.gate_radius {
             if r == 0 || r > MAX_GATE_RADIUS {
@@ -293,7 +305,14 @@ impl<'a, 'p> Policy<'a, 'p> {
     /// With `base_only` the external policy is not asked (the completeness fallback). Returns
     /// whether some move leaves every shortest path (the search then defers a base-policy
     /// expansion of the node).
-    pub(crate) fn moves(&mut self, agents: &[u32], cfg: &[Cell], need: &[u32], out: &mut [Cell], base_only: bool) -> Result<bool> {
+    pub(crate) fn moves(
+        &mut self,
+        agents: &[u32],
+        cfg: &[Cell],
+        need: &[u32],
+        out: &mut [Cell],
+        base_only: bool,
+    ) -> Result<bool> {
         match self.opts.base {
             BasePolicy::Optimal => {
                 for (o, &j) in out.iter_mut().zip(need) {

@@ -110,8 +110,12 @@ pub struct Case {
 impl Case {
     pub fn instance(&self) -> lmstar_core::Instance {
         let grid = std::sync::Arc::new(lmstar_core::Grid::new(self.h, self.w, self.free.clone()).unwrap());
-        lmstar_core::Instance::from_cells(grid, self.starts.iter().map(|&c| c as u32).collect(), self.goals.iter().map(|&c| c as u32).collect())
-            .unwrap()
+        lmstar_core::Instance::from_cells(
+            grid,
+            self.starts.iter().map(|&c| c as u32).collect(),
+            self.goals.iter().map(|&c| c as u32).collect(),
+        )
+        .unwrap()
     }
 }
 
