@@ -6,21 +6,34 @@ PIP ?= $(PYTHON) -m pip
 # The Rust crates that run as plain `cargo test` (the PyO3 extension cannot link a test binary).
 CARGO_TEST ?= cargo test --workspace --exclude lmstar-py
 
-.PHONY: help install test test-rust test-python demo lint bench clean
+.PHONY: help install test test-rust test-python lint-rust lint-python demo lint bench clean
 
 help:
 	@echo "make install      build the extension and install lmstar with its test, train and ray extras (pip)"
-	@echo "make test         install, then the Rust tests and the pytest suite (what CI runs)"
+	@echo "make test         install, lint, then the Rust tests and the pytest suite (what CI runs)"
+	@echo "make lint-rust    cargo fmt --check, clippy (warnings are errors), benches compile"
+	@echo "make lint-python  mypy --strict and mypy.stubtest of lmstar._lmstar (needs make install)"
 	@echo "make test-rust    only the Rust tests"
 	@echo "make test-python  only pytest (against the installed package)"
 	@echo "make demo         install, then 'lmstar demo'"
 	@echo "make lint         clippy (warnings are errors) and mypy.stubtest of lmstar._lmstar"
 	@echo "make bench        criterion benchmarks of lmstar-core"
 
+# Progress is shown (no --quiet): a fresh machine downloads ~3 GB (torch with its CUDA
+# libraries, Ray, ONNX Runtime) and compiles the extension, several minutes in all.
 install:
-	$(PIP) install --quiet --disable-pip-version-check ".[test,train,ray]"
+	$(PIP) install --disable-pip-version-check --progress-bar off ".[test,train,ray]"
 
-test: install test-rust test-python
+test: install lint-rust lint-python test-rust test-python
+
+lint-rust:
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	cargo bench --workspace --exclude lmstar-py --no-run
+
+lint-python:
+	$(PYTHON) -m mypy python/lmstar
+	cd /tmp && $(PYTHON) -m mypy.stubtest lmstar._lmstar
 
 test-rust:
 	$(CARGO_TEST)
@@ -32,10 +45,7 @@ test-python:
 demo: install
 	lmstar demo
 
-lint: install
-	cargo clippy --workspace --all-targets -- -D warnings
-	cd /tmp && $(PYTHON) -m mypy.stubtest lmstar._lmstar
-	$(PYTHON) -m mypy python/lmstar
+lint: install lint-rust lint-python
 
 bench:
 	cargo bench -p lmstar-core

@@ -15,6 +15,7 @@ __all__ = [
     "InvalidInputError",
     "LmstarError",
     "LmstarIOError",
+    "NativeModel",
     "ObservationBuilder",
     "PolicyError",
     "SampleBuilder",
@@ -22,6 +23,7 @@ __all__ = [
     "dataset_instance",
     "derive_seed",
     "load_instance",
+    "local_observations",
     "observations",
     "parse_map",
     "parse_scen",
@@ -154,6 +156,7 @@ class SampleBuilder:
                npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
         """``(obs (B, 8, 11, 11), expert, optimal, avoid, shortest (B, 5), interacting)``."""
 
+@final
 class NativeModel:
     """An agent-centred ONNX model (``obs (B, 8, 11, 11) -> logits (B, 5)``) loaded in the core."""
 
