@@ -195,3 +195,28 @@ def test_a_data_set_grows_by_whole_shards(small_set: Path, tmp_path: Path) -> No
     generate(odd, tmp_path / "odd", workers=1, progress=False)
     with pytest.raises(lmstar.InvalidInputError, match="maps = 3"):
         generate(GenerateConfig(**{**SMALL.__dict__, "maps": 5}), tmp_path / "odd", workers=1, progress=False)
+
+
+def test_maps_from_a_users_files_of_any_size(tmp_path: Path, lmstar_cli) -> None:
+    maps = tmp_path / "mine"
+    maps.mkdir()
+    for name in ("room-64-64-8.map", "empty-48-48.map"):
+        shutil.copy(lmstar.data_path(name), maps / name)
+    out = tmp_path / "d"
+    r = lmstar_cli("data", "generate", "--out", out, "--maps", "2", "--maps-from", maps, "--agents", "2:4",
+                   *LIMITS, "--workers", "1", "-q")
+    assert r.code == 0, r.err
+    rows = rows_of(out)
+    # Map m is file m mod 2 of the sorted list: empty-48-48 first, then room-64-64-8.
+    assert [(row["map_index"], row["height"], row["width"]) for row in rows if row["n"] == 2] == [(0, 48, 48), (1, 64, 64)]
+    assert all(row["status"] == "solved" for row in rows)
+    for row in rows:
+        grid = grid_array(row["map"], row["height"], row["width"])
+        paths = paths_array(row["paths"], row["steps"], row["n"])
+        starts, goals = paths[0], paths[-1]
+        assert lmstar.validate(grid, starts, goals, [list(map(tuple, paths[:, i])) for i in range(row["n"])])["valid"]
+    assert json.loads((out / "manifest.json").read_text())["config"]["maps_from"][0].endswith("empty-48-48.map")
+    # Resuming with other maps is refused; a missing folder is one clear error.
+    lmstar_cli("data", "generate", "--out", out, "--maps", "2", *LIMITS).assert_bad_input("maps_from")
+    lmstar_cli("data", "generate", "--out", tmp_path / "e", "--maps-from", tmp_path / "nothing").assert_bad_input(
+        "no such file or folder")

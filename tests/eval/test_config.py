@@ -109,3 +109,28 @@ def test_a_missing_test_set_folder(tmp_path):
         sweep_instances(c)
     with pytest.raises(lmstar.InvalidInputError, match="no map"):
         sweep_instances(tiny_config(test_sets=[{"source": "movingai", "maps": ["room-64"]}]))
+
+
+def test_policy_rows_avoid_and_lm_star_rules():
+    c = tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid"},
+                              {"planner": "odrmstar", "policy": "model", "policy_mode": "tie-break", "gate_radius": 0},
+                              {"planner": "odrmstar", "policy": "model"}])
+    avoid, tie, lm = c.planners
+    assert (avoid.label, avoid.solve_kwargs()) == ("odrmstar+avoid", {"planner": "odrmstar", "policy": "avoid"})
+    assert tie.label == "lm-odrmstar[policy=tie-break][gate=0]"
+    assert tie.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "policy_mode": "tie-break", "gate_radius": 0}
+    # Rows that differ only by their rules have different resume keys.
+    keys = {i.key() for i in sweep_instances(c)}
+    assert len(keys) == len(sweep_instances(c))
+    with pytest.raises(lmstar.InvalidInputError, match="needs policy = 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "gate_radius": 2}])
+    with pytest.raises(lmstar.InvalidInputError, match="tie-break"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "loose"}])
+
+
+def test_the_policy_profiles_parse():
+    od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
+    assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar"]
+    assert [t.name for t in od.test_sets] == ["movingai", "unseen", "larger"]
+    ms = load_config(ROOT / "configs/eval/policies-mstar.toml")
+    assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar"] and ms.eps == (1.0, 1.1, 10.0)

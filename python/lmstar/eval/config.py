@@ -34,6 +34,7 @@ from .._toml import read_toml
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
 _POLICIES = ("optimal", "avoid", "model")
+_MODEL_OPTIONS = ("policy_mode", "gate_radius", "phi_prior")
 
 
 @dataclass(frozen=True)
@@ -49,12 +50,15 @@ class PlannerSpec:
     policy: str = "optimal"
     model: Optional[str] = None
     label: str = ""
+    #: LM*'s rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``), as sorted pairs.
+    options: Tuple[Tuple[str, Any], ...] = ()
 
     def solve_kwargs(self) -> Dict[str, Any]:
         """The keyword arguments this spec adds to :func:`lmstar.solve`."""
         kwargs: Dict[str, Any] = {"planner": self.planner, "policy": self.policy}
         if self.model is not None:
             kwargs["model"] = self.model
+        kwargs.update(self.options)
         return kwargs
 
 
@@ -158,7 +162,7 @@ _TOP_KEYS = ("name", "description", "test_sets", "planners", "eps", "agents", "t
 def _planner(c: _Checker, value: Any, key: str) -> PlannerSpec:
     if isinstance(value, str):
         value = {"planner": value}
-    t = c.table(value, key, ("planner", "policy", "model", "label"), ("planner",))
+    t = c.table(value, key, ("planner", "policy", "model", "label") + _MODEL_OPTIONS, ("planner",))
     planner = c.string(t["planner"], f"{key}.planner")
     policy = c.string(t.get("policy", "optimal"), f"{key}.policy")
     if planner == "lmstar":  # the paper's LM*: M* with the learned policy
@@ -174,6 +178,23 @@ def _planner(c: _Checker, value: Any, key: str) -> PlannerSpec:
         model = c.string(model, f"{key}.model")
         if policy != "model":
             raise c.fail(f"{key}.model", "a model file needs policy = 'model'")
+    options = []
+    for name in _MODEL_OPTIONS:
+        if name not in t:
+            continue
+        if policy != "model":
+            raise c.fail(f"{key}.{name}", f"{name} needs policy = 'model'")
+        v = t[name]
+        if name == "policy_mode":
+            v = c.string(v, f"{key}.{name}")
+            if v not in ("tie-break", "free"):
+                raise c.fail(f"{key}.{name}", f"expected 'tie-break' or 'free', got {v!r}")
+        elif name == "gate_radius":
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise c.fail(f"{key}.{name}", f"expected an integer >= 0 (0: no gate), got {v!r}")
+        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0:
+            raise c.fail(f"{key}.{name}", f"expected a number >= 0, got {v!r}")
+        options.append((name, v))
     if "label" in t:
         label = c.string(t["label"], f"{key}.label")
     elif policy == "optimal":
@@ -184,7 +205,9 @@ def _planner(c: _Checker, value: Any, key: str) -> PlannerSpec:
         label = "lmstar" if planner == "mstar" else f"lm-{planner}"
         if model is not None:
             label += f"[{Path(model).stem}]"
-    return PlannerSpec(planner, policy, model, label)
+        for name, v in options:
+            label += f"[{name.split('_')[0]}={v}]"
+    return PlannerSpec(planner, policy, model, label, tuple(sorted(options)))
 
 
 def _test_set(c: _Checker, value: Any, key: str) -> TestSetSpec:

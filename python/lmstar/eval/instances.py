@@ -20,7 +20,7 @@ from .config import EvalConfig, PlannerSpec, TestSetSpec
 __all__ = ["Instance", "Scenario", "instance_key", "resolve_test_set", "sweep_instances"]
 
 #: The fields that identify a result row (the resume key).
-KEY_FIELDS: Tuple[str, ...] = ("test_set", "map", "scen", "agents", "planner", "policy", "model", "eps")
+KEY_FIELDS: Tuple[str, ...] = ("test_set", "map", "scen", "agents", "planner", "policy", "model", "label", "eps")
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class Instance:
         """The resume key (see :data:`KEY_FIELDS`)."""
         s = self.scenario
         return (s.test_set, s.map, s.scen, self.agents, self.spec.planner, self.spec.policy, self.spec.model,
-                float(self.eps))
+                self.spec.label, float(self.eps))
 
     def chain(self) -> Tuple[Any, ...]:
         """The chain this instance belongs to (its key without N)."""
