@@ -1,10 +1,13 @@
-"""The ``lmstar train`` and ``lmstar export`` commands (registered by :mod:`lmstar.cli`).
+"""The ``lmstar train``, ``lmstar export`` and ``lmstar accuracy`` commands (registered by
+:mod:`lmstar.cli`).
 
 ``lmstar train --config configs/train/<name>.toml [--resume] [--out DIR] [section.key=value ...]``
 trains (or continues) a model; under ``torchrun --nproc_per_node=K -m lmstar train ...`` every
 process runs it and rank 0 writes the files. ``lmstar export CHECKPOINT -o model.onnx`` writes
 the ONNX policy that planning uses. Torch is imported only inside the handlers: without it the
-commands fail with one line naming the ``train`` extra.
+commands fail with one line naming the ``train`` extra. ``lmstar accuracy DATA_DIR [--model
+M.onnx]`` (:mod:`lmstar.accuracy`) compares a model, ``phi_i`` and ``avoid`` with the expert on
+held-out maps and needs no torch.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ def _require_torch() -> None:
 
 
 def register(sub: Any) -> None:
-    """Adds the ``train`` and ``export`` sub-commands to the ``lmstar`` sub-parsers."""
+    """Adds the ``train``, ``export`` and ``accuracy`` sub-commands to the ``lmstar`` sub-parsers."""
     p = sub.add_parser("train", help="train the attention model on expert data",
                        description="Train (or with --resume continue) the model that a TOML config describes. "
                                    "Writes DIR/checkpoint.safetensors, DIR/metrics.jsonl and DIR/curves.png. "
@@ -45,12 +48,17 @@ def register(sub: Any) -> None:
 
     p = sub.add_parser("export", help="export a trained checkpoint to ONNX for planning",
                        description="Write the model of a training checkpoint as ONNX: input 'obs' float32 "
-                                   "(B,10,32,32), output 'logits' (B,5), dynamic batch; checked against torch.")
+                                   "(B,10,32,32), or (B,8,11,11) for the local preset, output 'logits' (B,5), "
+                                   "dynamic batch; checked against torch.")
     p.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.safetensors written by lmstar train")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.onnx", help="the ONNX file to write")
     p.add_argument("--opset", type=int, default=17, help="ONNX opset, >= 17 (default: 17)")
     p.add_argument("--no-verify", action="store_true", help="skip the ONNX Runtime vs torch comparison")
     p.set_defaults(run=_cmd_export)
+
+    from .accuracy import register as register_accuracy
+
+    register_accuracy(sub)
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -79,7 +87,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
     _require_torch()
     from .export import export_checkpoint
 
+    from .inference import OnnxModel
+
     diff = export_checkpoint(args.checkpoint, args.output, opset=args.opset, verify=not args.no_verify)
     check = "" if args.no_verify else f"; ONNX Runtime matches torch within {diff:.1e}"
-    print(f"wrote {args.output} (opset {args.opset}, input obs (B,10,32,32) -> logits (B,5){check})")
+    shape = ",".join(map(str, OnnxModel(args.output, threads=1).obs_shape))
+    print(f"wrote {args.output} (opset {args.opset}, input obs (B,{shape}) -> logits (B,5){check})")
     return 0

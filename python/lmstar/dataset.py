@@ -8,16 +8,28 @@ not depend on the order in which instances are read. The split into training and
 data is by map.
 
 :class:`ExpertSamples` is a ``SampleSource`` for the trainer: ``len()`` and
-``batch(indices) -> (obs (B, 10, 32, 32) float32, expert action (B,), optimal action (B,))``.
+``batch(indices) -> (obs float32, expert action (B,), optimal action (B,))``.
 It pickles without its Rust tables (DataLoader workers rebuild them on first use). Torch is
 not needed here.
+
+Two observation kinds (``observation=``):
+
+- ``"paper"`` (default): the whole-map ``(B, 10, 32, 32)`` observation of SPEC section 4, on
+  every sample of the 30 % / 30 % rule;
+- ``"local"``: the agent-centred ``(B, 8, 11, 11)`` window (any map size), by default only on
+  the *interacting* samples -- those with another agent within ``radius`` (Manhattan) steps of
+  the sampled agent at ``t``. The expert's uncoupled agents follow ``phi_i``, so the other
+  samples teach nothing the planner does not already do (and LM* asks its model only about
+  agents within its gate radius, 2 by default). The filter is one pass over the 30 % / 30 %
+  candidates, in instance order and chunks, when the source is built: the result depends only
+  on the instances, ``seed`` and ``radius``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, List, Optional, Sequence, Set, Tuple
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -27,12 +39,19 @@ from ._lmstar import InvalidInputError, LmstarIOError
 from .shards import grid_array, list_shards, paths_array, read_shard
 
 __all__ = ["ExpertSamples", "SolvedInstance", "open_splits", "read_solved", "split_maps", "sample_indices",
-           "STEP_FRACTION", "AGENT_FRACTION"]
+           "map_indices", "split_instances", "OBSERVATION_KINDS", "STEP_FRACTION", "AGENT_FRACTION", "DEFAULT_RADIUS"]
 
 #: Share of an instance's time steps that become samples (at least one).
 STEP_FRACTION = 0.3
 #: Share of the agents sampled at each chosen time step (at least one).
 AGENT_FRACTION = 0.3
+
+#: The observation kinds of :class:`ExpertSamples`.
+OBSERVATION_KINDS = ("paper", "local")
+#: Default "interacting" radius of the local kind: another agent within this many steps.
+DEFAULT_RADIUS = 2
+# Samples per fill_local call of the interacting filter.
+_FILTER_CHUNK = 4096
 
 _COLUMNS = ["map_index", "p", "n", "status", "height", "width", "map", "goals", "steps", "paths"]
 
@@ -123,16 +142,35 @@ def sample_indices(instances: Sequence[SolvedInstance], seed: int) -> npt.NDArra
 
 
 class ExpertSamples:
-    """The samples of some solved instances, as a ``SampleSource``."""
+    """The samples of some solved instances, as a ``SampleSource``.
 
-    def __init__(self, instances: Sequence[SolvedInstance], seed: int = 0, cache: Optional[int] = None) -> None:
+    ``observation`` is ``"paper"`` (``batch`` returns ``(B, 10, 32, 32)``, maps up to 32 x 32)
+    or ``"local"`` (``(B, 8, 11, 11)``, any map size). ``interacting_only`` (default: True for
+    the local kind, False for the paper kind) keeps only the samples whose agent has another
+    agent within ``radius`` Manhattan steps at ``t``; ``candidates`` is then the number of
+    30 % / 30 % samples before the filter.
+    """
+
+    def __init__(self, instances: Sequence[SolvedInstance], seed: int = 0, cache: Optional[int] = None, *,
+                 observation: str = "paper", interacting_only: Optional[bool] = None,
+                 radius: int = DEFAULT_RADIUS) -> None:
+        if observation not in OBSERVATION_KINDS:
+            raise InvalidInputError(f"observation must be one of {', '.join(OBSERVATION_KINDS)}, got {observation!r}")
+        if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) or radius < 0:
+            raise InvalidInputError(f"radius must be an integer >= 0, got {radius!r}")
         self.instances = list(instances)
         self.seed = seed
+        self.observation = observation
+        self.interacting_only = bool(observation == "local" if interacting_only is None else interacting_only)
+        self.radius = int(radius)
         # Observation tables of up to `cache` instances stay in memory (about 2 KB per agent
         # each); by default all of them, up to 8192 instances.
         self.cache = cache if cache is not None else max(1, min(len(self.instances), 8192))
         self.samples = sample_indices(self.instances, seed)
+        self.candidates = int(self.samples.shape[0])
         self._builder: Any = None
+        if self.interacting_only:
+            self.samples = self.samples[self._interacting_mask(self.samples)]
 
     def __len__(self) -> int:
         return int(self.samples.shape[0])
@@ -142,23 +180,59 @@ class ExpertSamples:
         state["_builder"] = None  # the Rust tables are rebuilt in the receiving process
         return state
 
+    def _new_builder(self, observation: str, capacity: int) -> Any:
+        builder = _lmstar.SampleBuilder(capacity, observation=observation)
+        for inst in self.instances:
+            builder.add(inst.grid, inst.goals, inst.paths)
+        return builder
+
     def _rust(self) -> Any:
         if self._builder is None:
-            builder = _lmstar.SampleBuilder(self.cache)
-            for inst in self.instances:
-                builder.add(inst.grid, inst.goals, inst.paths)
-            self._builder = builder
+            self._builder = self._new_builder(self.observation, self.cache)
         return self._builder
 
-    def batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-        """``(obs (B, 10, 32, 32), expert action (B,), optimal-policy action (B,))``."""
+    def _interacting_mask(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Whether each sample ``(instance, t, agent)`` of ``rows`` has another agent within
+        ``radius`` steps. One pass in chunks, with a builder of its own: the rows are in instance
+        order, so a small table cache suffices and the source's own cache stays empty."""
+        mask = np.zeros(len(rows), dtype=bool)
+        if not len(rows):
+            return mask
+        builder = self._new_builder("local", 64)
+        for start in range(0, len(rows), _FILTER_CHUNK):
+            chunk = rows[start:start + _FILTER_CHUNK]
+            mask[start:start + len(chunk)] = builder.fill_local(
+                np.ascontiguousarray(chunk[:, 0]), np.ascontiguousarray(chunk[:, 1]),
+                np.ascontiguousarray(chunk[:, 2]), radius=self.radius)[5]
+        return mask
+
+    def _rows(self, indices: Iterable[int]) -> npt.NDArray[np.int64]:
         idx = np.asarray(indices, dtype=np.int64).reshape(-1)
         if idx.size and (idx.min() < 0 or idx.max() >= len(self)):
             raise InvalidInputError(f"sample indices must be in [0, {len(self)}), got {idx.min()}..{idx.max()}")
-        rows = self.samples[idx]
-        obs, expert, optimal = self._rust().fill(
-            np.ascontiguousarray(rows[:, 0]), np.ascontiguousarray(rows[:, 1]), np.ascontiguousarray(rows[:, 2]))
+        return self.samples[idx]
+
+    def batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """``(obs, expert action (B,), optimal-policy action (B,))``; ``obs`` is
+        ``(B, 10, 32, 32)`` (paper) or ``(B, 8, 11, 11)`` (local)."""
+        rows = self._rows(indices)
+        inst, t, agent = (np.ascontiguousarray(rows[:, k]) for k in range(3))
+        if self.observation == "local":
+            obs, expert, optimal = self._rust().fill_local(inst, t, agent, radius=self.radius)[:3]
+        else:
+            obs, expert, optimal = self._rust().fill(inst, t, agent)
         return obs, expert, optimal
+
+    def local_batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[Any], ...]:
+        """Everything the local builder gives for these samples (local kind only):
+        ``(obs (B, 8, 11, 11), expert, optimal, avoid, shortest (B, 5) bool, interacting (B,) bool)``,
+        see :meth:`lmstar._lmstar.SampleBuilder.fill_local`."""
+        if self.observation != "local":
+            raise InvalidInputError("local_batch needs ExpertSamples(..., observation='local')")
+        rows = self._rows(indices)
+        out: Tuple[npt.NDArray[Any], ...] = self._rust().fill_local(
+            *(np.ascontiguousarray(rows[:, k]) for k in range(3)), radius=self.radius)
+        return out
 
     def labels(self) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """``(expert actions, optimal-policy actions)`` of every sample, computed from the
@@ -174,6 +248,12 @@ class ExpertSamples:
             t, a = self.samples[sel, 1], self.samples[sel, 2]
             d = inst.paths[t + 1, a] - inst.paths[t, a]
             expert[sel] = _ACTION_OF_DELTA[d[:, 0] + 1, d[:, 1] + 1]
+            if max(inst.grid.shape) > 32:  # beyond the paper observation's tables: the local builder
+                local = _lmstar.SampleBuilder(1, "local")
+                local.add(inst.grid, inst.goals, inst.paths)
+                zeros = np.zeros(sel.size, np.int64)
+                optimal[sel] = local.fill_local(zeros, t.astype(np.int64), a.astype(np.int64))[2]
+                continue
             obs = _lmstar.ObservationBuilder(inst.grid, inst.goals)
             for tt in np.unique(t):
                 at = t == tt
@@ -185,13 +265,24 @@ class ExpertSamples:
 _ACTION_OF_DELTA = np.array([[-1, 1, -1], [3, 0, 4], [-1, 2, -1]], dtype=np.int64)
 
 
-def open_splits(data_dir: Path, *, test_fraction: float = 0.1, seed: int = 0,
-                cache: Optional[int] = None) -> Tuple[ExpertSamples, ExpertSamples]:
-    """``(train, test)`` sample sources of a data-set folder, split by map."""
+def split_instances(data_dir: Path, *, test_fraction: float = 0.1,
+                    seed: int = 0) -> Tuple[List[SolvedInstance], List[SolvedInstance]]:
+    """The solved instances of the ``(train, test)`` maps of a data-set folder (the split of
+    :func:`open_splits`)."""
     train_maps, test_maps = split_maps(map_indices(Path(data_dir)), test_fraction, seed)
     train = read_solved(Path(data_dir), set(train_maps))
     test = read_solved(Path(data_dir), set(test_maps))
     if not train or not test:
         raise InvalidInputError(f"{data_dir}: the split by map left no solved instance in the "
                                 f"{'training' if not train else 'held-out'} part; generate more maps")
-    return ExpertSamples(train, seed, cache), ExpertSamples(test, seed, cache)
+    return train, test
+
+
+def open_splits(data_dir: Path, *, test_fraction: float = 0.1, seed: int = 0, cache: Optional[int] = None,
+                observation: str = "paper", interacting_only: Optional[bool] = None,
+                radius: int = DEFAULT_RADIUS) -> Tuple[ExpertSamples, ExpertSamples]:
+    """``(train, test)`` sample sources of a data-set folder, split by map (the observation
+    kind and the interacting filter as for :class:`ExpertSamples`, on both parts)."""
+    train, test = split_instances(data_dir, test_fraction=test_fraction, seed=seed)
+    kw: Dict[str, Any] = {"observation": observation, "interacting_only": interacting_only, "radius": radius}
+    return ExpertSamples(train, seed, cache, **kw), ExpertSamples(test, seed, cache, **kw)

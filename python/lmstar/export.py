@@ -1,9 +1,11 @@
 """ONNX export of a trained model: ``lmstar export CHECKPOINT -o model.onnx``.
 
-The exported graph takes ``obs`` float32 ``(B, 10, 32, 32)`` and returns ``logits`` float32
-``(B, 5)`` (actions ``0 wait, 1 up, 2 down, 3 left, 4 right``), with a dynamic batch axis. Its
-``metadata_props`` record the format, the preset name, the model config (JSON) and the action
-order, so :class:`lmstar.inference.OnnxModel` can describe what it loaded. Planning runs the file
+The exported graph takes ``obs`` float32 ``(B, C, S, S)`` -- the model config's input: ``(B, 10,
+32, 32)`` for the paper's observation, ``(B, 8, 11, 11)`` for the agent-centred one (preset
+``local``) -- and returns ``logits`` float32 ``(B, 5)`` (actions ``0 wait, 1 up, 2 down, 3 left,
+4 right``), with a dynamic batch axis. Its ``metadata_props`` record the format, the preset name,
+the model config (JSON), the observation kind and the action order, so
+:class:`lmstar.inference.OnnxModel` can describe what it loaded. Planning runs the file
 through ONNX Runtime and needs no torch; exporting needs the ``train`` extra.
 """
 
@@ -19,7 +21,7 @@ import torch
 
 from ._lmstar import InvalidInputError, LmstarError
 from .checkpoint import load_model, write_atomic
-from .model import LmstarNet, NUM_ACTIONS, OBS_CHANNELS, OBS_SIZE
+from .model import LmstarNet
 
 __all__ = ["ONNX_FORMAT", "DEFAULT_OPSET", "export_model", "export_checkpoint", "onnx_metadata"]
 
@@ -30,10 +32,16 @@ DEFAULT_OPSET = 17
 
 def onnx_metadata(model: LmstarNet, preset: str) -> Dict[str, str]:
     """The ``metadata_props`` written into an exported file."""
-    return {"lmstar_format": ONNX_FORMAT, "lmstar_preset": preset, "lmstar_model_config": model.config.to_json(),
-            "lmstar_actions": "wait,up,down,left,right",
-            "lmstar_input": f"obs float32 (B,{OBS_CHANNELS},{OBS_SIZE},{OBS_SIZE})",
-            "lmstar_output": f"logits float32 (B,{NUM_ACTIONS})"}
+    c = model.config
+    return {"lmstar_format": ONNX_FORMAT, "lmstar_preset": preset, "lmstar_model_config": c.to_json(),
+            "lmstar_actions": "wait,up,down,left,right", "lmstar_observation": c.observation,
+            "lmstar_input": f"obs float32 {_shape_text(model)}",
+            "lmstar_output": f"logits float32 (B,{c.num_actions})"}
+
+
+def _shape_text(model: LmstarNet) -> str:
+    c = model.config
+    return f"(B,{c.in_channels},{c.input_size},{c.input_size})"
 
 
 def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", opset: int = DEFAULT_OPSET,
@@ -65,7 +73,7 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
     for key, value in onnx_metadata(model, preset).items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value
-    proto.doc_string = "lmstar next-action policy: obs (B,10,32,32) -> logits (B,5)"
+    proto.doc_string = f"lmstar next-action policy: obs {_shape_text(model)} -> logits (B,{c.num_actions})"
     onnx.checker.check_model(proto)
     data = proto.SerializeToString()
     diff = _verify(model, data) if verify else 0.0

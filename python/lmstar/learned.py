@@ -52,7 +52,7 @@ __all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model
            "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR"]
 
 #: The model shipped inside the package (see docs/model-card.md).
-DEFAULT_MODEL = "lmstar-cpu-tiny.onnx"
+DEFAULT_MODEL = "lmstar-local.onnx"
 #: The default optimal-policy prior (log-probability bonus of phi_i's action) of a
 #: paper-observation model (:class:`ModelPolicy`).
 DEFAULT_PHI_PRIOR = 2.0

@@ -15,11 +15,15 @@ device, DistributedDataParallel, gloo on CPU and NCCL on CUDA). The output folde
 
 The data are any pair of :class:`SampleSource` (the expert dataset by default, through
 ``[data] source``); a batch is one ``source.batch(indices)`` call, made in DataLoader workers.
+The model preset selects the observation: the ``local`` preset (agent-centred ``8 x 11 x 11``)
+trains on the local observation of the interacting samples (``[data] interacting_only``,
+``radius``), the others on the paper's ``10 x 32 x 32``.
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 import random
 from dataclasses import dataclass
@@ -38,15 +42,20 @@ from .train_data import EpochBatches, SampleSource, SubsetSource, evaluate, make
 from .train_config import DataConfig, TrainConfig, diff_keys
 from .train_report import MetricsLog, plot_curves
 
-__all__ = ["SampleSource", "open_data", "model_config_of", "train", "check_resumable", "TrainResult",
+__all__ = ["SampleSource", "open_data", "check_observation", "model_config_of", "train", "check_resumable", "TrainResult",
            "CHECKPOINT_NAME"]
 
 CHECKPOINT_NAME = "checkpoint.safetensors"
 
 
-def open_data(data: DataConfig) -> Tuple[SampleSource, SampleSource]:
+def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSource, SampleSource]:
     """The hook behind ``[data]``: imports ``data.source`` (``module:function``, by default
-    ``lmstar.dataset:open_splits``) and returns its ``(train, test)`` split."""
+    ``lmstar.dataset:open_splits``) and returns its ``(train, test)`` split.
+
+    ``observation`` is the model's (:attr:`lmstar.model.ModelConfig.observation`). For
+    ``"local"`` the source is called with ``observation="local"``, ``interacting_only`` and
+    ``radius`` from ``[data]`` as well, so it must accept them; a paper-observation source is
+    called as before."""
     module_name, _, func_name = data.source.partition(":")
     try:
         module = importlib.import_module(module_name)
@@ -55,7 +64,18 @@ def open_data(data: DataConfig) -> Tuple[SampleSource, SampleSource]:
     func = getattr(module, func_name, None)
     if func is None:
         raise InvalidInputError(f"data.source: {module_name!r} has no function {func_name!r}")
-    train_src, test_src = func(data.dir, test_fraction=data.test_fraction, seed=data.seed)
+    extra: Dict[str, Any] = {}
+    if observation != "paper":
+        extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius}
+        try:
+            params = inspect.signature(func).parameters
+        except (TypeError, ValueError):
+            params = {}  # type: ignore[assignment]
+        takes_any = any(v.kind is inspect.Parameter.VAR_KEYWORD for v in params.values())
+        if not takes_any and not all(k in params for k in extra):
+            raise InvalidInputError(f"data.source: {data.source} takes no observation= argument, but the model "
+                                    f"needs the {observation!r} observation")
+    train_src, test_src = func(data.dir, test_fraction=data.test_fraction, seed=data.seed, **extra)
     if data.max_train_samples and data.max_train_samples < len(train_src):
         train_src = SubsetSource(train_src, data.max_train_samples, data.seed)
     if data.max_test_samples and data.max_test_samples < len(test_src):
@@ -63,6 +83,24 @@ def open_data(data: DataConfig) -> Tuple[SampleSource, SampleSource]:
     if len(train_src) == 0 or len(test_src) == 0:
         raise InvalidInputError(f"{data.dir}: empty split ({len(train_src)} training, {len(test_src)} held-out samples)")
     return train_src, test_src
+
+
+def check_observation(source: SampleSource, mcfg: ModelConfig, what: str) -> None:
+    """Raises :class:`lmstar.InvalidInputError` unless ``source``'s observations have the
+    model's input shape. A source that names its kind (``observation = "paper" | "local"``, as
+    :class:`lmstar.dataset.ExpertSamples` does) is taken at its word; of any other, one sample
+    is built."""
+    inner: Any = source.source if isinstance(source, SubsetSource) else source
+    declared = getattr(inner, "observation", None)
+    if isinstance(declared, str):
+        if declared != mcfg.observation:
+            raise InvalidInputError(f"data.source: the {what} samples have the {declared!r} observation, the model "
+                                    f"takes the {mcfg.observation!r} one {mcfg.input_shape}")
+        return
+    obs = np.asarray(source.batch(np.zeros(1, dtype=np.int64))[0])
+    if tuple(obs.shape[1:]) != mcfg.input_shape:
+        raise InvalidInputError(f"data.source: the {what} observations are {tuple(obs.shape[1:])}, the model "
+                                f"({mcfg.observation} observation) takes {mcfg.input_shape}")
 
 
 def model_config_of(cfg: TrainConfig) -> Tuple[str, ModelConfig]:
@@ -198,7 +236,10 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
                                 f"{group.world} processes")
     per_rank = cfg.optim.batch_size // group.world
     rank0 = group.rank == 0
-    train_src, test_src = open_data(cfg.data)  # before creating anything: bad data leaves no trace
+    # Before creating anything: bad data leaves no trace.
+    train_src, test_src = open_data(cfg.data, mcfg.observation)
+    check_observation(train_src, mcfg, "training")
+    check_observation(test_src, mcfg, "held-out")
     if rank0:
         try:
             out.mkdir(parents=True, exist_ok=True)

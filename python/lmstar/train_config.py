@@ -3,7 +3,7 @@
 A config has four tables; every key is optional and defaults to the paper protocol (SPEC
 section 7) where the protocol says something::
 
-    [model]            # preset = "paper" | "cpu-small" | "cpu-tiny", plus any ModelConfig field
+    [model]            # preset = "paper" | "cpu-small" | "cpu-tiny" | "local", plus ModelConfig fields
     preset = "paper"
     [data]             # the expert dataset (lmstar.dataset.open_splits), split by map
     dir = "data/expert"
@@ -38,6 +38,7 @@ __all__ = ["DataConfig", "OptimConfig", "RunConfig", "TrainConfig", "load_config
 MODEL_KEYS: Dict[str, type] = {
     "stem_channels": int, "stage_channels": list, "stage_blocks": list, "tokens": int, "token_width": int,
     "layers": int, "heads": int, "mlp_width": int, "head_width": int, "dropout": float,
+    "arch": str, "mlp_hidden": list,
 }
 
 
@@ -46,7 +47,9 @@ class DataConfig:
     """``[data]``: where the samples come from. ``source`` is ``module:function`` called as
     ``function(dir, test_fraction=..., seed=...) -> (train, test)``; ``dir`` is relative to the
     working directory. ``max_train_samples`` / ``max_test_samples`` use a random subset of that
-    size, drawn with ``seed`` (0 = all samples)."""
+    size, drawn with ``seed`` (0 = all samples). ``interacting_only`` and ``radius`` apply to
+    models over the agent-centred observation (preset ``local``) only: train and evaluate on the
+    samples with another agent within ``radius`` steps (see :class:`lmstar.dataset.ExpertSamples`)."""
 
     dir: str = "data/expert"
     test_fraction: float = 0.1
@@ -54,6 +57,8 @@ class DataConfig:
     source: str = "lmstar.dataset:open_splits"
     max_train_samples: int = 0
     max_test_samples: int = 0
+    interacting_only: bool = True
+    radius: int = 2
 
 
 @dataclass
@@ -105,7 +110,7 @@ _SECTIONS = {"data": DataConfig, "optim": OptimConfig, "train": RunConfig}
 _POSITIVE = {"optim.lr", "optim.lr_decay", "optim.lr_decay_every", "optim.batch_size", "optim.epochs",
              "train.eval_batch_size"}
 _NON_NEGATIVE = {"optim.weight_decay", "train.num_workers", "train.log_every", "train.checkpoint_every",
-                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed"}
+                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed", "data.radius"}
 
 
 def _type_ok(value: Any, expected: type) -> bool:
@@ -119,7 +124,8 @@ def _type_ok(value: Any, expected: type) -> bool:
 
 
 def _type_name(expected: type) -> str:
-    return {int: "an integer", float: "a number", str: "a string", list: "a list of integers"}[expected]
+    return {int: "an integer", float: "a number", str: "a string", list: "a list of integers",
+            bool: "true or false"}[expected]
 
 
 def parse_config(tables: Mapping[str, Any], source: str = "<config>") -> TrainConfig:

@@ -159,7 +159,9 @@ def test_ctrl_c_stops_a_long_search_at_once():
 
 @pytest.mark.parametrize("args, planner", [(["--planner", "lmstar"], "mstar"),
                                            (["--planner", "odrmstar", "--policy", "model"], "odrmstar"),
-                                           (["--planner", "rmstar", "--policy", "model"], "rmstar")])
+                                           (["--planner", "rmstar", "--policy", "model"], "rmstar"),
+                                           (["--policy", "model", "--policy-mode", "tie-break", "--gate-radius", "0"],
+                                            "odrmstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
     run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 6, "-e", "1.1", *args, "--json", "-o", out)
@@ -167,6 +169,9 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     d = json.loads(run.out)
     assert (d["planner"], d["policy"], d["status"]) == (planner, "model", "solved")
     assert d["predictions"] > 0 and 0 < d["model_time_s"] <= d["policy_time_s"]
+    assert 0 < d["predictions"] <= d["policy_asked"] <= d["policy_queries"]
+    if "--policy-mode" in args:
+        assert (d["policy_mode"], d["gate_radius"]) == ("tie-break", None)
     grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 6)
     assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
     check = lmstar_cli("validate", out)

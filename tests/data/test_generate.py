@@ -216,6 +216,9 @@ def test_maps_from_a_users_files_of_any_size(tmp_path: Path, lmstar_cli) -> None
         starts, goals = paths[0], paths[-1]
         assert lmstar.validate(grid, starts, goals, [list(map(tuple, paths[:, i])) for i in range(row["n"])])["valid"]
     assert json.loads((out / "manifest.json").read_text())["config"]["maps_from"][0].endswith("empty-48-48.map")
+    stats = lmstar_cli("data", "stats", out, "--json")  # maps larger than the paper observation
+    assert stats.code == 0, stats.err
+    assert json.loads(stats.out)["samples"] > 0
     # Resuming with other maps is refused; a missing folder is one clear error.
     lmstar_cli("data", "generate", "--out", out, "--maps", "2", *LIMITS).assert_bad_input("maps_from")
     lmstar_cli("data", "generate", "--out", tmp_path / "e", "--maps-from", tmp_path / "nothing").assert_bad_input(

@@ -130,7 +130,7 @@ def test_policy_rows_avoid_and_lm_star_rules():
 
 def test_the_policy_profiles_parse():
     od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
-    assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar"]
+    assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar", "lm-odrmstar[policy=free]"]
     assert [t.name for t in od.test_sets] == ["movingai", "unseen", "larger"]
     ms = load_config(ROOT / "configs/eval/policies-mstar.toml")
     assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar"] and ms.eps == (1.0, 1.1, 10.0)

@@ -58,3 +58,15 @@ def _repo_on_path(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(REPO))
     old = os.environ.get("PYTHONPATH")
     monkeypatch.setenv("PYTHONPATH", str(REPO) + (os.pathsep + old if old else ""))
+
+
+@pytest.fixture(scope="session")
+def expert_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny expert data set (8 maps, N = 2..16, reproducible node limit), generated once."""
+    from lmstar.datagen import GenerateConfig, generate
+
+    out = tmp_path_factory.mktemp("expert")
+    cfg = GenerateConfig(maps=8, agents_min=2, agents_max=16, seed=11, time_limit=None, node_limit=50_000,
+                         maps_per_shard=4)
+    generate(cfg, out, workers=1, progress=False)
+    return out

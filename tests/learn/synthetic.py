@@ -6,6 +6,9 @@ other channels are random clutter. The classes are imbalanced (wait 40 %, each m
 the majority-class baseline is 0.4, and the "optimal-policy action" agrees with the expert on
 about 70 % of samples plus chance. Samples are a pure function of (seed, index), so a source
 pickles into DataLoader workers and a batch is the same wherever it is built.
+
+:class:`SyntheticLocalSource` is the same for the agent-centred ``(B, 8, 11, 11)`` observation
+(channel 1 is the ramp); ``open_splits(..., observation="local")`` returns it.
 """
 
 from __future__ import annotations
@@ -52,8 +55,45 @@ class SyntheticSource:
         return obs, expert, optimal
 
 
-def open_splits(data_dir: str, *, test_fraction: float, seed: int) -> Tuple[SyntheticSource, SyntheticSource]:
-    """The ``[data] source`` hook for tests: ``data_dir`` is ``"<n>"``, the total sample count."""
+_LOCAL_RAMP = np.linspace(-1.0, 1.0, 11, dtype=np.float32)
+_LOCAL_FIELDS = np.stack([
+    np.zeros((11, 11), np.float32),
+    np.repeat(_LOCAL_RAMP[:, None], 11, 1),
+    -np.repeat(_LOCAL_RAMP[:, None], 11, 1),
+    np.repeat(_LOCAL_RAMP[None, :], 11, 0),
+    -np.repeat(_LOCAL_RAMP[None, :], 11, 0),
+])
+
+
+class SyntheticLocalSource(SyntheticSource):
+    """Like :class:`SyntheticSource`, with ``(B, 8, 11, 11)`` observations."""
+
+    def batch(self, indices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        obs = np.empty((len(indices), 8, 11, 11), np.float32)
+        expert = np.empty(len(indices), np.int64)
+        optimal = np.empty(len(indices), np.int64)
+        for k, i in enumerate(np.asarray(indices)):
+            if not 0 <= i < self.n:
+                raise IndexError(i)
+            rng = np.random.default_rng([self.seed, int(i), 8])
+            label = int(rng.choice(5, p=_PROBS))
+            obs[k] = (rng.random((8, 11, 11), dtype=np.float32) < 0.1).astype(np.float32)
+            obs[k, 1] = 0.4 * _LOCAL_FIELDS[label] + 0.2 * rng.standard_normal((11, 11), dtype=np.float32)
+            expert[k] = label
+            optimal[k] = label if rng.random() < 0.7 else int(rng.integers(5))
+        return obs, expert, optimal
+
+
+def open_splits(data_dir: str, *, test_fraction: float, seed: int, observation: str = "paper",
+                interacting_only: bool = True, radius: int = 2) -> Tuple[SyntheticSource, SyntheticSource]:
+    """The ``[data] source`` hook for tests: ``data_dir`` is ``"<n>"``, the total sample count;
+    ``observation="local"`` gives agent-centred observations (the filter arguments are ignored)."""
     n = int(data_dir)
     n_test = max(1, int(round(n * test_fraction)))
-    return SyntheticSource(n - n_test, seed), SyntheticSource(n_test, seed + 1)
+    kind = SyntheticLocalSource if observation == "local" else SyntheticSource
+    return kind(n - n_test, seed), kind(n_test, seed + 1)
+
+
+def open_paper_splits(data_dir: str, *, test_fraction: float, seed: int) -> Tuple[SyntheticSource, SyntheticSource]:
+    """A source hook that knows only the paper observation (no ``observation=`` argument)."""
+    return open_splits(data_dir, test_fraction=test_fraction, seed=seed)

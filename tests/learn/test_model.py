@@ -1,4 +1,5 @@
-"""The model of SPEC section 6: shapes, the shared tokenizer, presets and the paper's size."""
+"""The model of SPEC section 6: shapes, the shared tokenizer, presets and the paper's size; and
+the MLP over the agent-centred observation (preset ``local``)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,12 @@ PAPER_PARAMETERS = 9_625_989  # documented in docs/architecture.md
 
 
 def _formula(c: ModelConfig) -> int:
-    """Trainable parameters of the SPEC architecture, counted layer by layer from the text."""
+    """Trainable parameters of the SPEC architecture, counted layer by layer from the text
+    (or of the local MLP: fully connected layers 968 -> hidden... -> 5)."""
+    if c.arch == "local-mlp":
+        widths = [c.in_channels * c.input_size ** 2, *c.mlp_hidden, c.num_actions]
+        return sum(a * b + b for a, b in zip(widths, widths[1:]))
+
     def conv(cin: int, cout: int, k: int) -> int:
         return cin * cout * k * k
 
@@ -111,3 +117,34 @@ def test_config_round_trips_and_rejects_bad_values() -> None:
     with pytest.raises(lmstar.InvalidInputError, match="unknown model config key"):
         ModelConfig.from_dict({"channels": 3})
     assert create_model("cpu-tiny", layers=3).config.layers == 3
+
+
+def test_local_preset_is_the_small_mlp() -> None:
+    c = PRESETS["local"]
+    assert (c.arch, c.in_channels, c.input_size, c.mlp_hidden) == ("local-mlp", 8, 11, (128, 64))
+    assert c.observation == "local" and c.input_shape == (8, 11, 11)
+    assert PRESETS["paper"].observation == "paper" and PRESETS["cpu-tiny"].arch == "lmstar"
+    model = create_model("local").eval()
+    layers = [m for m in model.mlp if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in layers] == [(968, 128), (128, 64), (64, 5)]
+    assert count_parameters(model) == 132_613
+    torch.manual_seed(3)
+    x = torch.rand(6, 8, 11, 11)
+    with torch.no_grad():
+        out = model(x)
+        single = torch.cat([model(x[i:i + 1]) for i in range(6)])
+    assert out.shape == (6, 5) and torch.allclose(out, single, atol=1e-6)
+    assert create_model("local", mlp_hidden=[256, 64]).mlp[1].out_features == 256
+
+
+def test_local_config_round_trips_and_old_configs_are_the_attention_model() -> None:
+    c = PRESETS["local"]
+    assert ModelConfig.from_json(c.to_json()) == c
+    old = {k: v for k, v in PRESETS["cpu-tiny"].to_dict().items() if k not in ("arch", "mlp_hidden")}
+    assert ModelConfig.from_dict(old) == PRESETS["cpu-tiny"]  # written before `arch` existed
+    with pytest.raises(lmstar.InvalidInputError, match="arch must be one of"):
+        ModelConfig(arch="cnn")
+    with pytest.raises(lmstar.InvalidInputError, match="is no observation"):
+        ModelConfig(arch="local-mlp", in_channels=8, input_size=12)
+    with pytest.raises(lmstar.InvalidInputError, match="mlp_hidden"):
+        ModelConfig(arch="local-mlp", in_channels=8, input_size=11, mlp_hidden=(0,))

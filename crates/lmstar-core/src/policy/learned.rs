@@ -114,6 +114,7 @@ pub struct LearnedPolicy<'m> {
     cache: HashMap<(u64, u64), [f32; 5]>,
     cache_limit: usize,
     obs: Vec<f32>,
+    scratch: Vec<f32>,
     pending: Vec<(usize, (u64, u64), u8)>,
     /// Counters over the policy's life.
     pub stats: LearnedStats,
@@ -143,6 +144,7 @@ impl<'m> LearnedPolicy<'m> {
             cache: HashMap::new(),
             cache_limit: 1 << 20,
             obs: Vec::new(),
+            scratch: vec![0.0; LOCAL_LEN],
             pending: Vec::new(),
             stats: LearnedStats::default(),
         }
@@ -154,18 +156,18 @@ impl IndividualPolicy for LearnedPolicy<'_> {
         let builder = LocalObs::new(&self.grid, &self.tables);
         self.pending.clear();
         self.obs.resize((ask.len() + 1) * LOCAL_LEN, 0.0);
-        let mut scratch = vec![0.0f32; LOCAL_LEN];
+        let scratch = &mut self.scratch;
         for (k, &j) in ask.iter().enumerate() {
             let j = j as usize;
-            builder.fill(agents, config, j, &mut scratch);
-            let key = key_of(&scratch);
+            builder.fill(agents, config, j, scratch);
+            let key = key_of(scratch);
             if let Some(&s) = self.cache.get(&key) {
                 self.stats.cache_hits += 1;
                 out[k] = Answer::Scores(s);
                 continue;
             }
             let slot = self.pending.len();
-            self.obs[slot * LOCAL_LEN..(slot + 1) * LOCAL_LEN].copy_from_slice(&scratch);
+            self.obs[slot * LOCAL_LEN..(slot + 1) * LOCAL_LEN].copy_from_slice(scratch);
             let here = config[j];
             let phi = self.tables[agents[j] as usize].phi(here);
             let phi_action = self.grid.action_between(here, phi).map_or(0, |a| a as u8);
