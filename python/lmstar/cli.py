@@ -343,11 +343,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _path_text(path: Sequence[Tuple[int, int]], limit: int) -> str:
-    cells = " -> ".join(f"({r},{c})" for r, c in path[:limit])
-    return cells + (" -> ..." if len(path) > limit else "")
-
-
 def _cmd_gen(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:

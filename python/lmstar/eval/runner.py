@@ -269,8 +269,3 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     summary.wall_s = time.monotonic() - started
     return summary
 
-
-def describe_spec(spec: PlannerSpec) -> str:
-    """``label (planner, policy[, model])`` for messages."""
-    model = f", model {spec.model}" if spec.model else ""
-    return f"{spec.label} ({spec.planner}, policy {spec.policy}{model})"
