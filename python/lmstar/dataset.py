@@ -50,6 +50,8 @@ AGENT_FRACTION = 0.3
 OBSERVATION_KINDS = ("paper", "local")
 #: Default "interacting" radius of the local kind: another agent within this many steps.
 DEFAULT_RADIUS = 2
+#: Training targets of local samples: the expert's move, or the look-ahead target (see ExpertSamples).
+LABELS = ("expert", "lookahead")
 # Samples per fill_local call of the interacting filter.
 _FILTER_CHUNK = 4096
 
@@ -153,7 +155,13 @@ class ExpertSamples:
 
     def __init__(self, instances: Sequence[SolvedInstance], seed: int = 0, cache: Optional[int] = None, *,
                  observation: str = "paper", interacting_only: Optional[bool] = None,
-                 radius: int = DEFAULT_RADIUS) -> None:
+                 radius: int = DEFAULT_RADIUS, label: str = "expert", horizon: int = 3) -> None:
+        if label not in LABELS or (label != "expert" and observation != "local"):
+            raise InvalidInputError(f"label must be one of {', '.join(LABELS)} (lookahead: local observation only), "
+                                    f"got {label!r}")
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise InvalidInputError(f"horizon must be an integer >= 1, got {horizon!r}")
+        self.label, self.horizon = label, int(horizon)
         if observation not in OBSERVATION_KINDS:
             raise InvalidInputError(f"observation must be one of {', '.join(OBSERVATION_KINDS)}, got {observation!r}")
         if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) or radius < 0:
@@ -219,6 +227,8 @@ class ExpertSamples:
         inst, t, agent = (np.ascontiguousarray(rows[:, k]) for k in range(3))
         if self.observation == "local":
             obs, expert, optimal = self._rust().fill_local(inst, t, agent, radius=self.radius)[:3]
+            if self.label == "lookahead":
+                expert = self._rust().lookahead_targets(inst, t, agent, horizon=self.horizon)
         else:
             obs, expert, optimal = self._rust().fill(inst, t, agent)
         return obs, expert, optimal
@@ -280,9 +290,11 @@ def split_instances(data_dir: Path, *, test_fraction: float = 0.1,
 
 def open_splits(data_dir: Path, *, test_fraction: float = 0.1, seed: int = 0, cache: Optional[int] = None,
                 observation: str = "paper", interacting_only: Optional[bool] = None,
-                radius: int = DEFAULT_RADIUS) -> Tuple[ExpertSamples, ExpertSamples]:
+                radius: int = DEFAULT_RADIUS, label: str = "expert",
+                horizon: int = 3) -> Tuple[ExpertSamples, ExpertSamples]:
     """``(train, test)`` sample sources of a data-set folder, split by map (the observation
     kind and the interacting filter as for :class:`ExpertSamples`, on both parts)."""
     train, test = split_instances(data_dir, test_fraction=test_fraction, seed=seed)
-    kw: Dict[str, Any] = {"observation": observation, "interacting_only": interacting_only, "radius": radius}
+    kw: Dict[str, Any] = {"observation": observation, "interacting_only": interacting_only, "radius": radius,
+                          "label": label, "horizon": horizon}
     return ExpertSamples(train, seed, cache, **kw), ExpertSamples(test, seed, cache, **kw)

@@ -67,6 +67,8 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
     extra: Dict[str, Any] = {}
     if observation != "paper":
         extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius}
+        if data.label != "expert":
+            extra.update(label=data.label, horizon=data.horizon)
         try:
             params = inspect.signature(func).parameters
         except (TypeError, ValueError):

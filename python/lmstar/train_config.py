@@ -49,7 +49,10 @@ class DataConfig:
     working directory. ``max_train_samples`` / ``max_test_samples`` use a random subset of that
     size, drawn with ``seed`` (0 = all samples). ``interacting_only`` and ``radius`` apply to
     models over the agent-centred observation (preset ``local``) only: train and evaluate on the
-    samples with another agent within ``radius`` steps (see :class:`lmstar.dataset.ExpertSamples`)."""
+    samples with another agent within ``radius`` steps (see :class:`lmstar.dataset.ExpertSamples`).
+    ``label`` (local models only) is the training target: ``"expert"`` (the expert's move) or
+    ``"lookahead"`` (a shortest move that stays clear of the other agents' expert paths for
+    ``horizon`` steps; see :meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`)."""
 
     dir: str = "data/expert"
     test_fraction: float = 0.1
@@ -59,6 +62,8 @@ class DataConfig:
     max_test_samples: int = 0
     interacting_only: bool = True
     radius: int = 2
+    label: str = "expert"
+    horizon: int = 3
 
 
 @dataclass
@@ -110,7 +115,8 @@ _SECTIONS = {"data": DataConfig, "optim": OptimConfig, "train": RunConfig}
 _POSITIVE = {"optim.lr", "optim.lr_decay", "optim.lr_decay_every", "optim.batch_size", "optim.epochs",
              "train.eval_batch_size"}
 _NON_NEGATIVE = {"optim.weight_decay", "train.num_workers", "train.log_every", "train.checkpoint_every",
-                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed", "data.radius"}
+                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed", "data.radius",
+                 "data.horizon"}
 
 
 def _type_ok(value: Any, expected: type) -> bool:
@@ -167,6 +173,10 @@ def parse_config(tables: Mapping[str, Any], source: str = "<config>") -> TrainCo
         raise bad("data.test_fraction", f"must be in (0, 1), got {cfg.data.test_fraction!r}")
     if cfg.train.device not in ("auto", "cpu", "cuda"):
         raise bad("train.device", f"must be auto, cpu or cuda, got {cfg.train.device!r}")
+    if cfg.data.label not in ("expert", "lookahead"):
+        raise bad("data.label", f"must be expert or lookahead, got {cfg.data.label!r}")
+    if cfg.data.horizon < 1:
+        raise bad("data.horizon", f"must be >= 1, got {cfg.data.horizon!r}")
     if ":" not in cfg.data.source:
         raise bad("data.source", f"must be 'module:function', got {cfg.data.source!r}")
     return cfg

@@ -80,3 +80,27 @@ def test_local_samples_are_deterministic_pickle_and_split_by_map(expert_dir: Pat
     assert clone._builder is None
     for a, b in zip(train.batch(idx), clone.batch(idx)):
         assert np.array_equal(a, b)
+
+
+def test_lookahead_labels_are_shortest_moves_clear_of_the_others(expert_dir: Path) -> None:
+    instances = read_solved(expert_dir)
+    expert_kind = ExpertSamples(instances, seed=0, observation="local")
+    ahead = ExpertSamples(instances, seed=0, observation="local", label="lookahead", horizon=3)
+    idx = np.arange(len(ahead))
+    _, expert, _ = expert_kind.batch(idx)
+    _, target, _ = ahead.batch(idx)
+    shortest = ahead.local_batch(idx)[4]
+    changed = target != expert
+    assert changed.any() and changed.mean() < 0.5
+    # A changed target is always a shortest move, and it is clear of every other agent's
+    # expert path for the next step (a vertex conflict at t + 1 would rule it out).
+    assert shortest[changed, target[changed]].all()
+    moves = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)])
+    for b in np.flatnonzero(changed)[:200]:
+        k, t, a = ahead.samples[b]
+        paths = instances[k].paths
+        nxt = paths[t, a] + moves[target[b]]
+        others = np.delete(paths[min(t + 1, len(paths) - 1)], a, axis=0)
+        assert not (others == nxt).all(axis=1).any()
+    with pytest.raises(lmstar.InvalidInputError, match="label"):
+        ExpertSamples(instances, seed=0, label="lookahead")  # paper observation

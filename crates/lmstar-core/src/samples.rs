@@ -202,6 +202,78 @@ impl SampleBuilder {
         Ok(())
     }
 
+    /// Look-ahead training targets (a builder of [`ObsKind::Local`]): for sample `b`, among the
+    /// agent's shortest moves, one after which following `phi` for `horizon - 1` more steps meets
+    /// no other agent's expert path (no vertex or swap conflict within `horizon` steps): the
+    /// expert's own move if it is such a move, else the first one in action order; where there
+    /// is none, the expert's move. It labels what the search needs from an uncoupled agent (a
+    /// shortest move that stays out of the others' way) rather than the expert's arbitrary tie.
+    ///
+    /// # Errors
+    /// As [`SampleBuilder::fill_local`].
+    pub fn lookahead_targets(
+        &mut self,
+        instance: &[u32],
+        t: &[u32],
+        agent: &[u32],
+        horizon: usize,
+        out: &mut [u8],
+    ) -> Result<()> {
+        let b = instance.len();
+        if self.kind != ObsKind::Local {
+            return Err(CoreError::InvalidArgument(
+                "look-ahead targets need a builder of the local observation".into(),
+            ));
+        }
+        if t.len() != b || agent.len() != b || out.len() != b {
+            return Err(CoreError::InvalidArgument(
+                "sample index arrays and outputs must have one entry per sample".into(),
+            ));
+        }
+        self.check_samples(instance, t, agent)?;
+        let horizon = horizon.max(1);
+        let mut path = Vec::with_capacity(horizon + 1);
+        for j in 0..b {
+            let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
+            let Tables::Local(tables) = self.tables(k as u32)? else {
+                unreachable!("a local builder holds local tables")
+            };
+            let tables = tables.clone();
+            let s = &self.instances[k];
+            let (n, w) = (s.goals.len(), s.grid.width());
+            let at = |time: usize, i: usize| s.cells[time.min(s.steps - 1) * n + i];
+            let here = at(tt, a);
+            let expert = action(here, at(tt + 1, a), w).unwrap_or(0);
+            let clear = |first: Cell, path: &mut Vec<Cell>| -> bool {
+                path.clear();
+                path.push(here);
+                path.push(first);
+                for _ in 1..horizon {
+                    let last = *path.last().expect("non-empty");
+                    path.push(tables[a].phi(last));
+                }
+                (1..=horizon).all(|step| {
+                    (0..n).all(|i| {
+                        i == a || {
+                            let (now, before) = (at(tt + step, i), at(tt + step - 1, i));
+                            now != path[step] && !(now == path[step - 1] && before == path[step])
+                        }
+                    })
+                })
+            };
+            let moves = *s.grid.moves(here);
+            let candidates: Vec<u8> = (0..5u8)
+                .filter(|&x| moves[x as usize] != NO_CELL && is_shortest(&tables[a], here, moves[x as usize]))
+                .collect();
+            out[j] = if candidates.contains(&expert) && clear(moves[expert as usize], &mut path) {
+                expert
+            } else {
+                candidates.iter().copied().find(|&x| clear(moves[x as usize], &mut path)).unwrap_or(expert)
+            };
+        }
+        Ok(())
+    }
+
     /// Fills a batch of agent-centred samples (a builder of [`ObsKind::Local`]): sample `b` is
     /// `(instance[b], t[b], agent[b])`; its observation goes to `obs[b * LOCAL_LEN..]` and its
     /// labels to `labels`; `radius` is the "interacting" distance.

@@ -77,3 +77,24 @@ fn the_observation_depends_only_on_the_window() {
     assert_eq!(a, b);
     assert!(builder.interacting(&cells, 0, 1) && !builder.interacting(&cells, 2, 2));
 }
+
+#[test]
+fn lookahead_targets_by_hand() {
+    use lmstar_core::samples::{ObsKind, SampleBuilder};
+    // 3 x 3 open grid. Agent 0 goes (0,0) -> (2,2) but waits first; agent 1 steps up from (2,0)
+    // to its goal (1,0). At t = 0 agent 0's phi move (down, to (1,0)) runs into agent 1, so its
+    // look-ahead target is the other shortest move, right; agent 1's own move is already clear.
+    let grid = Arc::new(Grid::from_ascii(&["...", "...", "..."]).unwrap());
+    let c = |r: u32, col: u32| r * 3 + col;
+    let a0 = [c(0, 0), c(0, 0), c(0, 1), c(1, 1), c(2, 1), c(2, 2)];
+    let a1 = [c(2, 0), c(1, 0), c(1, 0), c(1, 0), c(1, 0), c(1, 0)];
+    let cells: Vec<u32> = a0.iter().zip(&a1).flat_map(|(&x, &y)| [x, y]).collect();
+    let mut b = SampleBuilder::with_kind(4, ObsKind::Local);
+    b.add(grid, vec![c(2, 2), c(1, 0)], cells, 6).unwrap();
+    let mut out = [9u8; 3];
+    b.lookahead_targets(&[0, 0, 0], &[0, 0, 2], &[0, 1, 0], 3, &mut out).unwrap();
+    // Sample 3: agent 0 at (0,1) at t = 2 moved down (its expert move, shortest and clear).
+    assert_eq!(out, [4, 1, 2]);
+    let mut paper = SampleBuilder::new(4);
+    assert!(paper.lookahead_targets(&[], &[], &[], 3, &mut []).is_err());
+}

@@ -181,6 +181,27 @@ impl SampleBuilder {
         Ok(SampleBuilder { inner: samples::SampleBuilder::with_kind(capacity, kind) })
     }
 
+    /// Look-ahead targets `(B,)` int64 of the samples: the expert's move if it is a shortest
+    /// move that stays clear of the other agents' expert paths for `horizon` steps (following
+    /// `phi` after it), else the first such shortest move, else the expert's move (local
+    /// builders only).
+    #[pyo3(signature = (instance, t, agent, horizon=3))]
+    fn lookahead_targets<'py>(
+        &mut self,
+        py: Python<'py>,
+        instance: PyReadonlyArray1<'py, i64>,
+        t: PyReadonlyArray1<'py, i64>,
+        agent: PyReadonlyArray1<'py, i64>,
+        horizon: usize,
+    ) -> Result<Bound<'py, PyArray1<i64>>> {
+        let (inst, tt, ag) =
+            (sample_indices(&instance, "instance")?, sample_indices(&t, "t")?, sample_indices(&agent, "agent")?);
+        let mut out = vec![0u8; inst.len()];
+        let inner = &mut self.inner;
+        py.detach(|| inner.lookahead_targets(&inst, &tt, &ag, horizon, &mut out))?;
+        Ok(PyArray1::from_vec(py, out.into_iter().map(i64::from).collect()))
+    }
+
     /// `(obs (B, 8, 11, 11), expert (B,), optimal (B,), avoid (B,), shortest (B, 5) bool,
     /// interacting (B,) bool)` for the samples `(instance[b], t[b], agent[b])`: the
     /// agent-centred observation, the expert's, `phi_i`'s and `avoid`'s actions, which actions

@@ -7,7 +7,6 @@
 //! inference; the rest are run through the model in one batch. Scores are the model's
 //! log-probabilities plus `phi_prior` on `phi_i`'s action.
 
-use std::hash::{Hash, Hasher};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -120,15 +119,19 @@ pub struct LearnedPolicy<'m> {
     pub stats: LearnedStats,
 }
 
-/// Two independent 64-bit hashes of an observation (its cache key).
+/// Two independently mixed 64-bit hashes of an observation's non-zero values and their
+/// positions (its cache key; the observation is mostly zeros, so this is a few hundred steps).
 fn key_of(obs: &[f32]) -> (u64, u64) {
-    let mut a = std::collections::hash_map::DefaultHasher::new();
-    let mut b = rustc_hash::FxHasher::default();
-    for &x in obs {
-        x.to_bits().hash(&mut a);
-        b.write_u32(x.to_bits());
+    let (mut h1, mut h2) = (0x243f_6a88_85a3_08d3u64, 0x1319_8a2e_0370_7344u64);
+    for (i, &x) in obs.iter().enumerate() {
+        let bits = x.to_bits();
+        if bits != 0 {
+            let v = ((i as u64) << 32) | u64::from(bits);
+            h1 = (h1.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+            h2 = (h2 ^ v.rotate_left(17)).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+        }
     }
-    (a.finish(), b.finish())
+    (h1, h2)
 }
 
 impl<'m> LearnedPolicy<'m> {
