@@ -155,6 +155,14 @@ class SampleBuilder:
     ) -> Tuple[_Obs, npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64],
                npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
         """``(obs (B, 8, 11, 11), expert, optimal, avoid, shortest (B, 5), interacting)``."""
+    def lookahead_targets(
+        self,
+        instance: npt.NDArray[np.int64],
+        t: npt.NDArray[np.int64],
+        agent: npt.NDArray[np.int64],
+        horizon: int = 3,
+    ) -> npt.NDArray[np.int64]:
+        """Look-ahead training targets ``(B,)`` (local builders only)."""
 
 @final
 class NativeModel:
