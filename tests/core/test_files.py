@@ -11,10 +11,16 @@ import lmstar
 from tests.helpers import assert_valid, grid_from_rows
 
 SHIPPED_MAPS = ["maze-32-32-2", "maze-32-32-4", "random-32-32-20", "room-32-32-4"]
+LARGER_MAPS = {"empty-32-32": (32, 32), "empty-48-48": (48, 48), "random-32-32-10": (32, 32),
+               "random-64-64-10": (64, 64), "room-64-64-8": (64, 64), "warehouse-10-20-10-2-1": (63, 161)}
 
 
 def test_the_shipped_maps_and_scenarios_are_in_the_package():
-    assert lmstar.shipped_maps() == SHIPPED_MAPS
+    assert lmstar.shipped_maps() == sorted(SHIPPED_MAPS + list(LARGER_MAPS))
+    for name, shape in LARGER_MAPS.items():
+        assert lmstar.read_map(lmstar.data_path(name + ".map")).shape == shape
+        scens = lmstar.shipped_scenarios(name)
+        assert scens and all(("-generated-" in s) != (name == "random-32-32-10") for s in scens)
     assert lmstar.shipped_scenarios("random-32-32-20") == ["random-32-32-20-random-1.scen"]
     assert len(lmstar.shipped_scenarios("room-32-32-4.map")) == 5
     assert (lmstar.data_path("random-32-32-20").parent / "README.md").is_file()

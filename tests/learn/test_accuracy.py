@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import lmstar
+from lmstar.learned import default_model_path
 from lmstar import _lmstar
 from lmstar.accuracy import accuracy, legal_actions
 from lmstar.dataset import ExpertSamples, read_solved, split_instances
@@ -96,12 +97,16 @@ def test_json_report_matches_direct_computations(expert_dir: Path, local_model: 
     assert set(r["by_p"]) == {f"{i.p:.1f}" for i in test}
 
 
+PAPER_MODEL = default_model_path().parent / "lmstar-cpu-tiny.onnx"
+
+
 def test_the_shipped_paper_model_without_torch_and_the_table(expert_dir: Path, tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import sys
         sys.modules["torch"] = None  # any 'import torch' now raises ImportError
         from lmstar.cli import main
-        code = main(["accuracy", {str(expert_dir)!r}, "--json", "--split", "all", "--max-samples", "300"])
+        code = main(["accuracy", {str(expert_dir)!r}, "--json", "--split", "all", "--max-samples", "300",
+                     "--model", {str(PAPER_MODEL)!r}])
         assert sys.modules["torch"] is None
         sys.exit(code)
     """)

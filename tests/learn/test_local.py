@@ -101,7 +101,7 @@ def test_a_local_model_rejects_paper_observations_and_vice_versa(trained, tmp_pa
         OnnxModel(path).predict_logits(np.zeros((2, 10, 32, 32), np.float32))
     from lmstar.learned import default_model_path
 
-    paper = default_model_path()
+    paper = default_model_path().parent / "lmstar-cpu-tiny.onnx"
     assert OnnxModel(paper).observation == "paper"
     with pytest.raises(lmstar.InvalidInputError):
         _lmstar.NativeModel(str(paper))

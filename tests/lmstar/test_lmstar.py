@@ -14,6 +14,8 @@ from lmstar.learned import ModelPolicy, default_model_path
 from tests.helpers import assert_valid
 
 PLANNERS = ["mstar", "rmstar", "odmstar", "odrmstar"]
+#: The paper-observation model still shipped beside the default agent-centred one.
+PAPER_MODEL = default_model_path().parent / "lmstar-cpu-tiny.onnx"
 
 
 def small_instances(count: int, size: int = 10, agents: int = 6):
@@ -24,8 +26,8 @@ def small_instances(count: int, size: int = 10, agents: int = 6):
         yield grid, starts, goals
 
 
-def test_the_shipped_model_is_in_the_package():
-    path = default_model_path()
+def test_the_shipped_paper_model_is_in_the_package():
+    path = PAPER_MODEL
     assert path.is_file() and path.stat().st_size <= 20 * 2**20
     model = lmstar.inference.OnnxModel(path)
     assert model.preset.startswith("cpu-")
@@ -106,7 +108,7 @@ def test_an_oracle_model_reproduces_mstar_exactly(planner):
 
 def test_predictions_are_cached_per_configuration():
     grid, starts, goals = next(small_instances(1, size=16, agents=12))
-    policy = ModelPolicy(grid, goals)
+    policy = ModelPolicy(grid, goals, PAPER_MODEL)
     lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy=policy)
     assert policy.calls > 0 and policy.predicted > 0
     before = policy.predicted
@@ -126,7 +128,7 @@ def test_bad_models_and_maps_are_clear_errors(tmp_path):
         lmstar.solve(grid, starts, goals, model=junk)
     big = np.ones((40, 40), bool)
     with pytest.raises(lmstar.InvalidInputError, match="32 x 32"):
-        lmstar.solve(big, [(0, 0)], [(39, 39)], policy="model")
+        lmstar.solve(big, [(0, 0)], [(39, 39)], policy="model", model=PAPER_MODEL)
 
 
 def test_model_errors_surface_as_python_exceptions():
@@ -137,7 +139,7 @@ def test_model_errors_surface_as_python_exceptions():
             raise RuntimeError("inference failed")
 
     with pytest.raises(RuntimeError, match="inference failed"):
-        lmstar.solve(grid, starts, goals, policy=Broken(grid, goals))
+        lmstar.solve(grid, starts, goals, policy=Broken(grid, goals, PAPER_MODEL))
 
 
 def test_lmstar_runs_without_torch():
