@@ -1,6 +1,6 @@
 """Observation throughput, single-threaded (run: ``python benches/bench_obs.py [--quick]``).
 
-Observations (SPEC section 4, 10 x 32 x 32 float32) built per second on one core, in batches of
+Observations (docs/architecture.md, "Observations and the expert data", 10 x 32 x 32 float32) built per second on one core, in batches of
 64, with N = 30 agents on seeded random 32 x 32 maps with 20 % blocked cells:
 
 * one configuration: 64 observations of one joint configuration (``ObservationBuilder.build``,

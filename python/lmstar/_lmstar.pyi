@@ -116,7 +116,7 @@ _Indices = Union[Sequence[int], npt.NDArray[np.integer[Any]]]
 def observations(
     grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[_Indices] = None
 ) -> _Obs:
-    """``(len(agents), 10, 32, 32)`` float32 observations (SPEC section 4)."""
+    """``(len(agents), 10, 32, 32)`` float32 observations (docs/architecture.md, "Observations and the expert data")."""
 
 @final
 class ObservationBuilder:

@@ -1,4 +1,4 @@
-"""``lmstar data generate``: the expert data set of SPEC section 5.
+"""``lmstar data generate``: the expert data set of docs/data.md.
 
 Training map ``m`` of a data set with seed ``S`` depends only on ``(S, m)``, and its instance
 with ``N`` agents only on ``(S, m, N)`` (see ``lmstar-core``'s ``gen`` module), so maps can be

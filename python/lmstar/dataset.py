@@ -1,4 +1,4 @@
-"""Training samples from an expert data set (SPEC section 5).
+"""Training samples from an expert data set (docs/data.md).
 
 A sample is ``(instance, t, agent)``; its observation is rebuilt on the fly by the Rust
 builder. For each solved instance with makespan ``T`` (transitions ``t = 0 .. T-1``) we take
@@ -14,7 +14,7 @@ not needed here.
 
 Two observation kinds (``observation=``):
 
-- ``"paper"`` (default): the whole-map ``(B, 10, 32, 32)`` observation of SPEC section 4, on
+- ``"paper"`` (default): the whole-map ``(B, 10, 32, 32)`` observation of docs/architecture.md, "Observations and the expert data", on
   every sample of the 30 % / 30 % rule;
 - ``"local"``: the agent-centred ``(B, 8, 11, 11)`` window (any map size), by default only on
   the *interacting* samples -- those with another agent within ``radius`` (Manhattan) steps of

@@ -22,7 +22,7 @@ from ._lmstar import InvalidInputError
 
 __all__ = ["OnnxModel", "OBS_SHAPE", "LOCAL_OBS_SHAPE", "OBS_SHAPES", "NUM_ACTIONS"]
 
-#: Shape of one observation (SPEC section 4) and the number of actions.
+#: Shape of one observation (docs/architecture.md, "Observations and the expert data") and the number of actions.
 OBS_SHAPE = (10, 32, 32)
 NUM_ACTIONS = 5
 #: Shape of one agent-centred observation (lmstar._lmstar.local_observations).

@@ -3,7 +3,7 @@
 Two architectures (:attr:`ModelConfig.arch`), both with ``(B, 5)`` logits in the fixed action
 order ``0 wait, 1 up, 2 down, 3 left, 4 right``:
 
-- ``"lmstar"`` (SPEC section 6, the default): the attention model over the whole-map
+- ``"lmstar"`` (docs/architecture.md, "The model, training and inference", the default): the attention model over the whole-map
   ``(B, 10, 32, 32)`` float32 observation of section 4 (presets ``paper``, ``cpu-small``,
   ``cpu-tiny``);
 - ``"local-mlp"``: a small MLP over the agent-centred ``(B, 8, 11, 11)`` observation
@@ -24,7 +24,7 @@ The attention network, in order:
 - **head**: FC -> ReLU -> FC on the class token -> 5 logits.
 
 Every preset (:data:`PRESETS`) is a :class:`ModelConfig` of :class:`LmstarNet`; ``paper`` is the
-SPEC's. This module needs torch (the ``train`` extra); planning uses the exported ONNX file
+paper's. This module needs torch (the ``train`` extra); planning uses the exported ONNX file
 through :mod:`lmstar.inference` instead.
 """
 
@@ -43,7 +43,7 @@ from ._lmstar import InvalidInputError
 __all__ = ["ModelConfig", "PRESETS", "ARCHS", "OBSERVATIONS", "LmstarNet", "create_model", "count_parameters",
            "OBS_CHANNELS", "OBS_SIZE", "LOCAL_CHANNELS", "LOCAL_SIZE", "NUM_ACTIONS"]
 
-#: Observation channels, side length and number of actions (SPEC sections 1 and 4).
+#: Observation channels, side length and number of actions (docs/architecture.md, "Observations and the expert data").
 OBS_CHANNELS = 10
 OBS_SIZE = 32
 NUM_ACTIONS = 5
@@ -51,7 +51,7 @@ NUM_ACTIONS = 5
 LOCAL_CHANNELS = 8
 LOCAL_SIZE = 11
 
-#: The architectures: the SPEC's attention model and the MLP over the agent-centred observation.
+#: The architectures: the paper's attention model and the MLP over the agent-centred observation.
 ARCHS = ("lmstar", "local-mlp")
 #: Which observation an input shape ``(in_channels, input_size)`` is.
 OBSERVATIONS: Dict[Tuple[int, int], str] = {(OBS_CHANNELS, OBS_SIZE): "paper", (LOCAL_CHANNELS, LOCAL_SIZE): "local"}
@@ -63,7 +63,7 @@ class ModelConfig:
 
     ``stage_channels[k]`` / ``stage_blocks[k]`` are the width and BasicBlock count of stage
     ``k``; stage 0 keeps the resolution and every later stage halves it. ``head_width`` is the
-    hidden width of the two-layer head (SPEC leaves it open; the paper preset uses
+    hidden width of the two-layer head (the paper leaves it open; the paper preset uses
     ``token_width``).
 
     ``arch`` selects the network: ``"lmstar"`` (the fields above) or ``"local-mlp"``, whose
@@ -160,7 +160,7 @@ class ModelConfig:
         return cls.from_dict(json.loads(text))
 
 
-#: Named configurations. ``paper`` is SPEC section 6 exactly; the ``cpu-*`` presets were chosen by
+#: Named configurations. ``paper`` is the paper's model exactly (docs/architecture.md, "The model, training and inference"); the ``cpu-*`` presets were chosen by
 #: measuring training throughput and batch-1..64 inference latency on a 2-core CPU
 #: (see docs/benchmarks.md, "Model inference and training"). ``local`` is the MLP over the
 #: agent-centred observation (968 -> 128 -> 64 -> 5, 132,613 parameters).
@@ -217,7 +217,7 @@ class StaticTokenizer(nn.Module):
 class LmstarNet(nn.Module):
     """The policy network of one :class:`ModelConfig`: ``(B, C, S, S) -> (B, 5)``.
 
-    With ``arch = "lmstar"`` the model of SPEC section 6 over ``(B, 10, 32, 32)``; with
+    With ``arch = "lmstar"`` the model of docs/architecture.md, "The model, training and inference" over ``(B, 10, 32, 32)``; with
     ``arch = "local-mlp"`` the MLP (``self.mlp``: Flatten, then Linear + ReLU per
     ``mlp_hidden`` width, then Linear to the logits) over ``(B, 8, 11, 11)``.
     """

@@ -1,4 +1,4 @@
-"""``lmstar data testsets``: the seen and unseen test sets of SPEC section 9, as MovingAI
+"""``lmstar data testsets``: the seen and unseen test sets of docs/architecture.md, "Evaluation", as MovingAI
 ``.map`` / ``.scen`` folders.
 
 - ``seen/``: the first ``maps`` training maps of the data set with seed ``seed``, with new starts

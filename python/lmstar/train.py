@@ -1,4 +1,4 @@
-"""Training (SPEC section 7): cross-entropy, Adam, batch 64, lr 0.003 x 0.992 every 10 k steps.
+"""Training (docs/architecture.md, "The model, training and inference"): cross-entropy, Adam, batch 64, lr 0.003 x 0.992 every 10 k steps.
 
 Run it with ``lmstar train --config configs/train/<name>.toml [--resume] [--out DIR]``, or on
 several GPUs / nodes with ``torchrun --nproc_per_node=K -m lmstar train ...`` (one process per

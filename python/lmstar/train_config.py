@@ -1,7 +1,6 @@
 """Training configuration: TOML files (``configs/train/<name>.toml``) parsed into dataclasses.
 
-A config has four tables; every key is optional and defaults to the paper protocol (SPEC
-section 7) where the protocol says something::
+A config has four tables; every key is optional and defaults to the paper protocol (docs/architecture.md, "The model, training and inference") where the protocol says something::
 
     [model]            # preset = "paper" | "cpu-small" | "cpu-tiny" | "local", plus ModelConfig fields
     preset = "paper"

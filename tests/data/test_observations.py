@@ -1,4 +1,4 @@
-"""The observation builder (SPEC section 4): hand-computed cases, agreement with the NumPy
+"""The observation builder (docs/architecture.md, "Observations and the expert data"): hand-computed cases, agreement with the NumPy
 reference on random instances, bad inputs, and training samples. All cells are (row, col)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The model of SPEC section 6: shapes, the shared tokenizer, presets and the paper's size; and
+"""The model of docs/architecture.md, "The model, training and inference": shapes, the shared tokenizer, presets and the paper's size; and
 the MLP over the agent-centred observation (preset ``local``)."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ PAPER_PARAMETERS = 9_625_989  # documented in docs/architecture.md
 
 
 def _formula(c: ModelConfig) -> int:
-    """Trainable parameters of the SPEC architecture, counted layer by layer from the text
+    """Trainable parameters of the paper architecture, counted layer by layer from the description
     (or of the local MLP: fully connected layers 968 -> hidden... -> 5)."""
     if c.arch == "local-mlp":
         widths = [c.in_channels * c.input_size ** 2, *c.mlp_hidden, c.num_actions]

@@ -1,4 +1,4 @@
-"""LM*: the learned model as the individual policy of every M* variant (SPEC section 8)."""
+"""LM*: the learned model as the individual policy of every M* variant (docs/architecture.md, "LM*")."""
 
 from __future__ import annotations
 
