@@ -143,7 +143,7 @@ def register(sub: Any) -> None:
     from .cli import _Parser, _inflation, _positive_float, _positive_int, _seed
 
     data = sub.add_parser("data", help="expert data: generate, stats, testsets",
-                          description="The expert data set (docs/data.md) and the test sets (docs/architecture.md, "Evaluation").")
+                          description="The expert data set (docs/data.md) and the test sets (docs/architecture.md, 'Evaluation').")
     dsub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True, parser_class=_Parser)
 
     p = dsub.add_parser("generate", help="generate and solve training instances (resumable)",
