@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -72,3 +72,15 @@ def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Seq
                 best[nxt] = g + cost
                 heapq.heappush(heap, (g + cost, nxt))
     return None
+
+
+def interacting_mask(instances: Sequence[Any], rows: np.ndarray, radius: int = 2) -> np.ndarray:
+    """Directly, for samples ``(instance, t, agent)``: another agent within ``radius`` Manhattan
+    steps of the sample's agent at ``t`` (the reference of the local samples' filter)."""
+    out = np.zeros(len(rows), dtype=bool)
+    for b, (k, t, a) in enumerate(rows):
+        cells = instances[k].paths[t]
+        d = np.abs(cells - cells[a]).sum(axis=1)
+        d[a] = radius + 1
+        out[b] = d.min() <= radius
+    return out

@@ -252,16 +252,6 @@ def format_accuracy(r: Dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
-    return value
-
-
 def _fraction_arg(text: str) -> float:
     try:
         value = float(text)
@@ -274,6 +264,8 @@ def _fraction_arg(text: str) -> float:
 
 def register(sub: Any) -> None:
     """Adds the ``accuracy`` sub-command to the ``lmstar`` sub-parsers."""
+    from .cli import _nonnegative_int  # the CLI's integer parser (cli imports this module lazily)
+
     p = sub.add_parser("accuracy", help="agreement of a model, phi_i and avoid with the expert's actions",
                        description="Top-1 agreement with the expert's next action of an exported model, the "
                                    "optimal policy phi_i and the avoid policy on the samples of an expert data "

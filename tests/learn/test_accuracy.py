@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import lmstar
+from tests.helpers import interacting_mask
 from lmstar.learned import default_model_path
 from lmstar import _lmstar
 from lmstar.accuracy import accuracy, legal_actions
@@ -36,14 +37,6 @@ def local_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _interacting(instances, rows: np.ndarray, radius: int = 2) -> np.ndarray:
-    out = np.zeros(len(rows), dtype=bool)
-    for b, (k, t, a) in enumerate(rows):
-        cells = instances[k].paths[t]
-        d = np.abs(cells - cells[a]).sum(axis=1)
-        d[a] = radius + 1
-        out[b] = d.min() <= radius
-    return out
 
 
 def _check_fractions(r: dict) -> None:
@@ -63,7 +56,7 @@ def test_json_report_matches_direct_computations(expert_dir: Path, local_model: 
     test = split_instances(expert_dir, test_fraction=0.3, seed=0)[1]
     samples = ExpertSamples(test, seed=0)
     expert, optimal = samples.labels()
-    inter = _interacting(test, samples.samples)
+    inter = interacting_mask(test, samples.samples)
     assert r["samples"] == len(samples) and r["interacting"] == int(inter.sum()) > 0
     assert r["maps"] == len({i.map_index for i in test})
     assert math.isclose(r["phi"]["all"], float((expert == optimal).mean()))

@@ -9,25 +9,17 @@ import numpy as np
 import pytest
 
 import lmstar
+from tests.helpers import interacting_mask
 from lmstar.dataset import ExpertSamples, open_splits, read_solved, sample_indices
 
 
-def _interacting(instances, rows: np.ndarray, radius: int) -> np.ndarray:
-    """Directly: another agent within `radius` Manhattan steps of the sample's agent at t."""
-    out = np.zeros(len(rows), dtype=bool)
-    for b, (k, t, a) in enumerate(rows):
-        cells = instances[k].paths[t]
-        d = np.abs(cells - cells[a]).sum(axis=1)
-        d[a] = radius + 1
-        out[b] = d.min() <= radius
-    return out
 
 
 def test_local_samples_are_the_interacting_ones_with_agent_centred_observations(expert_dir: Path) -> None:
     instances = read_solved(expert_dir)
     local = ExpertSamples(instances, seed=0, observation="local")
     candidates = sample_indices(instances, 0)
-    keep = _interacting(instances, candidates, 2)
+    keep = interacting_mask(instances, candidates, 2)
     assert local.interacting_only and local.candidates == len(candidates)
     assert 0 < len(local) < len(candidates)
     assert np.array_equal(local.samples, candidates[keep])  # exactly the interacting ones, in order
@@ -51,7 +43,7 @@ def test_the_radius_and_the_filter_switch(expert_dir: Path) -> None:
     paper = ExpertSamples(instances, seed=0)
     assert not paper.interacting_only and np.array_equal(every.samples, paper.samples)
     wide = ExpertSamples(instances, seed=0, observation="local", radius=4)
-    assert np.array_equal(wide.samples, paper.samples[_interacting(instances, paper.samples, 4)])
+    assert np.array_equal(wide.samples, paper.samples[interacting_mask(instances, paper.samples, 4)])
     assert len(ExpertSamples(instances, seed=0, observation="local")) < len(wide) < len(paper)
     # The paper kind can be filtered too (same rule).
     filtered = ExpertSamples(instances, seed=0, interacting_only=True)

@@ -182,6 +182,23 @@ impl SampleBuilder {
         Ok(&entry.0)
     }
 
+    /// The per-agent distance tables of instance `k` (a builder of [`ObsKind::Local`]).
+    fn local_tables(&mut self, k: usize) -> Result<Arc<Vec<DistTable>>> {
+        match self.tables(k as u32)? {
+            Tables::Local(t) => Ok(t.clone()),
+            Tables::Paper(_) => unreachable!("a local builder holds local tables"),
+        }
+    }
+
+    /// `InvalidArgument(msg)` unless this builder builds observations of `kind`.
+    fn require(&self, kind: ObsKind, msg: &str) -> Result<()> {
+        if self.kind == kind {
+            Ok(())
+        } else {
+            Err(CoreError::InvalidArgument(msg.into()))
+        }
+    }
+
     /// Checks sample indices against the stored instances.
     fn check_samples(&self, instance: &[u32], t: &[u32], agent: &[u32]) -> Result<()> {
         for j in 0..instance.len() {
@@ -220,11 +237,7 @@ impl SampleBuilder {
         out: &mut [u8],
     ) -> Result<()> {
         let b = instance.len();
-        if self.kind != ObsKind::Local {
-            return Err(CoreError::InvalidArgument(
-                "look-ahead targets need a builder of the local observation".into(),
-            ));
-        }
+        self.require(ObsKind::Local, "look-ahead targets need a builder of the local observation")?;
         if t.len() != b || agent.len() != b || out.len() != b {
             return Err(CoreError::InvalidArgument(
                 "sample index arrays and outputs must have one entry per sample".into(),
@@ -235,10 +248,7 @@ impl SampleBuilder {
         let mut path = Vec::with_capacity(horizon + 1);
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let Tables::Local(tables) = self.tables(k as u32)? else {
-                unreachable!("a local builder holds local tables")
-            };
-            let tables = tables.clone();
+            let tables = self.local_tables(k)?;
             let s = &self.instances[k];
             let (n, w) = (s.goals.len(), s.grid.width());
             let at = |time: usize, i: usize| s.cells[time.min(s.steps - 1) * n + i];
@@ -292,11 +302,7 @@ impl SampleBuilder {
     ) -> Result<()> {
         let b = instance.len();
         let l = &labels;
-        if self.kind != ObsKind::Local {
-            return Err(CoreError::InvalidArgument(
-                "this sample builder builds the paper's observation, not the local one".into(),
-            ));
-        }
+        self.require(ObsKind::Local, "this sample builder builds the paper's observation, not the local one")?;
         if t.len() != b
             || agent.len() != b
             || obs.len() != b * LOCAL_LEN
@@ -313,17 +319,15 @@ impl SampleBuilder {
         self.check_samples(instance, t, agent)?;
         let LocalLabels { expert, optimal, avoid, shortest, interacting } = labels;
         let mut av = Avoid::new(0);
-        let mut moves = Vec::new();
+        let (mut moves, mut ids) = (Vec::new(), Vec::new());
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
-            let Tables::Local(tables) = self.tables(k as u32)? else {
-                unreachable!("a local builder holds local tables")
-            };
-            let tables = tables.clone();
+            let tables = self.local_tables(k)?;
             let s = &self.instances[k];
             let n = s.goals.len();
             let now = &s.cells[tt * n..(tt + 1) * n];
-            let ids: Vec<u32> = (0..n as u32).collect();
+            ids.clear();
+            ids.extend(0..n as u32);
             let builder = LocalObs::new(&s.grid, &tables);
             builder.fill(&ids, now, a, &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN]);
             let w = s.grid.width();
@@ -383,11 +387,7 @@ impl SampleBuilder {
                 "sample index arrays and outputs must have one entry per sample".into(),
             ));
         }
-        if self.kind != ObsKind::Paper {
-            return Err(CoreError::InvalidArgument(
-                "this sample builder builds the local observation, not the paper's".into(),
-            ));
-        }
+        self.require(ObsKind::Paper, "this sample builder builds the local observation, not the paper's")?;
         self.check_samples(instance, t, agent)?;
         for j in 0..b {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);

@@ -3,13 +3,12 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use lmstar_core::io;
 use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, Status};
 use lmstar_core::solution::validate;
 use lmstar_core::{CoreError, Grid, Instance};
 
 mod common;
-use common::reference_optimum;
+use common::{benchmark_instance, reference_optimum};
 
 fn instance(rows: &[&str], starts: &[(i64, i64)], goals: &[(i64, i64)]) -> Instance {
     Instance::new(Arc::new(Grid::from_ascii(rows).unwrap()), starts, goals).unwrap()
@@ -88,14 +87,6 @@ fn agents_already_on_their_goals_cost_nothing() {
         let c = out.costs.unwrap();
         assert_eq!((c.sum_of_loss, c.soc, c.makespan, c.soc_lb), (0, 0, 0, 0));
     }
-}
-
-fn benchmark_instance(n: usize) -> Instance {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/movingai");
-    let grid = Arc::new(io::read_map(format!("{dir}/random-32-32-20.map")).unwrap());
-    let scen = format!("{dir}/random-32-32-20-random-1.scen");
-    let entries = io::read_scen(&scen).unwrap();
-    io::scen_instance(grid, &entries, n, scen.as_ref()).unwrap()
 }
 
 #[test]

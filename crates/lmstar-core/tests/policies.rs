@@ -5,14 +5,13 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use lmstar_core::io;
 use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, SolveOutput, Status};
 use lmstar_core::policy::{Answer, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions};
 use lmstar_core::solution::validate;
 use lmstar_core::{Cell, CoreError, Grid, Instance};
 
 mod common;
-use common::{random_cases, reference_optimum, Lcg};
+use common::{benchmark_instance, random_cases, reference_optimum, Lcg};
 
 fn opts(planner: PlannerKind, inflation: f64, policy: PolicyOptions) -> SolveOptions {
     SolveOptions { planner, inflation, time_limit: Some(Duration::from_secs(30)), policy, ..SolveOptions::default() }
@@ -24,14 +23,6 @@ fn base(base: BasePolicy) -> PolicyOptions {
 
 fn external(mode: PolicyMode, gate_radius: Option<u32>) -> PolicyOptions {
     PolicyOptions { base: BasePolicy::Avoid, mode, gate_radius, ..PolicyOptions::default() }
-}
-
-fn benchmark_instance(n: usize) -> Instance {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/movingai");
-    let grid = Arc::new(io::read_map(format!("{dir}/random-32-32-20.map")).unwrap());
-    let scen = format!("{dir}/random-32-32-20-random-1.scen");
-    let entries = io::read_scen(&scen).unwrap();
-    io::scen_instance(grid, &entries, n, scen.as_ref()).unwrap()
 }
 
 /// Always waits.

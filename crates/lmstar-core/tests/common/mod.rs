@@ -147,3 +147,12 @@ pub fn random_cases(count: usize, seed: u64) -> Vec<Case> {
     }
     cases
 }
+
+/// The first `n` agents of the shipped random-32-32-20 scenario 1.
+pub fn benchmark_instance(n: usize) -> lmstar_core::Instance {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/movingai");
+    let grid = std::sync::Arc::new(lmstar_core::io::read_map(format!("{dir}/random-32-32-20.map")).unwrap());
+    let scen = format!("{dir}/random-32-32-20-random-1.scen");
+    let entries = lmstar_core::io::read_scen(&scen).unwrap();
+    lmstar_core::io::scen_instance(grid, &entries, n, scen.as_ref()).unwrap()
+}
