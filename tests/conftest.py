@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from typing import Callable, List, Tuple
+from pathlib import Path
+from typing import Callable, Tuple
 
 import numpy as np
 import pytest
 
 import lmstar
+from tests.helpers import Run, run_cli
 
 
 @pytest.fixture
@@ -22,29 +22,19 @@ def shipped_random() -> Tuple[str, str]:
     return str(lmstar.data_path("random-32-32-20.map")), str(lmstar.data_path("random-32-32-20-random-1.scen"))
 
 
-# The lmstar command line in a subprocess (used by tests/cli, tests/data, ...).
-class Run:
-    def __init__(self, proc: subprocess.CompletedProcess):
-        self.code = proc.returncode
-        self.out = proc.stdout
-        self.err = proc.stderr
-
-    def assert_bad_input(self, *words: str) -> str:
-        """Exit 2, exactly one stderr line 'lmstar: error: ...', no traceback."""
-        assert self.code == 2, (self.code, self.out, self.err)
-        assert "Traceback" not in self.err and "Traceback" not in self.out
-        lines = self.err.splitlines()
-        assert len(lines) == 1, self.err
-        assert lines[0].startswith("lmstar: error: "), lines[0]
-        for w in words:
-            assert w in lines[0], (w, lines[0])
-        return lines[0]
-
-
 @pytest.fixture
 def lmstar_cli() -> Callable[..., Run]:
-    def run(*args: str, cwd=None, timeout: float = 120) -> Run:
-        cmd: List[str] = [sys.executable, "-m", "lmstar", *map(str, args)]
-        return Run(subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout))
+    """The lmstar command line in a subprocess (:func:`tests.helpers.run_cli`)."""
+    return run_cli
 
-    return run
+
+@pytest.fixture(scope="session")
+def expert_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny expert data set (8 maps, N = 2..16, reproducible node limit), generated once."""
+    from lmstar.dataset.generate import GenerateConfig, generate
+
+    out = tmp_path_factory.mktemp("expert")
+    cfg = GenerateConfig(maps=8, agents_min=2, agents_max=16, seed=11, time_limit=None, node_limit=50_000,
+                         maps_per_shard=4)
+    generate(cfg, out, workers=1, progress=False)
+    return out

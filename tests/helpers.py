@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import subprocess
+import sys
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -84,3 +86,30 @@ def interacting_mask(instances: Sequence[Any], rows: np.ndarray, radius: int = 2
         d[a] = radius + 1
         out[b] = d.min() <= radius
     return out
+
+
+class Run:
+    """A finished ``lmstar`` subprocess: exit ``code``, ``out`` and ``err`` text."""
+
+    def __init__(self, proc: "subprocess.CompletedProcess[str]"):
+        self.code = proc.returncode
+        self.out = proc.stdout
+        self.err = proc.stderr
+
+    def assert_bad_input(self, *words: str) -> str:
+        """Exit 2, exactly one stderr line 'lmstar: error: ...' containing ``words``, no
+        traceback; returns the line."""
+        assert self.code == 2, (self.code, self.out, self.err)
+        assert "Traceback" not in self.err and "Traceback" not in self.out
+        lines = self.err.splitlines()
+        assert len(lines) == 1, self.err
+        assert lines[0].startswith("lmstar: error: "), lines[0]
+        for w in words:
+            assert w in lines[0], (w, lines[0])
+        return lines[0]
+
+
+def run_cli(*args: Any, cwd: Any = None, timeout: float = 120) -> Run:
+    """``python -m lmstar ARGS...`` in a subprocess (the one command-line runner of the suite)."""
+    cmd: List[str] = [sys.executable, "-m", "lmstar", *map(str, args)]
+    return Run(subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout))

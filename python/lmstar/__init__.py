@@ -33,7 +33,7 @@ from ._lmstar import (
     write_result,
     write_scen,
 )
-from .data import data_path, shipped_maps, shipped_scenarios
+from .shipped import data_path, shipped_maps, shipped_scenarios
 from .planner import PLANNERS, SolveResult, solve
 
 __all__ = [

@@ -6,7 +6,7 @@ boundary.
 """
 
 import os
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union, final
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, TypedDict, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -49,6 +49,35 @@ _CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
 _PathsLike = Sequence[_CellsLike]
 _StrPath = Union[str, "os.PathLike[str]"]
 
+class _SolveOutputBase(TypedDict):
+    status: str
+    paths: List[List[Tuple[int, int]]]
+    soc: Optional[int]
+    sum_of_loss: Optional[int]
+    makespan: Optional[int]
+    soc_lb: int
+    runtime_s: float
+    expanded: int
+    generated: int
+    max_collision_set: int
+    conflicts: int
+    conflict_cells: List[Tuple[int, int, int]]
+    policy_time_s: float
+    policy_queries: int
+    policy_asked: int
+    subplanners: int
+    memory_bytes: int
+    planner: str
+    inflation: float
+
+class SolveOutput(_SolveOutputBase, total=False):
+    """What :func:`solve` returns: the fields of ``lmstar.SolveResult`` that the core knows
+    (``predictions``, ``cache_hits`` and ``model_time_s`` only when a ``NativeModel`` ran)."""
+
+    predictions: int
+    cache_hits: int
+    model_time_s: float
+
 class LmstarError(Exception):
     """Base class of every error raised by lmstar."""
 
@@ -76,7 +105,7 @@ def solve(
     fallback_slack: Optional[float] = None,
     model: Optional["NativeModel"] = None,
     phi_prior: float = 0.0,
-) -> Dict[str, Any]:
+) -> SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions

@@ -56,7 +56,8 @@ class SolveResult:
     answered by the base policy: gated out, or a single shortest move in tie-break mode),
     ``policy_time_s`` is the time spent in it (for LM*: building observations and running the
     model), ``model_time_s`` the part inside the model, and ``predictions`` the number of agents
-    the model scored (cache misses); ``policy_mode`` and ``gate_radius`` are the rules it ran
+    the model scored (cache misses), ``cache_hits`` the queries its observation cache answered;
+    ``policy_mode`` and ``gate_radius`` are the rules it ran
     under.
     """
 
@@ -82,6 +83,7 @@ class SolveResult:
     policy: str = "optimal"
     model_time_s: float = 0.0
     predictions: int = 0
+    cache_hits: int = 0
     policy_mode: Optional[str] = None
     gate_radius: Optional[int] = None
 
@@ -128,23 +130,23 @@ def solve(
         policy: the individual policy of the uncoupled agents (see docs/architecture.md,
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
             whose target no other agent occupies or heads for, where there is a choice; keeps
-            every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned`,
+            every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
             asked only about agents near another, the others take ``avoid``'s move) or a
             callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
             take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;
             an unusable return value raises :class:`lmstar.PolicyError`.
         model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an
-            :class:`lmstar.inference.OnnxModel`; ``None`` is the model shipped in the package.
+            :class:`lmstar.learned.onnx.OnnxModel`; ``None`` is the model shipped in the package.
         phi_prior: for ``policy="model"``: the log-probability bonus of the optimal policy's
             action (``0``: the model's top action, the paper's LM*; ``None``: the default of
-            :mod:`lmstar.learned`).
+            :mod:`lmstar.learned.policy`).
         policy_mode: for the model or a callable: ``"tie-break"`` (only shortest moves; the
             cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move);
-            ``None``: the model's default (:data:`lmstar.learned.DEFAULT_MODE`), ``"free"``
+            ``None``: the model's default (:data:`lmstar.learned.policy.DEFAULT_MODE`), ``"free"``
             for a callable.
         gate_radius: for the model or a callable: ask it only about agents with another agent
             within this many steps; ``0`` asks about every agent; ``None``: the model's default
-            (:data:`lmstar.learned.DEFAULT_GATE_RADIUS`), ``0`` for a callable.
+            (:data:`lmstar.learned.policy.DEFAULT_GATE_RADIUS`), ``0`` for a callable.
         fallback_slack: where the external policy leaves every shortest path (``free`` mode),
             the node is also expanded with the base policy once its ``f + fallback_slack`` is
             the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
@@ -173,7 +175,7 @@ def solve(
         if policy == "avoid":
             base = "avoid"
         elif policy == "model":
-            from .learned import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
+            from .learned.policy import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
                                   ModelPolicy, load_policy_model)
 
             if planner not in PLANNERS:
@@ -226,7 +228,6 @@ def solve(
         model=native,
         phi_prior=float(prior),
     )
-    raw.pop("cache_hits", None)
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:
         extra.update(policy_mode=policy_mode, gate_radius=gate_radius)

@@ -1,11 +1,9 @@
-"""Fixtures of the evaluation tests: tiny sweep configs and the command line in a subprocess."""
+"""Fixtures of the evaluation tests: tiny sweep configs (the command line is the ``lmstar_cli`` fixture)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
-from typing import Any, Callable, Dict, List
+from typing import Any, Callable, Dict
 
 import pytest
 
@@ -26,30 +24,6 @@ def tiny_config(**overrides: Any) -> EvalConfig:
     }
     data.update(overrides)
     return parse_config(data, "tiny.toml")
-
-
-class Run:
-    """A finished ``lmstar`` subprocess."""
-
-    def __init__(self, proc: subprocess.CompletedProcess):
-        self.code, self.out, self.err = proc.returncode, proc.stdout, proc.stderr
-
-    def error_line(self) -> str:
-        """Asserts bad input (exit 2, one ``lmstar: error:`` line, no traceback); returns the line."""
-        assert self.code == 2, (self.code, self.out, self.err)
-        assert "Traceback" not in self.err
-        lines = self.err.splitlines()
-        assert len(lines) == 1 and lines[0].startswith("lmstar: error: "), self.err
-        return lines[0]
-
-
-@pytest.fixture
-def cli() -> Callable[..., Run]:
-    def run(*args: Any, cwd: Any = None, timeout: float = 120) -> Run:
-        cmd: List[str] = [sys.executable, "-m", "lmstar", *map(str, args)]
-        return Run(subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout))
-
-    return run
 
 
 @pytest.fixture

@@ -72,28 +72,28 @@ def test_bad_configs_name_the_key_and_the_file(overrides, words):
         assert w in str(e.value)
 
 
-def test_bad_config_on_the_command_line(cli, write_toml):
+def test_bad_config_on_the_command_line(lmstar_cli, write_toml):
     path = write_toml('test_sets = ["movingai"]\nplanners = ["mstar"]\neps = [1.0]\nagents = [5]\nworkers = "two"\n')
-    line = cli("eval", "--config", path).error_line()
+    line = lmstar_cli("eval", "--config", path).assert_bad_input()
     assert "'workers'" in line and str(path) in line
-    line = cli("eval", "--config", write_toml("eps = [1.0\n", "broken.toml")).error_line()
+    line = lmstar_cli("eval", "--config", write_toml("eps = [1.0\n", "broken.toml")).assert_bad_input()
     assert "broken.toml" in line and "not valid TOML" in line
-    line = cli("eval", "--config", path.parent / "missing.toml").error_line()
+    line = lmstar_cli("eval", "--config", path.parent / "missing.toml").assert_bad_input()
     assert "missing.toml" in line
 
 
-def test_lm_star_rows_fail_up_front_with_one_clear_error(cli, write_toml, tmp_path):
+def test_lm_star_rows_fail_up_front_with_one_clear_error(lmstar_cli, write_toml, tmp_path):
     path = write_toml('test_sets = [{ source = "movingai", maps = ["room-32-32-4"], scenarios = 1 }]\n'
                       'planners = ["mstar", { planner = "mstar", policy = "model", model = "missing.onnx" }]\n'
                       'eps = [1.0]\nagents = [5]\n')
-    run = cli("eval", "--config", path, "--out", tmp_path / "out")
-    line = run.error_line()
+    run = lmstar_cli("eval", "--config", path, "--out", tmp_path / "out")
+    line = run.assert_bad_input()
     assert "planners[1]" in line and "cannot run" in line and "missing.onnx" in line
     assert not (tmp_path / "out" / "results.jsonl").exists()
 
 
-def test_a_generated_folder_is_a_test_set(cli, tmp_path):
-    assert cli("gen", "-o", tmp_path / "set", "--maps", 2, "--agents", 4, "--seed", 3).code == 0
+def test_a_generated_folder_is_a_test_set(lmstar_cli, tmp_path):
+    assert lmstar_cli("gen", "-o", tmp_path / "set", "--maps", 2, "--agents", 4, "--seed", 3).code == 0
     c = tiny_config(test_sets=[{"name": "gen", "source": str(tmp_path / "set")}], planners=["mstar"])
     scenarios = resolve_test_set(c.test_sets[0])
     assert len(scenarios) == 2 and all(s.size == 4 for s in scenarios)

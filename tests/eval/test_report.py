@@ -10,7 +10,7 @@ import pytest
 
 import lmstar
 from lmstar.eval.aggregate import default_pairs, pair_rows, pair_stats, soc_ratios, success_runtime
-from lmstar.report import write_report
+from lmstar.eval.report import write_report
 
 MAP = "random-32-32-20.map"
 
@@ -82,22 +82,22 @@ def test_the_report_holds_the_tables_and_figures(results, tmp_path):
     assert "`s1`, N = 4" in md
 
 
-def test_report_options(results, tmp_path, cli):
-    run = cli("report", results, "-o", tmp_path / "r", "--pair", "lmstar", "mstar", "--conflict-instance",
+def test_report_options(results, tmp_path, lmstar_cli):
+    run = lmstar_cli("report", results, "-o", tmp_path / "r", "--pair", "lmstar", "mstar", "--conflict-instance",
               "ts/random-32-32-20/s1/2/1", "--command", "make it", "--note", "a test")
     assert run.code == 0, run.err
     md = (tmp_path / "r" / "report.md").read_text()
     assert "#### mstar against lmstar" in md and "#### lmstar against mstar" not in md
     assert "`s1`, N = 2" in md and "Regenerate with `make it`" in md and "- note: a test" in md
-    line = cli("report", results, "-o", tmp_path / "r", "--pair", "mstar", "odrmstar").error_line()
+    line = lmstar_cli("report", results, "-o", tmp_path / "r", "--pair", "mstar", "odrmstar").assert_bad_input()
     assert "no planner 'odrmstar'" in line
 
 
-def test_a_malformed_row_names_the_file_and_line(results, tmp_path, cli):
+def test_a_malformed_row_names_the_file_and_line(results, tmp_path, lmstar_cli):
     lines = results.read_text().splitlines()
     lines[2] = lines[2][:-5]
     results.write_text("\n".join(lines) + "\n")
-    line = cli("report", results, "-o", tmp_path / "r").error_line()
+    line = lmstar_cli("report", results, "-o", tmp_path / "r").assert_bad_input()
     assert f"{results}:3: malformed row" in line
     lines[2] = json.dumps({"test_set": "ts"})
     results.write_text("\n".join(lines) + "\n")

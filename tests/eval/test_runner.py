@@ -146,11 +146,11 @@ def test_a_killed_eval_resumes_without_redoing_rows(tmp_path, write_toml):
     assert f"{len(before)} already done" in done.stdout
 
 
-def test_eval_on_the_command_line(cli, write_toml, tmp_path):
+def test_eval_on_the_command_line(lmstar_cli, write_toml, tmp_path):
     config = write_toml('name = "cli"\ntime_limit = 5\n'
                         'test_sets = [{ source = "movingai", maps = ["room-32-32-4"], scenarios = 1 }]\n'
                         'planners = ["odmstar"]\neps = [1.1]\nagents = [2, 4]\n')
-    run = cli("eval", "--config", config, "--out", tmp_path / "o", "--workers", 1)
+    run = lmstar_cli("eval", "--config", config, "--out", tmp_path / "o", "--workers", 1)
     assert run.code == 0, run.err
     assert "2 solved" in run.out and "lmstar report" in run.out
     rows = read_rows(tmp_path / "o" / "results.jsonl")

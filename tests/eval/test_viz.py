@@ -27,10 +27,10 @@ def frames_of(svg: ET.Element):
     return agents, counts
 
 
-def test_viz_of_a_solved_result(cli, tmp_path):
+def test_viz_of_a_solved_result(lmstar_cli, tmp_path):
     result = tmp_path / "result.txt"
-    assert cli("solve", "-m", ROOM_MAP, "-i", ROOM_SCEN, "-N", 6, "-e", "1.1", "-o", result).code == 0
-    run = cli("viz", result, "-o", tmp_path / "out.svg", "--gif", tmp_path / "out.gif")
+    assert lmstar_cli("solve", "-m", ROOM_MAP, "-i", ROOM_SCEN, "-N", 6, "-e", "1.1", "-o", result).code == 0
+    run = lmstar_cli("viz", result, "-o", tmp_path / "out.svg", "--gif", tmp_path / "out.gif")
     assert run.code == 0, run.err
     res = lmstar.read_result(result)
     steps = len(res["paths"][0])
@@ -63,17 +63,17 @@ def test_paths_of_different_lengths_are_padded():
         svg_animation(grid, [(0, 0)], [(0, 1)], [[]])
 
 
-def test_viz_finds_the_map_next_to_the_result_or_fails_clearly(cli, tmp_path):
+def test_viz_finds_the_map_next_to_the_result_or_fails_clearly(lmstar_cli, tmp_path):
     grid = lmstar.parse_map("type octile\nheight 3\nwidth 3\nmap\n...\n.@.\n...\n")
     lmstar.write_map(str(tmp_path / "tiny.map"), grid)
     lmstar.write_result(str(tmp_path / "r.txt"), "tiny.map", grid, [(0, 0)], [(0, 2)], [[(0, 0), (0, 1), (0, 2)]])
-    run = cli("viz", tmp_path / "r.txt", "-o", tmp_path / "r.svg")
+    run = lmstar_cli("viz", tmp_path / "r.txt", "-o", tmp_path / "r.svg")
     assert run.code == 0, run.err
     _, counts = frames_of(ET.parse(tmp_path / "r.svg").getroot())
     assert counts == [3]
     (tmp_path / "elsewhere").mkdir()
     shutil.move(str(tmp_path / "r.txt"), tmp_path / "elsewhere" / "r.txt")
-    line = cli("viz", tmp_path / "elsewhere" / "r.txt", "-o", tmp_path / "x.svg", cwd=tmp_path / "elsewhere").error_line()
+    line = lmstar_cli("viz", tmp_path / "elsewhere" / "r.txt", "-o", tmp_path / "x.svg", cwd=tmp_path / "elsewhere").assert_bad_input()
     assert "tiny.map" in line and "not found" in line
-    line = cli("viz", tmp_path / "missing.txt", "-o", tmp_path / "x.svg").error_line()
+    line = lmstar_cli("viz", tmp_path / "missing.txt", "-o", tmp_path / "x.svg").assert_bad_input()
     assert "missing.txt" in line

@@ -6,7 +6,7 @@
 - :mod:`.worker` is what runs inside a worker;
 - :mod:`.results` reads and appends the ``results.jsonl`` rows.
 
-The report (``lmstar report``) lives in :mod:`lmstar.report`.
+The report (``lmstar report``) lives in :mod:`lmstar.eval.report`.
 """
 
 from .config import EvalConfig, PlannerSpec, TestSetSpec, load_config, parse_config

@@ -29,7 +29,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 from .._lmstar import InvalidInputError
 from ..planner import PLANNERS
 
-from .._toml import read_toml
+from .._config import read_toml
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 

@@ -14,7 +14,7 @@ from typing import Any, Dict, List, Tuple
 
 from .. import _lmstar
 from .._lmstar import InvalidInputError, LmstarError
-from ..data import data_path, shipped_maps, shipped_scenarios
+from ..shipped import data_path, shipped_maps, shipped_scenarios
 from .config import EvalConfig, PlannerSpec, TestSetSpec
 
 __all__ = ["Instance", "Scenario", "instance_key", "resolve_test_set", "sweep_instances"]

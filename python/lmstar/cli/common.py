@@ -1,0 +1,105 @@
+"""What every ``lmstar`` command shares: the one-line error convention and the argument types.
+
+Bad input exits with status 2 and one ``lmstar: error: ...`` line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Dict, NoReturn, Optional
+
+from ..shipped import find_map
+
+__all__ = ["UsageError", "Parser", "fail", "positive_float", "inflation", "int_at_least", "positive_int",
+           "nonnegative_int", "probability", "seed", "result_map"]
+
+
+class UsageError(Exception):
+    """Bad command-line input found after parsing (reported like an argparse error)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one ``lmstar: error: ...`` line and exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(f"{message} (see '{self.prog} --help')")
+
+
+def fail(message: str) -> NoReturn:
+    one_line = " ".join(str(message).split())
+    sys.stderr.write(f"lmstar: error: {one_line}\n")
+    sys.exit(2)
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def inflation(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 1.0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"the inflation eps must be a finite number >= 1, got {text}")
+    return value
+
+
+def int_at_least(text: str, minimum: int, what: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    return int_at_least(text, 1, "a positive integer")
+
+
+def nonnegative_int(text: str) -> int:
+    return int_at_least(text, 0, "an integer >= 0")
+
+
+def probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value
+
+
+def seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2^64), got {text}")
+    return value
+
+
+def result_map(result_path: str, result: Dict[str, Any], explicit: Optional[str]) -> str:
+    """The map of a ``result.txt``: ``explicit`` (``-m``) when given, else the file's
+    ``map_file`` resolved by :func:`lmstar.shipped.find_map`."""
+    if explicit is not None:
+        return explicit
+    map_file = result.get("map_file")
+    if not map_file:
+        raise UsageError(f"{result_path} has no map_file; pass the map with -m")
+    found = find_map(str(map_file), result_path)
+    if found is None:
+        raise UsageError(f"{result_path}: map_file {map_file!r} not found next to the result, in the working "
+                         "directory or among the shipped maps; pass the map with -m")
+    return str(found)

@@ -1,0 +1,197 @@
+"""``lmstar data``: ``generate`` (the expert data set), ``stats`` and ``testsets``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import fields, replace
+from pathlib import Path
+from typing import Any, Dict, Tuple
+
+from .._lmstar import InvalidInputError
+
+__all__ = ["register", "load_generate_config"]
+
+_EXTRA_KEYS = {"out": str, "workers": int, "ray": str}
+
+
+def _agents_range(text: str) -> Tuple[int, int]:
+    try:
+        lo, _, hi = text.partition(":")
+        pair = (int(lo), int(hi or lo))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO:HI (e.g. 2:50), got {text!r}") from None
+    if not 1 <= pair[0] <= pair[1]:
+        raise argparse.ArgumentTypeError(f"expected 1 <= LO <= HI, got {text!r}")
+    return pair
+
+
+def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
+    """``(GenerateConfig, extras)`` from a TOML file: keys of ``GenerateConfig`` plus ``out``,
+    ``workers`` and ``ray``, at the top level or under ``[generate]``; ``agents = "LO:HI"``
+    sets ``agents_min`` and ``agents_max``."""
+    from .._config import read_toml
+    from ..dataset.generate import GenerateConfig
+
+    data = read_toml(path)
+    table = data.get("generate", data)
+    if not isinstance(table, dict):
+        raise InvalidInputError(f"{path}: [generate] must be a table")
+    types = {f.name: f.type for f in fields(GenerateConfig)}
+    values: Dict[str, Any] = {}
+    extras: Dict[str, Any] = {}
+    for key, value in table.items():
+        if key == "agents":
+            if not isinstance(value, str):
+                raise InvalidInputError(f"{path}: 'agents' must be a string \"LO:HI\", got {value!r}")
+            try:
+                values["agents_min"], values["agents_max"] = _agents_range(value)
+            except argparse.ArgumentTypeError as e:
+                raise InvalidInputError(f"{path}: 'agents': {e}") from None
+        elif key in _EXTRA_KEYS:
+            if not isinstance(value, _EXTRA_KEYS[key]) or isinstance(value, bool):
+                raise InvalidInputError(f"{path}: '{key}' must be a {_EXTRA_KEYS[key].__name__}, got {value!r}")
+            extras[key] = value
+        elif key == "maps_from":
+            if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+                raise InvalidInputError(f"{path}: 'maps_from' must be a list of .map files or folders, got {value!r}")
+            from ..dataset.generate import resolve_map_files
+
+            base = Path(path).parent
+            values["maps_from"] = resolve_map_files([str(base / v) for v in value])
+        elif key in types:
+            want = types[key]
+            ok = {"int": isinstance(value, int) and not isinstance(value, bool),
+                  "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+                  "Optional[float]": isinstance(value, (int, float)) and not isinstance(value, bool),
+                  "Optional[int]": isinstance(value, int) and not isinstance(value, bool),
+                  "str": isinstance(value, str), "bool": isinstance(value, bool)}.get(str(want), False)
+            if not ok:
+                raise InvalidInputError(f"{path}: '{key}' must be {want}, got {value!r}")
+            values[key] = float(value) if str(want) in ("float", "Optional[float]") else value
+        else:
+            allowed = ", ".join(sorted([*types, "agents", *_EXTRA_KEYS]))
+            raise InvalidInputError(f"{path}: unknown key '{key}' (allowed: {allowed})")
+    cfg = GenerateConfig(**values)
+    try:
+        cfg.validate()
+    except InvalidInputError as e:
+        raise InvalidInputError(f"{path}: {e}") from None
+    return cfg, extras
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from ..dataset.generate import GenerateConfig, generate
+
+    cfg, extras = load_generate_config(Path(args.config)) if args.config else (GenerateConfig(), {})
+    overrides: Dict[str, Any] = {}
+    for key in ("maps", "seed", "time_limit", "node_limit", "planner", "inflation", "maps_per_shard"):
+        value = getattr(args, key)
+        if value is not None:
+            overrides[key] = value
+    if args.agents is not None:
+        overrides["agents_min"], overrides["agents_max"] = args.agents
+    if args.no_time_limit:
+        overrides["time_limit"] = None
+    if args.maps_from:
+        from ..dataset.generate import resolve_map_files
+
+        overrides["maps_from"] = resolve_map_files(args.maps_from)
+    cfg = replace(cfg, **overrides)
+    out = args.out or extras.get("out")
+    if not out:
+        raise InvalidInputError("give the output folder with --out DIR (or 'out' in the config)")
+    manifest = generate(cfg, Path(out), workers=args.workers or extras.get("workers"),
+                        ray_address=args.ray or extras.get("ray"), progress=not args.quiet)
+    t = manifest["totals"]
+    print(f"{out}: {manifest['shards_done']}/{manifest['shards_total']} shards; {t['generated']} instances "
+          f"generated, {t['solved']} solved, {t['unsolved']} unsolved, {t['skipped']} skipped")
+    return 0
+
+
+def _cmd_stats(args: argparse.Namespace) -> int:
+    from ..dataset.stats import dataset_stats, format_stats, plot_solved_by_n
+
+    s = dataset_stats(Path(args.dir), seed=args.seed)
+    if args.plot:
+        plot_solved_by_n(s, Path(args.plot))
+    if args.json:
+        json.dump(s, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(format_stats(s))
+        if args.plot:
+            print(f"figure          {args.plot}")
+    return 0
+
+
+def _cmd_testsets(args: argparse.Namespace) -> int:
+    from ..dataset.testsets import write_testsets
+
+    which = tuple(args.sets.split(","))
+    s = write_testsets(Path(args.out), seed=args.seed, maps=args.maps, agents=args.agents, which=which,
+                       progress=not args.quiet)
+    for kind in which:
+        sizes = s[kind].values()
+        print(f"{args.out}/{kind}: {len(sizes)} maps, {min(sizes)}..{max(sizes)} agents per scenario")
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Adds ``lmstar data ...`` to the command line."""
+    from .common import Parser, inflation, positive_float, positive_int, seed
+
+    data = sub.add_parser("data", help="expert data: generate, stats, testsets",
+                          description="The expert data set (docs/data.md) and the test sets (docs/architecture.md, 'Evaluation').")
+    dsub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True, parser_class=Parser)
+
+    p = dsub.add_parser("generate", help="generate and solve training instances (resumable)",
+                        description="Generate random 32x32 training maps (or use your own, --maps-from) and instances and solve them with the "
+                                    "expert (ODrM*, eps 1.1). Writes Parquet shards and manifest.json to DIR; "
+                                    "rerunning in DIR resumes where it stopped.")
+    p.add_argument("--config", default=None, metavar="FILE.toml", help="settings (flags override them)")
+    p.add_argument("--out", default=None, metavar="DIR", help="data-set folder")
+    p.add_argument("--maps", type=positive_int, default=None, metavar="M", help="number of maps (default: 10)")
+    p.add_argument("--agents", type=_agents_range, default=None, metavar="LO:HI",
+                   help="agents per instance, one instance per N (default: 2:50)")
+    p.add_argument("--seed", type=seed, default=None, metavar="S", help="data-set seed (default: 0)")
+    p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=None, metavar="SECONDS",
+                   help="expert time limit per instance (default: 300)")
+    p.add_argument("--no-time-limit", action="store_true", help="no time limit (needs --node-limit)")
+    p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
+                   help="expert node limit per instance; with no time limit the data set is reproducible bit for bit")
+    p.add_argument("--planner", default=None, choices=("mstar", "rmstar", "odmstar", "odrmstar"),
+                   help="expert planner (default: odrmstar)")
+    p.add_argument("-e", "--eps", dest="inflation", type=inflation, default=None, metavar="EPS",
+                   help="expert inflation (default: 1.1)")
+    p.add_argument("--maps-per-shard", type=positive_int, default=None, metavar="K",
+                   help="maps per Parquet shard (default: 10)")
+    p.add_argument("--maps-from", nargs="+", default=None, metavar="DIR_OR_FILE",
+                   help="use these MovingAI .map files (or every .map under these folders; any size) "
+                        "instead of random 32x32 maps: map m is file m mod count; --maps sets how many")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="K", help="local processes (default: all cores)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run on a Ray cluster (ADDRESS as for ray.init, or 'local' for a local Ray)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_cmd_generate)
+
+    p = dsub.add_parser("stats", help="summarise a data set",
+                        description="Instances, solve rates, samples, the action histogram and the N / p "
+                                    "distributions of a data set.")
+    p.add_argument("dir", metavar="DIR", help="data-set folder")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", default=None, metavar="FIG.png", help="write the solved-instances-against-N figure")
+    p.add_argument("--seed", type=seed, default=0, metavar="S", help="sampling seed (default: 0)")
+    p.set_defaults(run=_cmd_stats)
+
+    p = dsub.add_parser("testsets", help="write the seen and unseen test sets",
+                        description="Write the seen (training maps, new instances) and unseen (new 20 %% maps) "
+                                    "test sets as .map/.scen folders DIR/seen and DIR/unseen.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=seed, default=0, metavar="S", help="the training data set's seed (default: 0)")
+    p.add_argument("--maps", type=positive_int, default=100, metavar="M", help="maps per test set (default: 100)")
+    p.add_argument("--agents", type=positive_int, default=60, metavar="N", help="scenario entries (default: 60)")
+    p.add_argument("--sets", default="seen,unseen", metavar="LIST", help="which sets (default: seen,unseen)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_cmd_testsets)

@@ -1,0 +1,295 @@
+"""``lmstar solve``, ``gen``, ``validate`` and ``demo``: planning on one instance.
+
+Running out of time or nodes is a result (exit 0, status reported). ``validate`` exits 1 on an
+invalid solution. MovingAI files use ``x = col, y = row``; everything printed here is ``(row, col)``
+except the ``result.txt`` file, which keeps the LaCAM ``(x,y)`` convention that mapf-visualizer reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+from .. import _lmstar
+from ..planner import PLANNERS, POLICIES, POLICY_MODES, SolveResult, solve
+from ..shipped import data_path
+from .common import (UsageError, inflation, nonnegative_int, positive_float, positive_int, probability,
+                     result_map, seed)
+
+__all__ = ["register"]
+
+_PLANNER_CHOICES = PLANNERS + ("lmstar",)
+_DEMO_MAP = "random-32-32-20.map"
+_DEMO_SCEN = "random-32-32-20-random-1.scen"
+
+
+def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
+    p.add_argument("--planner", default="odrmstar", choices=_PLANNER_CHOICES, metavar="NAME",
+                   help="mstar, rmstar, odmstar or odrmstar (default: odrmstar); lmstar is LM* "
+                        "(mstar with --policy model)")
+    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=inflation, default=eps, metavar="EPS",
+                   help=f"heuristic inflation eps >= 1; 1 is optimal in sum of loss (default: {eps})")
+    p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=60.0, metavar="SECONDS",
+                   help="wall-clock limit; running out is a 'timeout' result (default: 60)")
+    p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
+                   help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
+    p.add_argument("--policy", default="optimal", choices=POLICIES,
+                   help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
+                        "shortest move that no other agent occupies or heads for; keeps every "
+                        "guarantee) or model (LM*: the learned model, asked about agents near another)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx",
+                   help="an exported model for --policy model (default: the model shipped with lmstar)")
+    p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
+                   help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
+                        "bound) or free (waits and detours too, the paper's LM*) (default: tie-break)")
+    p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
+                   help="for --policy model: ask the model only about agents with another agent "
+                        "within R steps; 0 asks about every agent (default: 2)")
+
+
+def register(sub: Any) -> None:
+    """Adds ``solve``, ``gen``, ``validate`` and ``demo`` to the ``lmstar`` parser."""
+    p = sub.add_parser("solve", help="solve the first K agents of a MovingAI scenario",
+                       description="Solve the first K agents of a MovingAI scenario and print the result.")
+    p.add_argument("-m", "--map", required=True, metavar="MAP.map", help="MovingAI map file")
+    p.add_argument("-i", "--scen", required=True, metavar="SCEN.scen", help="MovingAI scenario file")
+    p.add_argument("-N", "--agents", required=True, type=positive_int, metavar="K",
+                   help="number of agents: the first K lines of the scenario")
+    _add_search_options(p)
+    p.add_argument("-o", "--output", default=None, metavar="result.txt",
+                   help="write the LaCAM-style result.txt that mapf-visualizer reads")
+    p.add_argument("--json", action="store_true", help="print one JSON object (paths as [row, col] pairs)")
+    p.set_defaults(run=_cmd_solve)
+
+    p = sub.add_parser("gen", help="generate random maps and scenarios",
+                       description="Write DIR/<name>.map and DIR/<name>.scen for random maps; the "
+                                   "first K lines of each scenario form a K-agent instance.")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--maps", type=positive_int, default=1, metavar="M", help="number of maps (default: 1)")
+    p.add_argument("--size", type=positive_int, default=32, help="height and width of the maps (default: 32)")
+    p.add_argument("-p", "--obstacles", dest="p", type=probability, default=0.2, metavar="P",
+                   help="probability that a cell is blocked (default: 0.2)")
+    p.add_argument("--exact", action="store_true",
+                   help="block exactly round(P * size^2) cells instead of each with probability P")
+    p.add_argument("--agents", type=positive_int, default=50, metavar="N",
+                   help="scenario entries (agents) per map (default: 50)")
+    p.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed (default: 0)")
+    p.set_defaults(run=_cmd_gen)
+
+    p = sub.add_parser("validate", help="check a result.txt solution",
+                       description="Check the solution in a result.txt independently of the planners: "
+                                   "print its costs, or every violation and exit 1.")
+    p.add_argument("result", metavar="RESULT.txt", help="the result file")
+    p.add_argument("-m", "--map", default=None, metavar="MAP",
+                   help="the map (default: the result's map_file, relative to the result file)")
+    p.add_argument("-i", "--scen", default=None, metavar="SCEN",
+                   help="also check that the starts and goals are the scenario's first N")
+    p.set_defaults(run=_cmd_validate)
+
+    p = sub.add_parser("demo", help=f"solve the shipped {_DEMO_MAP[:-4]} benchmark with ODrM* and LM*",
+                       description=f"Solve the first N agents of the shipped {_DEMO_SCEN} on {_DEMO_MAP} "
+                                   "with ODrM* and with LM* (the shipped model), and print them side by side.")
+    p.add_argument("-N", "--agents", type=positive_int, default=20, metavar="N", help="number of agents (default: 20)")
+    p.add_argument("-e", "--eps", "--inflation", dest="eps", type=inflation, default=1.1, metavar="EPS",
+                   help="heuristic inflation eps >= 1 (default: 1.1)")
+    p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=60.0, metavar="SECONDS",
+                   help="wall-clock limit per planner (default: 60)")
+    p.add_argument("--node-limit", type=positive_int, default=None, metavar="N", help="limit on generated nodes")
+    p.add_argument("--lm-planner", default="odrmstar", choices=PLANNERS,
+                   help="the M* variant LM* runs in (default: odrmstar)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
+    p.set_defaults(run=_cmd_demo)
+
+
+def _check_policy(args: argparse.Namespace) -> None:
+    learned = args.policy == "model" or args.planner == "lmstar"
+    if args.planner == "lmstar" and args.policy not in ("optimal", "model"):
+        raise UsageError(f"--planner lmstar is M* with the learned model; it takes no --policy {args.policy}")
+    for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
+        if value is not None and not learned:
+            raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
+
+
+def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
+    _check_policy(args)
+    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    policy = "model" if args.planner == "lmstar" else args.policy
+    extra: Dict[str, Any] = {}
+    if policy == "model":
+        extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
+    result = solve(grid, starts, goals, planner=args.planner, inflation=args.eps,
+                   time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, **extra)
+    return result, grid, starts, goals
+
+
+_PLANNER_NAMES = {"mstar": "M*", "rmstar": "rM*", "odmstar": "ODM*", "odrmstar": "ODrM*"}
+
+
+def _planner_label(result: SolveResult) -> str:
+    name = _PLANNER_NAMES.get(result.planner, result.planner)
+    if result.policy == "model":
+        return "LM*" if result.planner == "mstar" else f"LM* ({name})"
+    if result.policy == "avoid":
+        return f"{name} + avoid"
+    return name
+
+
+def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> None:
+    def fmt(v: Optional[int]) -> str:
+        return "-" if v is None else str(v)
+
+    rows = [
+        ("map", os.path.basename(map_path)),
+        ("scenario", f"{os.path.basename(scen_path)} (first {n} agents)"),
+        ("planner", f"{_planner_label(result)} (eps {result.inflation:g})"),
+        ("status", result.status),
+        ("sum of costs", fmt(result.soc)),
+        ("sum of loss", fmt(result.sum_of_loss)),
+        ("makespan", fmt(result.makespan)),
+        ("soc lower bound", str(result.soc_lb)),
+        ("runtime", f"{result.runtime_s:.3f} s"),
+        ("expanded", str(result.expanded)),
+        ("generated", str(result.generated)),
+        ("max collision set", str(result.max_collision_set)),
+        ("conflicts", str(result.conflicts)),
+    ]
+    if result.policy == "model":
+        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
+        rows.append(("model time", f"{result.model_time_s:.3f} s ({result.predictions} predictions)"))
+        rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
+    width = max(len(k) for k, _ in rows)
+    for key, value in rows:
+        print(f"  {key:<{width}}  {value}")
+    if result.status in ("timeout", "node_limit"):
+        print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+
+
+def _share_without_inference(result: SolveResult) -> str:
+    """The share of the policy's queries answered without running the model (gate or cache)."""
+    if not result.policy_queries:
+        return "-"
+    return f"{100.0 * (1.0 - result.predictions / result.policy_queries):.1f} %"
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    result, grid, starts, goals = _run_solve(args, args.map, args.scen)
+    if args.output is not None:
+        _lmstar.write_result(args.output, os.path.basename(args.map), grid, starts, goals, result.paths,
+                             solver=f"lmstar-{result.planner}", comp_time_ms=result.runtime_s * 1000.0)
+    if args.json:
+        d: Dict[str, Any] = {"map_file": os.path.basename(args.map), "scen_file": os.path.basename(args.scen),
+                             "agents": args.agents}
+        d.update(result.to_dict())
+        print(json.dumps(d))
+    else:
+        _print_table(result, args.map, args.scen, args.agents)
+        if args.output is not None:
+            print(f"  wrote {args.output}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    map_path, scen_path = str(data_path(_DEMO_MAP)), str(data_path(_DEMO_SCEN))
+    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    print(f"lmstar demo: the first {args.agents} agents of {_DEMO_SCEN} on the MovingAI map "
+          f"{_DEMO_MAP[:-4]} (32x32, 20% blocked), eps {args.eps:g}, limit {args.time_limit:g} s")
+    lm_name = _PLANNER_NAMES[args.lm_planner]
+    runs = [("ODrM*", dict(planner="odrmstar", policy="optimal")),
+            ("ODrM* + avoid", dict(planner="odrmstar", policy="avoid")),
+            ("LM*" if args.lm_planner == "mstar" else f"LM* ({lm_name})",
+             dict(planner=args.lm_planner, policy="model", model=args.model))]
+    t0 = [0.0] * len(runs)
+    results = []
+    for i, (_, kw) in enumerate(runs):
+        start = time.perf_counter()
+        results.append(solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
+                             node_limit=args.node_limit, **kw))
+        t0[i] = time.perf_counter() - start
+
+    def fmt(v: Any) -> str:
+        return "-" if v is None else str(v)
+
+    rows = [("status", [r.status for r in results]),
+            ("sum of costs", [fmt(r.soc) for r in results]),
+            ("sum of loss", [fmt(r.sum_of_loss) for r in results]),
+            ("makespan", [fmt(r.makespan) for r in results]),
+            ("soc lower bound", [str(r.soc_lb) for r in results]),
+            ("runtime (s)", [f"{r.runtime_s:.3f}" for r in results]),
+            ("wall time (s)", [f"{t:.3f}" for t in t0]),
+            ("model time (s)", [f"{r.model_time_s:.3f}" if r.policy == "model" else "-" for r in results]),
+            ("policy queries", [str(r.policy_queries) if r.policy == "model" else "-" for r in results]),
+            ("without inference", [_share_without_inference(r) if r.policy == "model" else "-" for r in results]),
+            ("expanded", [str(r.expanded) for r in results]),
+            ("generated", [str(r.generated) for r in results]),
+            ("max collision set", [str(r.max_collision_set) for r in results]),
+            ("conflicts", [str(r.conflicts) for r in results])]
+    width = max(len(k) for k, _ in rows)
+    cols = [max(len(name), *(len(v[i]) for _, v in rows)) for i, (name, _) in enumerate(runs)]
+    print(f"  {'':<{width}}  " + "  ".join(f"{name:>{w}}" for (name, _), w in zip(runs, cols)))
+    for key, values in rows:
+        print(f"  {key:<{width}}  " + "  ".join(f"{v:>{w}}" for v, w in zip(values, cols)))
+    for (name, _), r in zip(runs, results):
+        if r.solved and not _lmstar.validate(grid, starts, goals, r.paths)["valid"]:
+            raise UsageError(f"internal error: the {name} solution failed validation (please report this)")
+    print("  all solutions checked by the independent validator" if all(r.solved for r in results)
+          else "  (an unsolved run: try a larger -e, fewer agents (-N) or a larger -t)")
+    return 0
+
+
+def _cmd_gen(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create {out}: {e.strerror or e}") from None
+    pct = round(args.p * 100)
+    for m in range(args.maps):
+        name = f"random-{args.size}-{args.size}-{pct}-seed{args.seed}-{m}"
+        grid = _lmstar.random_map(args.size, args.size, args.p, _lmstar.derive_seed(args.seed, 2 * m), args.exact)
+        starts, goals = _lmstar.random_instance(grid, args.agents, _lmstar.derive_seed(args.seed, 2 * m + 1))
+        _lmstar.write_map(str(out / f"{name}.map"), grid)
+        _lmstar.write_scen(str(out / f"{name}.scen"), f"{name}.map", grid, starts, goals)
+        print(f"wrote {out / name}.map and .scen ({int(grid.sum())} free cells, {args.agents} agents)")
+    return 0
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    res = _lmstar.read_result(args.result)
+    map_path = result_map(args.result, res, args.map)
+    grid = _lmstar.read_map(map_path)
+    starts, goals, paths = res["starts"], res["goals"], res["paths"]
+    problems: List[str] = []
+    if args.scen is not None:
+        n = len(starts)
+        entries = _lmstar.read_scen(args.scen)
+        if len(entries) < n:
+            raise UsageError(f"{args.scen} has {len(entries)} agents but the result has {n}")
+        for i, entry in enumerate(entries[:n]):
+            if tuple(entry["start"]) != tuple(starts[i]) or tuple(entry["goal"]) != tuple(goals[i]):
+                problems.append(f"agent {i}: start {tuple(starts[i])} / goal {tuple(goals[i])} differ from the "
+                                f"scenario's {tuple(entry['start'])} / {tuple(entry['goal'])}")
+    if not paths:
+        problems.append("the result holds no solution")
+        report: Dict[str, Any] = {"valid": False, "violations": [], "costs": None}
+    else:
+        report = _lmstar.validate(grid, starts, goals, paths)
+    problems.extend(report["violations"])
+    costs = report["costs"]
+    if costs is not None:
+        for key in ("soc", "sum_of_loss", "makespan", "soc_lb"):
+            recorded = res.get(key)
+            if recorded is not None and recorded != costs[key]:
+                problems.append(f"the file records {key}={recorded} but the paths give {costs[key]}")
+    if problems:
+        print(f"{args.result}: INVALID, {len(problems)} problem(s)")
+        for p in problems:
+            print(f"  {p}")
+        return 1
+    assert costs is not None
+    print(f"{args.result}: valid ({len(paths)} agents)")
+    for key in ("soc", "sum_of_loss", "makespan", "soc_lb"):
+        print(f"  {key:<12} {costs[key]}")
+    return 0

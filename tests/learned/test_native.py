@@ -1,0 +1,96 @@
+"""LM* with an agent-centred model run in the core (NativeModel): any map size, the gate and
+the cache, the bound in tie-break mode, completeness in free mode, and no torch when planning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lmstar
+from lmstar import _lmstar
+from lmstar.learned.policy import default_model_path, load_policy_model
+from tests.helpers import assert_valid, brute_force_sum_of_loss
+
+PLANNERS = ["mstar", "rmstar", "odmstar", "odrmstar"]
+
+
+def test_the_shipped_default_model_runs_in_the_core():
+    model = load_policy_model(None)
+    assert isinstance(model, _lmstar.NativeModel)
+    assert default_model_path().stat().st_size <= 20 * 2**20
+    obs = _lmstar.local_observations(np.ones((6, 6), bool), [(0, 0), (5, 5)], [(5, 0), (0, 5)])
+    logits = model.predict_logits(obs)
+    assert logits.shape == (2, 5) and np.isfinite(logits).all()
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_lmstar_runs_on_a_64x64_map_in_every_variant(planner):
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-64-64-8.map"),
+                                               lmstar.data_path("room-64-64-8-generated-1.scen"), 15)
+    r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", inflation=1.1, time_limit=60)
+    assert_valid(grid, starts, goals, r)
+    assert r.policy_mode == "tie-break" and r.gate_radius == 2
+    assert 0 <= r.predictions <= r.policy_asked <= r.policy_queries
+
+
+def test_most_queries_are_answered_without_inference():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    r = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1)
+    assert r.solved and r.policy_queries > 1000
+    assert r.predictions <= 0.2 * r.policy_queries, (r.predictions, r.policy_queries)
+    assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s
+    again = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1)
+    assert (again.paths, again.expanded, again.predictions) == (r.paths, r.expanded, r.predictions)
+
+
+def tiny_instances(count: int):
+    for seed in range(count):
+        grid = lmstar.random_map(5, 5, 0.1, 700 + seed)
+        starts, goals = lmstar.random_instance(grid, 3, 800 + seed)
+        yield grid, [tuple(s) for s in starts], [tuple(g) for g in goals]
+
+
+def test_tie_break_lmstar_is_optimal_at_eps_one_in_every_variant():
+    for grid, starts, goals in tiny_instances(5):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for planner in PLANNERS:
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", gate_radius=0)
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss == opt, planner
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", inflation=1.5)
+            assert r.sum_of_loss <= 1.5 * opt
+
+
+@pytest.fixture(scope="module")
+def wait_model(tmp_path_factory):
+    """An agent-centred ONNX model that always prefers to wait (adversarial in free mode)."""
+    torch = pytest.importorskip("torch")
+    net = torch.nn.Sequential(torch.nn.Flatten(), torch.nn.Linear(8 * 11 * 11, 5))
+    with torch.no_grad():
+        net[1].weight.zero_()
+        net[1].bias.copy_(torch.tensor([10.0, 0.0, 0.0, 0.0, 0.0]))
+    path = tmp_path_factory.mktemp("models") / "wait.onnx"
+    torch.onnx.export(net, (torch.zeros(1, 8, 11, 11),), str(path), input_names=["obs"], output_names=["logits"],
+                      dynamic_axes={"obs": {0: "batch"}, "logits": {0: "batch"}}, dynamo=False)
+    return path
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_an_always_waiting_model_in_free_mode_still_solves(planner, wait_model):
+    for grid, starts, goals in tiny_instances(4):
+        r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=wait_model,
+                         policy_mode="free", gate_radius=0, time_limit=60)
+        assert_valid(grid, starts, goals, r)
+        # In tie-break mode the same model cannot wait: optimal at eps = 1.
+        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=wait_model, gate_radius=0)
+        assert t.sum_of_loss == brute_force_sum_of_loss(grid, starts, goals)
+
+
+def test_a_paper_model_still_runs_through_onnx_runtime():
+    paper = default_model_path().parent / "lmstar-cpu-tiny.onnx"
+    grid, starts, goals = next(tiny_instances(1))
+    r = lmstar.solve(grid, starts, goals, policy="model", model=paper)
+    assert_valid(grid, starts, goals, r)
+    with pytest.raises(lmstar.InvalidInputError, match="32 x 32"):
+        lmstar.solve(np.ones((40, 40), bool), [(0, 0)], [(39, 39)], policy="model", model=paper)
