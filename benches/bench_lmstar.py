@@ -17,7 +17,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import lmstar
 from lmstar import _lmstar
-from lmstar.learned import ModelPolicy
+from lmstar.learned.policy import ModelPolicy
 
 
 def instances(ns: List[int]) -> List[Tuple[str, Any, Any, Any]]:

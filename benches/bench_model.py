@@ -30,9 +30,9 @@ _CLOCK: Callable[[], float] = time.process_time
 import numpy as np
 import torch
 
-from lmstar.export import export_model
-from lmstar.inference import OnnxModel
-from lmstar.model import PRESETS, count_parameters, create_model
+from lmstar.train.export import export_model
+from lmstar.learned.onnx import OnnxModel
+from lmstar.train.model import PRESETS, count_parameters, create_model
 
 
 def _median_ms(fn: Callable[[], object], min_time: float, min_reps: int = 5) -> float:
@@ -115,7 +115,7 @@ def main() -> int:
     batches = [int(b) for b in args.batches.split(",")]
     real = None
     if args.data:
-        from lmstar.dataset import open_splits
+        from lmstar.dataset.samples import open_splits
         real, _ = open_splits(args.data, test_fraction=0.1, seed=0)
         idx = np.random.default_rng(0).permutation(len(real))[:64 * 20]
         for label in ("first pass", "second pass"):

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 import lmstar
-from lmstar.learned import load_policy_model
+from lmstar.learned.policy import load_policy_model
 
 
 def main() -> None:
