@@ -21,7 +21,7 @@ def test_a_tiny_run_on_pipeline_data_beats_the_majority_class_on_held_out_maps(t
                    "--no-time-limit", "--node-limit", 20000, "--workers", 1, "-q", timeout=600)
     assert r.code == 0, r.err
     r = lmstar_cli("train", "--config", CONFIG, "--out", run, "--no-progress", f"data.dir={data.as_posix()!r}",
-                   "optim.epochs=1", "data.max_test_samples=3000", "train.num_workers=0", timeout=600)
+                   "optim.epochs=1", "train.num_workers=0", timeout=600)
     assert r.code == 0, r.err
     epochs = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()
               if json.loads(line)["kind"] == "epoch"]
@@ -29,10 +29,17 @@ def test_a_tiny_run_on_pipeline_data_beats_the_majority_class_on_held_out_maps(t
     # Held-out maps only (split by map); the majority class is "wait" on the same samples.
     assert last["test_samples"] > 1000
     assert last["test_acc"] > last["majority_acc"] + 0.1, last
-    # The phi_i baseline is reported beside it (a measurement, docs/model-card.md, not a test).
-    assert 0.0 < last["optimal_policy_acc"] <= 1.0
     r = lmstar_cli("export", run / "checkpoint.safetensors", "-o", onnx, timeout=600)
     assert r.code == 0, r.err
+    # The trainer's held-out set and its phi_i baseline, recomputed by `lmstar accuracy` (same
+    # split by map: the config's data.seed 0 and test_fraction 0.1, its defaults): the same
+    # samples, the same phi_i agreement. (How the model compares with phi_i is a measurement,
+    # docs/model-card.md, not a test.)
+    r = lmstar_cli("accuracy", data, "--model", onnx, "--json", timeout=600)
+    assert r.code == 0, r.err
+    report = json.loads(r.out)
+    assert report["samples"] == last["test_samples"]
+    assert abs(report["phi"]["all"] - last["optimal_policy_acc"]) < 1e-9, (report["phi"], last)
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
                                                lmstar.data_path("room-32-32-4-random-1.scen"), 8)
     res = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy="model", model=onnx)
