@@ -51,18 +51,18 @@ def test_planner_specs_and_labels():
 
 
 @pytest.mark.parametrize("overrides, words", [
-    ({"time_limt": 3}, ["'time_limt'", "unknown key"]),
-    ({"time_limit": "10"}, ["'time_limit'", "a finite number"]),
-    ({"time_limit": 0}, ["'time_limit'", "> 0"]),
-    ({"eps": [0.5]}, ["'eps'", ">= 1"]),
-    ({"agents": "5..10"}, ["'agents'", "array"]),
-    ({"agents": {"start": 5, "end": 10}}, ["'agents.end'", "unknown key"]),
-    ({"planners": ["astar"]}, ["'planners[0].planner'", "unknown planner 'astar'"]),
-    ({"planners": [{"planner": "mstar", "policy": "learned"}]}, ["'planners[0].policy'"]),
-    ({"planners": [{"planner": "mstar", "model": "x.onnx"}]}, ["'planners[0].model'", "policy = 'model'"]),
-    ({"planners": ["mstar", "mstar"]}, ["'planners'", "distinct"]),
-    ({"test_sets": [{"source": "movingai", "scenario": 1}]}, ["'test_sets[0].scenario'", "unknown key"]),
-    ({"stop_after_failure": 1}, ["'stop_after_failure'", "true or false"]),
+    ({"time_limt": 3}, ["time_limt: ", "unknown key"]),
+    ({"time_limit": "10"}, ["time_limit: ", "must be a number"]),
+    ({"time_limit": 0}, ["time_limit: ", "> 0"]),
+    ({"eps": [0.5]}, ["eps: ", ">= 1"]),
+    ({"agents": "5..10"}, ["agents: ", "array"]),
+    ({"agents": {"start": 5, "end": 10}}, ["agents.end: ", "unknown key"]),
+    ({"planners": ["astar"]}, ["planners[0].planner: ", "unknown planner 'astar'"]),
+    ({"planners": [{"planner": "mstar", "policy": "learned"}]}, ["planners[0].policy: "]),
+    ({"planners": [{"planner": "mstar", "model": "x.onnx"}]}, ["planners[0].model: ", "policy = 'model'"]),
+    ({"planners": ["mstar", "mstar"]}, ["planners: ", "distinct"]),
+    ({"test_sets": [{"source": "movingai", "scenario": 1}]}, ["test_sets[0].scenario: ", "unknown key"]),
+    ({"stop_after_failure": 1}, ["stop_after_failure: ", "true or false"]),
 ])
 def test_bad_configs_name_the_key_and_the_file(overrides, words):
     with pytest.raises(lmstar.InvalidInputError) as e:
@@ -75,7 +75,7 @@ def test_bad_configs_name_the_key_and_the_file(overrides, words):
 def test_bad_config_on_the_command_line(lmstar_cli, write_toml):
     path = write_toml('test_sets = ["movingai"]\nplanners = ["mstar"]\neps = [1.0]\nagents = [5]\nworkers = "two"\n')
     line = lmstar_cli("eval", "--config", path).assert_bad_input()
-    assert "'workers'" in line and str(path) in line
+    assert "workers: " in line and str(path) in line
     line = lmstar_cli("eval", "--config", write_toml("eps = [1.0\n", "broken.toml")).assert_bad_input()
     assert "broken.toml" in line and "not valid TOML" in line
     line = lmstar_cli("eval", "--config", path.parent / "missing.toml").assert_bad_input()

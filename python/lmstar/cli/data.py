@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Dict, Tuple
+from typing import Any, Dict, List, Tuple
 
 from .._lmstar import InvalidInputError
 
@@ -31,48 +31,26 @@ def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
     """``(GenerateConfig, extras)`` from a TOML file: keys of ``GenerateConfig`` plus ``out``,
     ``workers`` and ``ray``, at the top level or under ``[generate]``; ``agents = "LO:HI"``
     sets ``agents_min`` and ``agents_max``."""
-    from .._config import read_toml
+    from .._config import check_value, config_error, read_table, read_toml
     from ..dataset.generate import GenerateConfig
 
     data = read_toml(path)
     table = data.get("generate", data)
     if not isinstance(table, dict):
         raise InvalidInputError(f"{path}: [generate] must be a table")
-    types = {f.name: f.type for f in fields(GenerateConfig)}
-    values: Dict[str, Any] = {}
-    extras: Dict[str, Any] = {}
-    for key, value in table.items():
-        if key == "agents":
-            if not isinstance(value, str):
-                raise InvalidInputError(f"{path}: 'agents' must be a string \"LO:HI\", got {value!r}")
-            try:
-                values["agents_min"], values["agents_max"] = _agents_range(value)
-            except argparse.ArgumentTypeError as e:
-                raise InvalidInputError(f"{path}: 'agents': {e}") from None
-        elif key in _EXTRA_KEYS:
-            if not isinstance(value, _EXTRA_KEYS[key]) or isinstance(value, bool):
-                raise InvalidInputError(f"{path}: '{key}' must be a {_EXTRA_KEYS[key].__name__}, got {value!r}")
-            extras[key] = value
-        elif key == "maps_from":
-            if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
-                raise InvalidInputError(f"{path}: 'maps_from' must be a list of .map files or folders, got {value!r}")
-            from ..dataset.generate import resolve_map_files
+    values = read_table(GenerateConfig, table, str(path), skip=("agents", "maps_from", *_EXTRA_KEYS))
+    extras = {k: check_value(table[k], t, k, str(path)) for k, t in _EXTRA_KEYS.items() if k in table}
+    if "agents" in table:
+        value = check_value(table["agents"], str, "agents", str(path))
+        try:
+            values["agents_min"], values["agents_max"] = _agents_range(value)
+        except argparse.ArgumentTypeError as e:
+            raise config_error(str(path), "agents", str(e)) from None
+    if "maps_from" in table:
+        from ..dataset.generate import resolve_map_files
 
-            base = Path(path).parent
-            values["maps_from"] = resolve_map_files([str(base / v) for v in value])
-        elif key in types:
-            want = types[key]
-            ok = {"int": isinstance(value, int) and not isinstance(value, bool),
-                  "float": isinstance(value, (int, float)) and not isinstance(value, bool),
-                  "Optional[float]": isinstance(value, (int, float)) and not isinstance(value, bool),
-                  "Optional[int]": isinstance(value, int) and not isinstance(value, bool),
-                  "str": isinstance(value, str), "bool": isinstance(value, bool)}.get(str(want), False)
-            if not ok:
-                raise InvalidInputError(f"{path}: '{key}' must be {want}, got {value!r}")
-            values[key] = float(value) if str(want) in ("float", "Optional[float]") else value
-        else:
-            allowed = ", ".join(sorted([*types, "agents", *_EXTRA_KEYS]))
-            raise InvalidInputError(f"{path}: unknown key '{key}' (allowed: {allowed})")
+        listed = check_value(table["maps_from"], List[str], "maps_from", str(path))
+        values["maps_from"] = resolve_map_files([str(Path(path).parent / v) for v in listed])
     cfg = GenerateConfig(**values)
     try:
         cfg.validate()

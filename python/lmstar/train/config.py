@@ -28,18 +28,12 @@ from typing import Any, Dict, List, Mapping, Sequence
 
 from .._lmstar import InvalidInputError
 
+from .._config import check_value, config_error, read_table, setting
 from .._config import read_toml as read_tables
 from .._config import toml as _toml
+from .presets import PRESETS, ModelConfig
 
 __all__ = ["DataConfig", "OptimConfig", "RunConfig", "TrainConfig", "load_config", "parse_config"]
-
-#: ``[model]`` keys besides ``preset``: the fields of :class:`lmstar.train.model.ModelConfig` and their types.
-MODEL_KEYS: Dict[str, type] = {
-    "stem_channels": int, "stage_channels": list, "stage_blocks": list, "tokens": int, "token_width": int,
-    "layers": int, "heads": int, "mlp_width": int, "head_width": int, "dropout": float,
-    "arch": str, "mlp_hidden": list,
-}
-
 
 @dataclass
 class DataConfig:
@@ -54,15 +48,15 @@ class DataConfig:
     ``horizon`` steps; see :meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`)."""
 
     dir: str = "data/expert"
-    test_fraction: float = 0.1
-    seed: int = 0
+    test_fraction: float = setting(0.1, above=0.0, below=1.0)
+    seed: int = setting(0, minimum=0)
     source: str = "lmstar.dataset:open_splits"
-    max_train_samples: int = 0
-    max_test_samples: int = 0
+    max_train_samples: int = setting(0, minimum=0)
+    max_test_samples: int = setting(0, minimum=0)
     interacting_only: bool = True
-    radius: int = 2
-    label: str = "expert"
-    horizon: int = 3
+    radius: int = setting(2, minimum=0)
+    label: str = setting("expert", choices=("expert", "lookahead"))
+    horizon: int = setting(3, minimum=1)
 
 
 @dataclass
@@ -70,12 +64,12 @@ class OptimConfig:
     """``[optim]``: the paper protocol. ``batch_size`` is global (split over DDP processes);
     the learning rate is multiplied by ``lr_decay`` every ``lr_decay_every`` optimizer steps."""
 
-    lr: float = 0.003
-    lr_decay: float = 0.992
-    lr_decay_every: int = 10_000
-    batch_size: int = 64
-    epochs: int = 10
-    weight_decay: float = 0.0
+    lr: float = setting(0.003, above=0.0)
+    lr_decay: float = setting(0.992, above=0.0)
+    lr_decay_every: int = setting(10_000, minimum=1)
+    batch_size: int = setting(64, minimum=1)
+    epochs: int = setting(10, minimum=1)
+    weight_decay: float = setting(0.0, minimum=0.0)
 
 
 @dataclass
@@ -84,14 +78,14 @@ class RunConfig:
     epoch ends), ``max_steps`` (stop early, 0 = never), device (``auto``, ``cpu``, ``cuda``),
     evaluation batch size and torch CPU threads (0 = torch's default)."""
 
-    seed: int = 0
-    num_workers: int = 2
-    log_every: int = 100
-    checkpoint_every: int = 1000
-    max_steps: int = 0
-    device: str = "auto"
-    eval_batch_size: int = 256
-    threads: int = 0
+    seed: int = setting(0, minimum=0)
+    num_workers: int = setting(2, minimum=0)
+    log_every: int = setting(100, minimum=0)
+    checkpoint_every: int = setting(1000, minimum=0)
+    max_steps: int = setting(0, minimum=0)
+    device: str = setting("auto", choices=("auto", "cpu", "cuda"))
+    eval_batch_size: int = setting(256, minimum=1)
+    threads: int = setting(0, minimum=0)
 
 
 @dataclass
@@ -111,73 +105,42 @@ class TrainConfig:
 
 
 _SECTIONS = {"data": DataConfig, "optim": OptimConfig, "train": RunConfig}
-_POSITIVE = {"optim.lr", "optim.lr_decay", "optim.lr_decay_every", "optim.batch_size", "optim.epochs",
-             "train.eval_batch_size"}
-_NON_NEGATIVE = {"optim.weight_decay", "train.num_workers", "train.log_every", "train.checkpoint_every",
-                 "train.max_steps", "train.threads", "data.max_train_samples", "data.max_test_samples", "data.seed", "train.seed", "data.radius",
-                 "data.horizon"}
+#: ``[model]`` keys that follow from the preset's observation, not set in a config.
+_DERIVED_MODEL_KEYS = ("in_channels", "num_actions", "input_size")
 
 
-def _type_ok(value: Any, expected: type) -> bool:
-    if expected is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if expected is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if expected is list:
-        return isinstance(value, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
-    return isinstance(value, expected)
-
-
-def _type_name(expected: type) -> str:
-    return {int: "an integer", float: "a number", str: "a string", list: "a list of integers",
-            bool: "true or false"}[expected]
+def _model_table(table: Any, source: str) -> Dict[str, Any]:
+    """``[model]``: ``preset`` plus any :class:`ModelConfig` field; the result must be a valid
+    model (checked here, so a bad config fails when it is read, not when training starts)."""
+    model: Dict[str, Any] = {"preset": "paper"}
+    if isinstance(table, Mapping) and "preset" in table:
+        model["preset"] = check_value(table["preset"], str, "model.preset", source, {"choices": tuple(PRESETS)})
+    overrides = read_table(ModelConfig, table, source, "model.", skip=("preset",))
+    for key in _DERIVED_MODEL_KEYS:
+        if key in overrides:
+            raise config_error(source, f"model.{key}", "follows from the preset's observation; choose the preset instead")
+    try:
+        dataclasses.replace(PRESETS[model["preset"]], **overrides)
+    except InvalidInputError as e:
+        raise config_error(source, "model", str(e)) from None
+    model.update({k: list(v) if isinstance(v, tuple) else v for k, v in overrides.items()})
+    return model
 
 
 def parse_config(tables: Mapping[str, Any], source: str = "<config>") -> TrainConfig:
-    """Builds a :class:`TrainConfig` from parsed TOML tables, checking every key and type."""
-    def bad(key: str, why: str) -> InvalidInputError:
-        return InvalidInputError(f"{source}: {key}: {why}")
-
+    """Builds a :class:`TrainConfig` from parsed TOML tables, checking every key, type and bound
+    (:func:`lmstar._config.read_table`)."""
     cfg = TrainConfig(source=source)
     for name, table in tables.items():
         if name not in ("model", *_SECTIONS):
-            raise bad(name, "unknown table (expected [model], [data], [optim], [train])")
-        if not isinstance(table, Mapping):
-            raise bad(name, "must be a table")
+            raise config_error(source, name, "unknown table (expected [model], [data], [optim], [train])")
         if name == "model":
-            model: Dict[str, Any] = {"preset": "paper"}
-            for key, value in table.items():
-                expected = str if key == "preset" else MODEL_KEYS.get(key)
-                if expected is None:
-                    raise bad(f"model.{key}", "unknown key (expected preset or one of " + ", ".join(MODEL_KEYS) + ")")
-                if not _type_ok(value, expected):
-                    raise bad(f"model.{key}", f"must be {_type_name(expected)}, got {value!r}")
-                model[key] = float(value) if expected is float else value
-            cfg.model = model
+            cfg.model = _model_table(table, source)
             continue
-        section = getattr(cfg, name)
-        types = {f.name: type(f.default) for f in dataclasses.fields(section)}
-        for key, value in table.items():
-            full = f"{name}.{key}"
-            if key not in types:
-                raise bad(full, "unknown key (expected one of " + ", ".join(types) + ")")
-            if not _type_ok(value, types[key]):
-                raise bad(full, f"must be {_type_name(types[key])}, got {value!r}")
-            if full in _POSITIVE and value <= 0:
-                raise bad(full, f"must be > 0, got {value!r}")
-            if full in _NON_NEGATIVE and value < 0:
-                raise bad(full, f"must be >= 0, got {value!r}")
-            setattr(section, key, float(value) if types[key] is float else value)
-    if not 0.0 < cfg.data.test_fraction < 1.0:
-        raise bad("data.test_fraction", f"must be in (0, 1), got {cfg.data.test_fraction!r}")
-    if cfg.train.device not in ("auto", "cpu", "cuda"):
-        raise bad("train.device", f"must be auto, cpu or cuda, got {cfg.train.device!r}")
-    if cfg.data.label not in ("expert", "lookahead"):
-        raise bad("data.label", f"must be expert or lookahead, got {cfg.data.label!r}")
-    if cfg.data.horizon < 1:
-        raise bad("data.horizon", f"must be >= 1, got {cfg.data.horizon!r}")
+        values = read_table(_SECTIONS[name], table, source, f"{name}.")
+        setattr(cfg, name, dataclasses.replace(getattr(cfg, name), **values))
     if ":" not in cfg.data.source:
-        raise bad("data.source", f"must be 'module:function', got {cfg.data.source!r}")
+        raise config_error(source, "data.source", f"must be 'module:function', got {cfg.data.source!r}")
     return cfg
 
 
