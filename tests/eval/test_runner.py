@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 
 import lmstar
-from lmstar.eval import instance_key, read_rows, run_sweep, sweep_instances
+from lmstar.eval import EvalRow, instance_key, read_rows, run_sweep, sweep_instances
 
 from . import hooks
 from .conftest import tiny_config
@@ -35,6 +36,8 @@ def test_a_sweep_records_every_instance_and_validates_solutions(tmp_path):
     assert len(rows) == len(sweep_instances(config)) == 10
     assert len({instance_key(r) for r in rows}) == 10
     assert summary.written == {"solved": 10} and not summary.invalid
+    # Every row is an EvalRow: its fields, in their order (plus the reader's line number).
+    assert all(list(r)[:-1] == [f.name for f in dataclasses.fields(EvalRow)] and list(r)[-1] == "_line" for r in rows)
     for r in rows:
         for f in SPEC_FIELDS:
             assert f in r, f

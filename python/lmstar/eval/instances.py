@@ -16,11 +16,11 @@ from .. import _lmstar
 from .._lmstar import InvalidInputError, LmstarError
 from ..shipped import data_path, shipped_maps, shipped_scenarios
 from .config import EvalConfig, PlannerSpec, TestSetSpec
+from .rows import KEY_FIELDS, row_key
 
 __all__ = ["Instance", "Scenario", "instance_key", "resolve_test_set", "sweep_instances"]
 
 #: The fields that identify a result row (the resume key).
-KEY_FIELDS: Tuple[str, ...] = ("test_set", "map", "scen", "agents", "planner", "policy", "model", "label", "eps")
 
 
 @dataclass(frozen=True)
@@ -54,10 +54,8 @@ class Instance:
     eps: float
 
     def key(self) -> Tuple[Any, ...]:
-        """The resume key (see :data:`KEY_FIELDS`)."""
-        s = self.scenario
-        return (s.test_set, s.map, s.scen, self.agents, self.spec.planner, self.spec.policy, self.spec.model,
-                self.spec.label, float(self.eps))
+        """The resume key (:data:`lmstar.eval.rows.KEY_FIELDS` of :meth:`fields`)."""
+        return row_key(self.fields())
 
     def chain(self) -> Tuple[Any, ...]:
         """The chain this instance belongs to (its key without N)."""
@@ -72,11 +70,8 @@ class Instance:
                 "label": self.spec.label, "eps": float(self.eps), **s.files()}
 
 
-def instance_key(row: Dict[str, Any]) -> Tuple[Any, ...]:
-    """The resume key of a result row (raises ``KeyError`` on a missing field)."""
-    values = [row[f] for f in KEY_FIELDS]
-    values[-1] = float(values[-1])
-    return tuple(values)
+#: The resume key of a result row (see :func:`lmstar.eval.rows.row_key`).
+instance_key = row_key
 
 
 def _natural(text: str) -> List[Any]:

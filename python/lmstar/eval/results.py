@@ -12,14 +12,10 @@ from pathlib import Path
 from typing import IO, Any, Dict, List, Optional, Sequence, Union
 
 from .._lmstar import InvalidInputError
+from .rows import REQUIRED_FIELDS, STATUSES, EvalRow
 
 __all__ = ["ResultsWriter", "read_rows", "repair", "REQUIRED_FIELDS", "STATUSES"]
 
-#: Every row has these fields.
-REQUIRED_FIELDS = ("test_set", "map", "scen", "agents", "planner", "policy", "model", "label", "eps", "status")
-
-#: Row statuses: the planner's four, plus the harness's own.
-STATUSES = ("solved", "timeout", "node_limit", "infeasible", "invalid", "error", "memory", "crashed", "skipped")
 
 
 def repair(path: Union[str, Path]) -> Optional[str]:
@@ -84,9 +80,9 @@ class ResultsWriter:
         self.path = Path(path)
         self._file: IO[str] = open(self.path, "a", encoding="utf-8")
 
-    def write(self, row: Dict[str, Any]) -> None:
+    def write(self, row: EvalRow) -> None:
         """Appends one row as a single line."""
-        self._file.write(json.dumps(row, sort_keys=False) + "\n")
+        self._file.write(json.dumps(row.to_json(), sort_keys=False) + "\n")
         self._file.flush()
         os.fsync(self._file.fileno())
 

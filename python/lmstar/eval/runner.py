@@ -10,7 +10,6 @@ with ``resume`` the rows already there are skipped.
 
 from __future__ import annotations
 
-import datetime
 import multiprocessing as mp
 import os
 import signal
@@ -25,7 +24,8 @@ from .._lmstar import InvalidInputError, __version__
 from .config import EvalConfig, PlannerSpec
 from .instances import Instance, instance_key, sweep_instances
 from .results import ResultsWriter, read_rows, repair
-from .worker import MEASURES, SolveFn, child_main, machine_info
+from .rows import MEASURES, EvalRow
+from .worker import SolveFn, child_main, machine_info
 
 __all__ = ["SweepSummary", "check_planners", "run_sweep"]
 
@@ -82,15 +82,12 @@ def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) ->
             "seed": config.seed, "workers": workers, "lmstar_version": __version__, "machine": machine}
 
 
-def _row(inst: Instance, measured: Dict[str, Any], common: Dict[str, Any], wall_s: Optional[float]) -> Dict[str, Any]:
-    row: Dict[str, Any] = inst.fields()
-    row.update({"status": measured["status"], "message": measured.get("message", ""),
-                "valid": measured.get("valid"), "violations": measured.get("violations", [])})
-    row.update({k: measured.get(k) for k in MEASURES})
-    row["wall_s"] = None if wall_s is None else round(wall_s, 4)
-    row.update(common)
-    row["finished_at"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    return row
+def _row(inst: Instance, measured: Dict[str, Any], common: Dict[str, Any], wall_s: Optional[float]) -> EvalRow:
+    outcome: Dict[str, Any] = {"status": measured["status"], "message": measured.get("message", ""),
+               "valid": measured.get("valid"), "violations": measured.get("violations", [])}
+    measures: Dict[str, Any] = {k: measured.get(k) for k in MEASURES}
+    return EvalRow(**inst.fields(), **outcome, **measures, **common,
+                   wall_s=None if wall_s is None else round(wall_s, 4)).stamp()
 
 
 def _death_row(run: _Running, memory_limit: Optional[int]) -> Dict[str, Any]:
@@ -175,13 +172,13 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     def record(inst: Instance, chain: _Chain, measured: Dict[str, Any], wall: Optional[float]) -> None:
         row = _row(inst, measured, common, wall)
         writer.write(row)
-        summary.written[row["status"]] = summary.written.get(row["status"], 0) + 1
+        summary.written[row.status] = summary.written.get(row.status, 0) + 1
         bar.update(1)
-        if row["status"] == "invalid":
-            msg = f"INVALID solution: {inst.key()}: {row['message']}"
+        if row.status == "invalid":
+            msg = f"INVALID solution: {inst.key()}: {row.message}"
             summary.invalid.append(msg)
             bar.write(f"lmstar: {msg}")
-        if row["status"] != "solved" and config.stop_after_failure:
+        if row.status != "solved" and config.stop_after_failure:
             chain.failed = True
 
     def advance(chain: _Chain) -> Optional[Instance]:

@@ -15,16 +15,12 @@ import sys
 import traceback
 from typing import Any, Callable, Dict, Optional
 
+from .rows import MEASURES
+
 __all__ = ["SolveFn", "child_main", "machine_info", "measure"]
 
 #: ``solve_fn(grid, starts, goals, **kwargs) -> SolveResult``; :func:`lmstar.solve` by default.
 SolveFn = Callable[..., Any]
-
-#: The measurement fields of a row (``None`` where a run produced no value).
-MEASURES = ("soc", "sum_of_loss", "makespan", "soc_lb", "runtime_s", "expanded", "generated",
-            "max_collision_set", "conflicts", "conflict_cells", "policy_time_s", "model_time_s", "predictions", "policy_queries", "policy_asked", "subplanners",
-            "memory_bytes")
-
 
 def machine_info() -> Dict[str, Any]:
     """The platform, CPU model, core count and Python version of this machine."""
