@@ -16,12 +16,29 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "PolicyCallable"]
+__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "resolve_planner", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
 #: shorthand for ``mstar`` with the model.
 PLANNERS: Tuple[str, ...] = ("mstar", "rmstar", "odmstar", "odrmstar")
+
+#: The name that stands for the paper's LM*: M* with the learned model.
+LMSTAR = "lmstar"
+
+
+def resolve_planner(planner: str, policy: Any) -> Tuple[str, Any]:
+    """``(planner, policy)`` with the ``"lmstar"`` shorthand resolved to ``("mstar", "model")``
+    (the one place it is: :func:`solve`, the command line and eval configs call this).
+
+    Raises :class:`lmstar.InvalidInputError` when ``"lmstar"`` comes with another policy than
+    ``"optimal"`` (the default) or ``"model"``."""
+    if planner != LMSTAR:
+        return planner, policy
+    if not (isinstance(policy, str) and policy in ("optimal", "model")):
+        raise InvalidInputError(f"planner 'lmstar' is M* with the learned model; it takes no policy {policy!r}")
+    return "mstar", "model"
+
 
 #: The named individual policies (a callable is the fourth kind).
 POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
@@ -157,10 +174,7 @@ def solve(
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
         PolicyError: the callable policy returned the wrong shape, dtype or values.
     """
-    if planner == "lmstar":
-        if policy not in ("optimal", "model"):
-            raise InvalidInputError("planner='lmstar' is M* with the learned model; it takes no other policy")
-        planner, policy = "mstar", "model"
+    planner, policy = resolve_planner(planner, policy)
     learned = None
     native: Any = None
     prior = 0.0

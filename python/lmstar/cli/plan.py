@@ -15,14 +15,14 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import _lmstar
-from ..planner import PLANNERS, POLICIES, POLICY_MODES, SolveResult, solve
+from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve
 from ..shipped import data_path
 from .common import (UsageError, inflation, nonnegative_int, positive_float, positive_int, probability,
                      result_map, seed)
 
 __all__ = ["register"]
 
-_PLANNER_CHOICES = PLANNERS + ("lmstar",)
+_PLANNER_CHOICES = PLANNERS + (LMSTAR,)
 _DEMO_MAP = "random-32-32-20.map"
 _DEMO_SCEN = "random-32-32-20-random-1.scen"
 
@@ -105,23 +105,24 @@ def register(sub: Any) -> None:
     p.set_defaults(run=_cmd_demo)
 
 
-def _check_policy(args: argparse.Namespace) -> None:
-    learned = args.policy == "model" or args.planner == "lmstar"
-    if args.planner == "lmstar" and args.policy not in ("optimal", "model"):
-        raise UsageError(f"--planner lmstar is M* with the learned model; it takes no --policy {args.policy}")
+def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
+    """The planner and policy the flags name (``--planner lmstar`` resolved); rejects LM* flags
+    without LM*."""
+    planner, policy = resolve_planner(args.planner, args.policy)
+    learned = policy == "model"
     for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
+    return planner, policy
 
 
 def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
-    _check_policy(args)
+    planner, policy = _check_policy(args)
     grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
-    policy = "model" if args.planner == "lmstar" else args.policy
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
-    result = solve(grid, starts, goals, planner=args.planner, inflation=args.eps,
+    result = solve(grid, starts, goals, planner=planner, inflation=args.eps,
                    time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, **extra)
     return result, grid, starts, goals
 

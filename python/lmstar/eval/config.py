@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import PLANNERS
+from ..planner import LMSTAR, PLANNERS, resolve_planner
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
@@ -140,12 +140,12 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     t = _table(path, value, key, ("planner", "policy", "model", "label") + _MODEL_OPTIONS, ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
     policy = _string(path, t.get("policy", "optimal"), f"{key}.policy")
-    if planner == "lmstar":  # the paper's LM*: M* with the learned policy
-        if "policy" in t and policy != "model":
-            raise _fail(path, f"{key}.policy", "planner 'lmstar' is M* with policy 'model'")
-        planner, policy = "mstar", "model"
+    try:
+        planner, policy = resolve_planner(planner, policy)
+    except InvalidInputError as e:
+        raise _fail(path, f"{key}.policy", str(e)) from None
     if planner not in PLANNERS:
-        raise _fail(path, f"{key}.planner", f"unknown planner {planner!r} (known: {', '.join(PLANNERS + ('lmstar',))})")
+        raise _fail(path, f"{key}.planner", f"unknown planner {planner!r} (known: {', '.join(PLANNERS + (LMSTAR,))})")
     if policy not in _POLICIES:
         raise _fail(path, f"{key}.policy", f"expected 'optimal', 'avoid' or 'model', got {policy!r}")
     model = t.get("model")

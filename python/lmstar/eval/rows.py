@@ -59,6 +59,7 @@ class EvalRow:
     policy_time_s: Optional[float] = _f("measure")
     model_time_s: Optional[float] = _f("measure")
     predictions: Optional[int] = _f("measure")
+    cache_hits: Optional[int] = _f("measure")
     policy_queries: Optional[int] = _f("measure")
     policy_asked: Optional[int] = _f("measure")
     subplanners: Optional[int] = _f("measure")
