@@ -37,6 +37,7 @@ from torch import nn
 
 from .._lmstar import InvalidInputError
 from .checkpoint import read_checkpoint, save_checkpoint
+from .state import EpochCounts, RunState
 from .model import LmstarNet, ModelConfig, PRESETS
 from .data import EpochBatches, SampleSource, SubsetSource, evaluate, make_loader, shard_batches
 from .config import DataConfig, TrainConfig, diff_keys
@@ -195,18 +196,20 @@ def _set_rng_state(tensors: Dict[str, torch.Tensor], extra: Dict[str, Any]) -> N
 
 
 def _save(path: Path, preset: str, mcfg: ModelConfig, model: nn.Module, opt: torch.optim.Optimizer,
-          sched: Any, state: Dict[str, Any], running: List[float], cfg: TrainConfig) -> None:
+          sched: Any, state: RunState, running: EpochCounts, cfg: TrainConfig) -> None:
     tensors, extra = _rng_state()
-    train_state = {**state, "running": running, "config": cfg.to_dict(), "rng": extra}
+    train_state = {**state.to_dict(), "running": running.to_list(), "config": cfg.to_dict(), "rng": extra}
     save_checkpoint(path, preset=preset, model_config=mcfg, model_state=model.state_dict(),
                     optimizer_state=opt.state_dict(), scheduler_state=sched.state_dict(),
                     train_state=train_state, rng=tensors)
 
 
-def _epoch_record(epoch: int, step: int, lr: float, tr: List[float], ev: List[float], majority: int) -> Dict[str, Any]:
+def _epoch_record(epoch: int, step: int, lr: float, tr: EpochCounts, ev: List[float], majority: int) -> Dict[str, Any]:
+    """``ev`` is :func:`lmstar.train.data.evaluate`'s ``[samples, correct, loss sum, optimal
+    correct, majority correct]``."""
     return {"kind": "epoch", "epoch": epoch, "step": step, "lr": lr,
-            "train_samples": int(tr[0]), "train_acc": tr[1] / tr[0], "train_loss": tr[2] / tr[0],
-            "train_optimal_policy_acc": tr[3] / tr[0],
+            "train_samples": int(tr.samples), "train_acc": tr.correct / tr.samples,
+            "train_loss": tr.loss_sum / tr.samples, "train_optimal_policy_acc": tr.optimal_correct / tr.samples,
             "test_samples": int(ev[0]), "test_acc": ev[1] / ev[0], "test_loss": ev[2] / ev[0],
             "optimal_policy_acc": ev[3] / ev[0], "majority_acc": ev[4] / ev[0], "majority_class": majority}
 
@@ -256,9 +259,8 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
     model = LmstarNet(mcfg).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
     sched = torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.optim.lr_decay_every, gamma=cfg.optim.lr_decay)
-    # running: [samples, correct, loss sum, optimal-policy correct, label counts 0..4] of this epoch.
-    state: Dict[str, Any] = {"step": 0, "epoch": 0, "batch_in_epoch": 0, "window": [0.0, 0], "history": []}
-    running = [0.0] * 9
+    state = RunState()
+    running = EpochCounts()
     log = MetricsLog(out / "metrics.jsonl", enabled=rank0)
     if ckpt_path is not None:
         ck = read_checkpoint(ckpt_path)
@@ -268,12 +270,11 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
         opt.load_state_dict(ck.optimizer_state)
         sched.load_state_dict(ck.scheduler_state)
         ts = ck.train_state
-        for key in state:
-            state[key] = ts[key]
+        state = RunState.from_dict(ts)
         if rank0:  # the stored counts are summed over processes; the others start from zero
-            running = [float(v) for v in ts["running"]]
+            running = EpochCounts.from_list(ts["running"])
         _set_rng_state(ck.rng, ts["rng"])
-        log.truncate_after(state["step"])
+        log.truncate_after(state.step)
     else:
         log.reset()
     net: nn.Module = model
@@ -284,7 +285,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
     c = cfg.train
 
     def checkpoint() -> None:
-        total = group.sum(running)
+        total = EpochCounts.from_list(group.sum(running.to_list()))
         if rank0:
             _save(ckpt_file, preset, mcfg, model, opt, sched, state, total, cfg)
         group.barrier()
@@ -292,14 +293,14 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
     stopped = False
     net.train()
     batches = EpochBatches(len(train_src), per_rank, rank=group.rank, world=group.world, seed=seed,
-                           epoch=state["epoch"], skip=state["batch_in_epoch"])
+                           epoch=state.epoch, skip=state.batch_in_epoch)
     loader = make_loader(train_src, batches, c.num_workers, seed, device)
     test_loader = make_loader(test_src, shard_batches(len(test_src), c.eval_batch_size, rank=group.rank,
                                                       world=group.world), c.num_workers, seed, device)
-    while state["epoch"] < cfg.optim.epochs and not stopped:
-        epoch = state["epoch"]
-        batches.set_epoch(epoch, state["batch_in_epoch"])
-        bar = tqdm(loader, total=len(batches) + state["batch_in_epoch"], initial=state["batch_in_epoch"],
+    while state.epoch < cfg.optim.epochs and not stopped:
+        epoch = state.epoch
+        batches.set_epoch(epoch, state.batch_in_epoch)
+        bar = tqdm(loader, total=len(batches) + state.batch_in_epoch, initial=state.batch_in_epoch,
                    desc=f"epoch {epoch + 1}/{cfg.optim.epochs}", unit="batch", disable=not (progress and rank0),
                    dynamic_ncols=True, leave=False)
         for obs, expert, optimal in bar:
@@ -311,23 +312,20 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
             loss.backward()  # type: ignore[no-untyped-call]
             opt.step()
             sched.step()
-            state["step"] += 1
-            state["batch_in_epoch"] += 1
-            n, loss_v = len(expert), loss.detach().item()
-            running[0] += n
-            running[1] += float((logits.argmax(1) == expert_d).sum())
-            running[2] += loss_v * n
-            running[3] += float((optimal == expert).sum())
-            for k, v in enumerate(np.bincount(expert.numpy(), minlength=5)[:5]):
-                running[4 + k] += float(v)
-            state["window"] = [state["window"][0] + loss_v, state["window"][1] + 1]
-            step = state["step"]
+            state.step += 1
+            state.batch_in_epoch += 1
+            loss_v = loss.detach().item()
+            running.add(len(expert), float((logits.argmax(1) == expert_d).sum()), loss_v,
+                        float((optimal == expert).sum()), np.bincount(expert.numpy(), minlength=5))
+            state.window_loss += loss_v
+            state.window_steps += 1
+            step = state.step
             if c.log_every and step % c.log_every == 0:
-                rec = {"kind": "step", "step": step, "epoch": epoch, "loss": state["window"][0] / state["window"][1],
-                       "lr": sched.get_last_lr()[0], "train_acc": running[1] / running[0]}
+                rec = {"kind": "step", "step": step, "epoch": epoch, "loss": state.window_loss / state.window_steps,
+                       "lr": sched.get_last_lr()[0], "train_acc": running.correct / running.samples}
                 log.write(rec)
                 bar.set_postfix(loss=f"{rec['loss']:.3f}", acc=f"{rec['train_acc']:.3f}")
-                state["window"] = [0.0, 0]
+                state.window_loss, state.window_steps = 0.0, 0
             if c.max_steps and step >= c.max_steps:
                 stopped = True
                 break
@@ -336,14 +334,14 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
         bar.close()
         if stopped:
             break
-        tr = group.sum(running)
-        majority = int(np.argmax(tr[4:9]))
+        tr = EpochCounts.from_list(group.sum(running.to_list()))
+        majority = int(np.argmax(tr.labels))
         ev = group.sum(evaluate(net, test_loader, device=device, majority=majority, autocast=autocast))
-        rec = _epoch_record(epoch + 1, state["step"], float(sched.get_last_lr()[0]), tr, ev, majority)
-        state["history"].append(rec)
+        rec = _epoch_record(epoch + 1, state.step, float(sched.get_last_lr()[0]), tr, ev, majority)
+        state.history.append(rec)
         log.write(rec)
-        state.update(epoch=epoch + 1, batch_in_epoch=0)
-        running = [0.0] * 9
+        state.epoch, state.batch_in_epoch = epoch + 1, 0
+        running = EpochCounts()
         checkpoint()
         if rank0:
             plot_curves(log.records(), out / "curves.png", title=f"lmstar {preset}")
@@ -353,8 +351,8 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool, device: torc
                            f"{rec['majority_acc']:.4f}), held-out loss {rec['test_loss']:.4f}")
     if stopped:
         checkpoint()
-    return TrainResult(step=state["step"], epoch=state["epoch"], finished=state["epoch"] >= cfg.optim.epochs,
-                       history=list(state["history"]), checkpoint=ckpt_file)
+    return TrainResult(step=state.step, epoch=state.epoch, finished=state.epoch >= cfg.optim.epochs,
+                       history=list(state.history), checkpoint=ckpt_file)
 
 
 def check_resumable(cfg: TrainConfig, out: Path, resume: bool) -> Optional[Path]:
