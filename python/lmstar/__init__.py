@@ -30,11 +30,10 @@ from ._lmstar import (
     read_scen,
     validate,
     write_map,
-    write_result,
     write_scen,
 )
 from .shipped import data_path, shipped_maps, shipped_scenarios
-from .planner import PLANNERS, SolveResult, solve
+from .planner import PLANNERS, SolveResult, solve, write_result
 
 __all__ = [
     "PLANNERS",

@@ -7,6 +7,7 @@ convert at the file boundary.)
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
@@ -16,7 +17,7 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "resolve_planner", "PolicyCallable"]
+__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "resolve_planner", "write_result", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
@@ -27,16 +28,18 @@ PLANNERS: Tuple[str, ...] = ("mstar", "rmstar", "odmstar", "odrmstar")
 LMSTAR = "lmstar"
 
 
-def resolve_planner(planner: str, policy: Any) -> Tuple[str, Any]:
+def resolve_planner(planner: str, policy: Any = None) -> Tuple[str, Any]:
     """``(planner, policy)`` with the ``"lmstar"`` shorthand resolved to ``("mstar", "model")``
     (the one place it is: :func:`solve`, the command line and eval configs call this).
+    ``policy=None`` means none was given (``"optimal"`` for the other planners).
 
-    Raises :class:`lmstar.InvalidInputError` when ``"lmstar"`` comes with another policy than
-    ``"optimal"`` (the default) or ``"model"``."""
+    Raises :class:`lmstar.InvalidInputError` when ``"lmstar"`` comes with a policy other than
+    ``"model"``."""
     if planner != LMSTAR:
-        return planner, policy
-    if not (isinstance(policy, str) and policy in ("optimal", "model")):
-        raise InvalidInputError(f"planner 'lmstar' is M* with the learned model; it takes no policy {policy!r}")
+        return planner, "optimal" if policy is None else policy
+    if policy is not None and policy != "model":
+        raise InvalidInputError(f"planner 'lmstar' is M* with the learned model; it takes no policy {policy!r} "
+                                "(use planner 'mstar' for that policy)")
     return "mstar", "model"
 
 
@@ -109,6 +112,14 @@ class SolveResult:
         """Whether a solution was found."""
         return self.status == "solved"
 
+    def __repr__(self) -> str:
+        """A one-line summary (the paths and conflict cells are in the fields, not printed)."""
+        solved = (f"agents={len(self.paths)}, soc={self.soc}, sum_of_loss={self.sum_of_loss}, "
+                  f"makespan={self.makespan}, ") if self.solved else ""
+        return (f"SolveResult(status={self.status!r}, planner={self.planner!r}, policy={self.policy!r}, "
+                f"eps={self.inflation:g}, {solved}soc_lb={self.soc_lb}, runtime_s={self.runtime_s:.4g}, "
+                f"expanded={self.expanded}, generated={self.generated}, max_collision_set={self.max_collision_set})")
+
     def to_dict(self) -> Dict[str, Any]:
         """A JSON-ready dict of every field (cells as ``[row, col]`` lists)."""
         d = asdict(self)
@@ -142,7 +153,7 @@ def solve(
         planner: ``"mstar"``, ``"rmstar"``, ``"odmstar"`` or ``"odrmstar"`` (the default).
         inflation: heuristic inflation ``eps >= 1``; ``1`` is optimal in sum of loss, ``eps > 1``
             bounds the cost by ``eps`` times the optimum.
-        time_limit: wall-clock limit in seconds (``None``: none). Running out is a status.
+        time_limit: wall-clock limit in seconds (``None`` or ``inf``: none). Running out is a status.
         node_limit: limit on generated nodes (``None``: none). Running out is a status.
         policy: the individual policy of the uncoupled agents (see docs/architecture.md,
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
@@ -174,7 +185,8 @@ def solve(
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
         PolicyError: the callable policy returned the wrong shape, dtype or values.
     """
-    planner, policy = resolve_planner(planner, policy)
+    # (The API cannot tell a default policy from an explicit "optimal": both mean "none given".)
+    planner, policy = resolve_planner(planner, None if isinstance(policy, str) and policy == "optimal" else policy)
     learned = None
     native: Any = None
     prior = 0.0
@@ -226,6 +238,8 @@ def solve(
         gate_radius = int(gate_radius) if gate_radius else None
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
+    if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
+        time_limit = None  # no limit
     raw = _lmstar.solve(
         grid,
         starts,
@@ -248,3 +262,19 @@ def solve(
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
     return SolveResult(**raw, **extra)
+
+
+def write_result(path: Union[str, "os.PathLike[str]"], map_file: str, grid: npt.NDArray[np.bool_], starts: CellsLike,
+                 goals: CellsLike, paths: Union["SolveResult", Sequence[CellsLike]], solver: Optional[str] = None,
+                 comp_time_ms: Optional[float] = None) -> None:
+    """Writes a LaCAM-style ``result.txt`` (what mapf-visualizer reads; ``(x,y)`` = ``(col,row)``
+    in the file). ``paths`` is a :class:`SolveResult` or the paths themselves; with a result,
+    ``solver`` defaults to ``lmstar-<planner>`` and ``comp_time_ms`` to its runtime (an unsolved
+    result writes a file with no paths, which ``lmstar validate`` reports as such)."""
+    if isinstance(paths, SolveResult):
+        result = paths
+        solver = f"lmstar-{result.planner}" if solver is None else solver
+        comp_time_ms = result.runtime_s * 1000.0 if comp_time_ms is None else comp_time_ms
+        paths = result.paths
+    _lmstar.write_result(path, map_file, grid, starts, goals, paths, solver=solver or "lmstar",
+                         comp_time_ms=0.0 if comp_time_ms is None else comp_time_ms)

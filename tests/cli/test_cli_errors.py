@@ -78,6 +78,8 @@ def test_bad_inflation(lmstar_cli, eps):
     (["--model", "m.onnx"], "--model"),
     (["--policy", "model", "--model", "missing.onnx"], "missing.onnx"),
     (["--planner", "lmstar", "--model", "missing.onnx"], "no such model file"),
+    (["--planner", "lmstar", "--policy", "optimal"], "takes no policy 'optimal'"),
+    (["--planner", "lmstar", "--policy", "avoid"], "takes no policy 'avoid'"),
 ])
 def test_bad_search_options(lmstar_cli, args, words):
     lmstar_cli(*solve_args(RANDOM_MAP, RANDOM_SCEN, 2, *args)).assert_bad_input(words)

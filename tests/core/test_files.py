@@ -213,3 +213,25 @@ def test_random_maps_and_instances_are_seeded():
         assert_valid(a, starts, goals, r)
     else:
         assert r.status in {"timeout", "node_limit"}
+
+
+def test_write_result_takes_a_solve_result(tmp_path, shipped_random):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 4)
+    r = lmstar.solve(grid, starts, goals)
+    out = tmp_path / "r.txt"
+    lmstar.write_result(out, "random-32-32-20.map", grid, starts, goals, r)
+    back = lmstar.read_result(out)
+    assert back["solver"] == "lmstar-odrmstar" and back["soc"] == r.soc
+    assert [list(map(tuple, p)) for p in back["paths"]] == [list(p) for p in r.paths]
+
+
+def test_repr_of_a_result_is_one_short_line(shipped_random):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 10)
+    r = lmstar.solve(grid, starts, goals)
+    text = repr(r)
+    assert "\n" not in text and len(text) < 300 and "paths" not in text
+    assert f"soc={r.soc}" in text and "status='solved'" in text and "agents=10" in text
+
+
+def test_an_infinite_time_limit_is_no_limit(open_grid):
+    assert lmstar.solve(open_grid, [(0, 0)], [(4, 4)], time_limit=float("inf")).status == "solved"

@@ -65,7 +65,7 @@ def test_inflation_below_one_or_not_finite(eps):
     solve_error("inflation", inflation=eps)
 
 
-@pytest.mark.parametrize("limit", [0, -1.0, float("nan"), float("inf"), 1e300])
+@pytest.mark.parametrize("limit", [0, -1.0, float("nan"), float("-inf"), 1e300])
 def test_bad_time_limit(limit):
     solve_error("time_limit", time_limit=limit)
 

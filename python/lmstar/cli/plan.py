@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import _lmstar
-from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve
+from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
 from ..shipped import data_path
 from .common import (UsageError, inflation, nonnegative_int, positive_float, positive_int, probability,
                      result_map, seed)
@@ -37,7 +37,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                    help="wall-clock limit; running out is a 'timeout' result (default: 60)")
     p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
                    help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
-    p.add_argument("--policy", default="optimal", choices=POLICIES,
+    p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
                         "shortest move that no other agent occupies or heads for; keeps every "
                         "guarantee) or model (LM*: the learned model, asked about agents near another)")
@@ -145,14 +145,14 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
 
     rows = [
         ("map", os.path.basename(map_path)),
-        ("scenario", f"{os.path.basename(scen_path)} (first {n} agents)"),
+        ("scenario", f"{os.path.basename(scen_path)} (first {n} agent{'s' if n != 1 else ''})"),
         ("planner", f"{_planner_label(result)} (eps {result.inflation:g})"),
         ("status", result.status),
         ("sum of costs", fmt(result.soc)),
         ("sum of loss", fmt(result.sum_of_loss)),
         ("makespan", fmt(result.makespan)),
         ("soc lower bound", str(result.soc_lb)),
-        ("runtime", f"{result.runtime_s:.3f} s"),
+        ("runtime", _seconds(result.runtime_s)),
         ("expanded", str(result.expanded)),
         ("generated", str(result.generated)),
         ("max collision set", str(result.max_collision_set)),
@@ -160,13 +160,18 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
     ]
     if result.policy == "model":
         rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
-        rows.append(("model time", f"{result.model_time_s:.3f} s ({result.predictions} predictions)"))
+        rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
         rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
     if result.status in ("timeout", "node_limit"):
         print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+
+
+def _seconds(t: float) -> str:
+    """A duration as people read it: milliseconds below one second, seconds above."""
+    return f"{t * 1000:.3g} ms" if t < 1.0 else f"{t:.3f} s"
 
 
 def _share_without_inference(result: SolveResult) -> str:
@@ -179,8 +184,7 @@ def _share_without_inference(result: SolveResult) -> str:
 def _cmd_solve(args: argparse.Namespace) -> int:
     result, grid, starts, goals = _run_solve(args, args.map, args.scen)
     if args.output is not None:
-        _lmstar.write_result(args.output, os.path.basename(args.map), grid, starts, goals, result.paths,
-                             solver=f"lmstar-{result.planner}", comp_time_ms=result.runtime_s * 1000.0)
+        write_result(args.output, os.path.basename(args.map), grid, starts, goals, result)
     if args.json:
         d: Dict[str, Any] = {"map_file": os.path.basename(args.map), "scen_file": os.path.basename(args.scen),
                              "agents": args.agents}

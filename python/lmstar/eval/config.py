@@ -139,9 +139,9 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         value = {"planner": value}
     t = _table(path, value, key, ("planner", "policy", "model", "label") + _MODEL_OPTIONS, ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
-    policy = _string(path, t.get("policy", "optimal"), f"{key}.policy")
+    given = _string(path, t["policy"], f"{key}.policy") if "policy" in t else None
     try:
-        planner, policy = resolve_planner(planner, policy)
+        planner, policy = resolve_planner(planner, given)
     except InvalidInputError as e:
         raise _fail(path, f"{key}.policy", str(e)) from None
     if planner not in PLANNERS:
