@@ -80,11 +80,20 @@ def plot_solved_by_n(s: Dict[str, Any], path: Path, title: Optional[str] = None)
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    top = 0
     for p, by_n in s["solved_by_p_n"].items():
         ns = sorted(int(n) for n in by_n)
-        ax.plot(ns, [by_n[str(n)] for n in ns], marker="o", markersize=3, label=f"p = {p}")
+        counts = [by_n[str(n)] for n in ns]
+        top = max([top, *counts])
+        ax.plot(ns, counts, marker="o", markersize=3, label=f"p = {p}")
+    # Counts and agent numbers are integers; the y axis starts at 0 so that a flat line at a
+    # small count (a toy data set) is not drawn as a band around it.
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylim(0, max(1, top) * 1.08)
     ax.set_xlabel("number of agents N")
     ax.set_ylabel("solved instances")
     ax.set_title(title or f"Expert (ODrM*) solved instances, {s['maps']} maps")
