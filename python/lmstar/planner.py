@@ -17,7 +17,7 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "resolve_planner", "write_result", "PolicyCallable"]
+__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
@@ -79,6 +79,14 @@ class SolveResult:
     the model scored (cache misses), ``cache_hits`` the queries its observation cache answered;
     ``policy_mode`` and ``gate_radius`` are the rules it ran
     under.
+
+    ``proven_bound`` (solved results only) is what the run proves about ``sum_of_loss``: it is at
+    most ``proven_bound`` times the optimum; ``1.0`` means proven optimal. It is the smaller of the
+    inflation (where the eps bound holds: the optimal and ``avoid`` policies, and external
+    policies in ``tie-break`` mode) and ``sum_of_loss / soc_lb``. An anytime run
+    (``anytime=True``, see :mod:`lmstar.anytime`) lists in ``improvements`` the
+    ``(seconds since the start, sum_of_loss, proven bound)`` after every round that improved
+    either, and reports the work (``expanded``, ``generated``, ``runtime_s``) of all its rounds.
     """
 
     status: str
@@ -106,11 +114,19 @@ class SolveResult:
     cache_hits: int = 0
     policy_mode: Optional[str] = None
     gate_radius: Optional[int] = None
+    proven_bound: Optional[float] = None
+    anytime: bool = False
+    improvements: Tuple[Tuple[float, int, float], ...] = ()
 
     @property
     def solved(self) -> bool:
         """Whether a solution was found."""
         return self.status == "solved"
+
+    @property
+    def optimal(self) -> bool:
+        """Whether the solution is proven optimal in sum of loss (``proven_bound == 1``)."""
+        return self.proven_bound is not None and self.proven_bound <= 1.0
 
     def __repr__(self) -> str:
         """A one-line summary (the paths and conflict cells are in the fields, not printed)."""
@@ -125,6 +141,7 @@ class SolveResult:
         d = asdict(self)
         d["paths"] = [[[r, c] for r, c in path] for path in self.paths]
         d["conflict_cells"] = [[r, c, n] for r, c, n in self.conflict_cells]
+        d["improvements"] = [list(i) for i in self.improvements]
         return d
 
 
@@ -143,6 +160,9 @@ def solve(
     policy_mode: Optional[str] = None,
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    anytime: bool = False,
+    schedule: Optional[Sequence[float]] = None,
+    on_improvement: Optional[Callable[[float, int, float], Any]] = None,
 ) -> SolveResult:
     """Solves a MAPF instance with an M*-family planner.
 
@@ -180,11 +200,48 @@ def solve(
             the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
             list is empty). A callable's own ``fallback_slack`` attribute overrides it. The
             search stays complete either way.
+        anytime: return the best of a schedule of searches with decreasing inflation, run until
+            ``time_limit`` / ``node_limit`` or until one proves its solution optimal (see
+            :mod:`lmstar.anytime`); ``inflation`` is then the last (smallest) eps tried.
+        schedule: for ``anytime``: the inflations to run, decreasing (``None``:
+            :data:`lmstar.anytime.DEFAULT_SCHEDULE` down to ``inflation``).
+        on_improvement: for ``anytime``: called as ``on_improvement(seconds, sum_of_loss,
+            proven_bound)`` after every round that improved either; returning ``False`` stops.
 
     Raises:
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
         PolicyError: the callable policy returned the wrong shape, dtype or values.
     """
+    kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
+                                  policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack)
+    if anytime:
+        from .anytime import solve_anytime
+
+        return solve_anytime(grid, starts, goals, inflation=inflation, time_limit=time_limit, node_limit=node_limit,
+                             schedule=schedule, on_improvement=on_improvement, **kwargs)
+    if schedule is not None or on_improvement is not None:
+        raise InvalidInputError("schedule= and on_improvement= are used with anytime=True")
+    return solve_once(grid, starts, goals, inflation=inflation, time_limit=time_limit, node_limit=node_limit,
+                      **kwargs)
+
+
+def solve_once(
+    grid: npt.NDArray[np.bool_],
+    starts: CellsLike,
+    goals: CellsLike,
+    *,
+    planner: str = "odrmstar",
+    inflation: float = 1.0,
+    time_limit: Optional[float] = 60.0,
+    node_limit: Optional[int] = None,
+    policy: Union[str, PolicyCallable] = "optimal",
+    model: Any = None,
+    phi_prior: Optional[float] = None,
+    policy_mode: Optional[str] = None,
+    gate_radius: Optional[int] = None,
+    fallback_slack: Optional[float] = None,
+) -> SolveResult:
+    """One search: :func:`solve` without ``anytime`` (same arguments)."""
     # (The API cannot tell a default policy from an explicit "optimal": both mean "none given".)
     planner, policy = resolve_planner(planner, None if isinstance(policy, str) and policy == "optimal" else policy)
     learned = None
@@ -261,7 +318,19 @@ def solve(
         extra.update(policy_mode=policy_mode, gate_radius=gate_radius)
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
+    if raw["status"] == "solved":
+        keeps_bound = callable_policy is None and native is None or policy_mode == "tie-break"
+        extra["proven_bound"] = proven_bound(raw["sum_of_loss"], raw["soc_lb"], inflation if keeps_bound else None)
     return SolveResult(**raw, **extra)
+
+
+def proven_bound(sum_of_loss: Optional[int], soc_lb: int, eps: Optional[float]) -> Optional[float]:
+    """What a solution's cost proves: ``min(eps, sum_of_loss / soc_lb)`` (``eps=None`` where the
+    eps bound does not hold); ``None`` without a solution."""
+    if sum_of_loss is None:
+        return None
+    ratio = 1.0 if sum_of_loss <= soc_lb else (sum_of_loss / soc_lb if soc_lb > 0 else float("inf"))
+    return min(ratio, float("inf") if eps is None else float(eps))
 
 
 def write_result(path: Union[str, "os.PathLike[str]"], map_file: str, grid: npt.NDArray[np.bool_], starts: CellsLike,

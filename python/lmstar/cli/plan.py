@@ -37,6 +37,10 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                    help="wall-clock limit; running out is a 'timeout' result (default: 60)")
     p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
                    help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
+    p.add_argument("--anytime", action="store_true",
+                   help="anytime: searches at decreasing eps (10, 3, 2, 1.5, 1.2, 1.1, 1.05, down to -e) until "
+                        "-t / --node-limit or a proven optimum; prints the best solution, every improvement "
+                        "and the proven bound")
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
                         "shortest move that no other agent occupies or heads for; keeps every "
@@ -122,8 +126,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
-    result = solve(grid, starts, goals, planner=planner, inflation=args.eps,
-                   time_limit=args.time_limit, node_limit=args.node_limit, policy=policy, **extra)
+    result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
+                   node_limit=args.node_limit, policy=policy, anytime=args.anytime, **extra)
     return result, grid, starts, goals
 
 
@@ -146,12 +150,13 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
     rows = [
         ("map", os.path.basename(map_path)),
         ("scenario", f"{os.path.basename(scen_path)} (first {n} agent{'s' if n != 1 else ''})"),
-        ("planner", f"{_planner_label(result)} (eps {result.inflation:g})"),
+        ("planner", f"{_planner_label(result)} ({'anytime, best at ' if result.anytime else ''}eps {result.inflation:g})"),
         ("status", result.status),
         ("sum of costs", fmt(result.soc)),
         ("sum of loss", fmt(result.sum_of_loss)),
         ("makespan", fmt(result.makespan)),
         ("soc lower bound", str(result.soc_lb)),
+        ("proven bound", _bound(result.proven_bound)),
         ("runtime", _seconds(result.runtime_s)),
         ("expanded", str(result.expanded)),
         ("generated", str(result.generated)),
@@ -162,11 +167,22 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
         rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
         rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
+    for i, (t, cost, bound) in enumerate(result.improvements):
+        rows.append(("improvements" if i == 0 else "", f"{_seconds(t)}: sum of loss {cost}, bound {bound:.4g}"))
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
     if result.status in ("timeout", "node_limit"):
         print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+
+
+def _bound(bound: Optional[float]) -> str:
+    """A proven suboptimality bound as a sentence fragment."""
+    if bound is None:
+        return "-"
+    if bound <= 1.0:
+        return "1 (proven optimal)"
+    return f"{bound:.4g} (sum of loss <= {bound:.4g} x optimum)" if bound != float("inf") else "none proven"
 
 
 def _seconds(t: float) -> str:

@@ -1,0 +1,129 @@
+"""Anytime M*: a first solution fast, better ones while time remains, each with a proven bound.
+
+``lmstar.solve(..., anytime=True, time_limit=T)`` runs one search per inflation of a decreasing
+schedule (:data:`DEFAULT_SCHEDULE`: 10, 3, 2, 1.5, 1.2, 1.1, 1.05, 1, cut at the ``inflation``
+asked for), each with the time and nodes that remain, and returns the best solution found.
+
+What is proven. A search at inflation ``eps`` that completes (with the optimal or ``avoid``
+policy, or an external policy in ``tie-break`` mode) proves its solution within ``eps`` of the
+optimum, so the best solution so far is too; every solution is also within
+``sum_of_loss / soc_lb`` (``soc_lb``, the sum of the agents' shortest paths, bounds the optimum
+from below). :attr:`lmstar.SolveResult.proven_bound` is the smaller of the two, and ``1.0``
+(optimal) once an ``eps = 1`` round completes or the cost meets ``soc_lb``. A round that runs
+out of time or nodes proves nothing and ends the run; one that proves the instance infeasible
+ends it with that status. In ``free`` mode the eps bound does not hold and only
+``sum_of_loss / soc_lb`` is claimed.
+
+Rounds are independent searches (the distance tables are rebuilt: a few milliseconds on the
+shipped maps); docs/results.md, "Anytime", measures the schedule against one-shot runs.
+:func:`iter_anytime` yields every improved result, for users who want to stop early;
+``on_improvement`` is the callback form.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+
+from ._lmstar import InvalidInputError
+from .planner import SolveResult, proven_bound, solve_once
+
+__all__ = ["DEFAULT_SCHEDULE", "iter_anytime", "schedule_for", "solve_anytime"]
+
+#: The inflations of an anytime run, in order (cut at the ``inflation`` asked for).
+DEFAULT_SCHEDULE: Tuple[float, ...] = (10.0, 3.0, 2.0, 1.5, 1.2, 1.1, 1.05, 1.0)
+
+
+def schedule_for(inflation: float, schedule: Optional[Sequence[float]] = None) -> Tuple[float, ...]:
+    """The inflations an anytime run tries: ``schedule`` (checked: finite, >= 1, strictly
+    decreasing) or the default one's entries above ``inflation``, then ``inflation`` itself."""
+    if schedule is None:
+        if not (isinstance(inflation, (int, float)) and math.isfinite(inflation) and inflation >= 1.0):
+            raise InvalidInputError(f"inflation must be a finite number >= 1, got {inflation!r}")
+        return tuple(e for e in DEFAULT_SCHEDULE if e > inflation) + (float(inflation),)
+    values = list(schedule)
+    if not values or not all(isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e)
+                             and e >= 1.0 for e in values):
+        raise InvalidInputError(f"schedule must be a non-empty sequence of finite inflations >= 1, got {schedule!r}")
+    if any(b >= a for a, b in zip(values, values[1:])):
+        raise InvalidInputError(f"schedule must be strictly decreasing, got {schedule!r}")
+    return tuple(float(e) for e in values)
+
+
+def _keeps_bound(result: SolveResult) -> bool:
+    return result.policy in ("optimal", "avoid") or result.policy_mode == "tie-break"
+
+
+def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,
+                 node_limit: Optional[int] = None, schedule: Optional[Sequence[float]] = None,
+                 **solve_kwargs: Any) -> Iterator[SolveResult]:
+    """Runs the anytime schedule and yields the best result after every round that improved the
+    cost or the proven bound (the last one yielded is what :func:`solve_anytime` returns, unless
+    no round solved the instance). ``solve_kwargs`` are :func:`lmstar.solve`'s policy arguments."""
+    rounds = schedule_for(inflation, schedule)
+    if time_limit is not None and time_limit == float("inf"):
+        time_limit = None
+    start = time.perf_counter()
+    best: Optional[SolveResult] = None
+    bound = math.inf
+    improvements: List[Tuple[float, int, float]] = []
+    work: Dict[str, float] = {"expanded": 0, "generated": 0, "policy_time_s": 0.0, "model_time_s": 0.0,
+                              "predictions": 0, "policy_queries": 0, "policy_asked": 0, "cache_hits": 0}
+    last: Optional[SolveResult] = None
+    for eps in rounds:
+        left_s = None if time_limit is None else time_limit - (time.perf_counter() - start)
+        left_nodes = None if node_limit is None else node_limit - int(work["generated"])
+        if last is not None and ((left_s is not None and left_s <= 0) or (left_nodes is not None and left_nodes <= 0)):
+            break  # (the first round always runs, and checks the limits)
+        r = solve_once(grid, starts, goals, inflation=eps, time_limit=left_s, node_limit=left_nodes, **solve_kwargs)
+        last = r
+        for k in work:
+            work[k] += getattr(r, k)
+        if r.status != "solved":
+            break  # out of time or nodes (nothing proven), or infeasible (proven)
+        assert r.sum_of_loss is not None
+        improved = best is None or r.sum_of_loss < (best.sum_of_loss or 0)
+        if improved:
+            best = r
+        assert best is not None and best.sum_of_loss is not None
+        new_bound = min(bound, eps if _keeps_bound(r) else math.inf,
+                        proven_bound(best.sum_of_loss, best.soc_lb, None) or math.inf)
+        if improved or new_bound < bound:
+            bound = new_bound
+            improvements.append((round(time.perf_counter() - start, 6), best.sum_of_loss, bound))
+            yield _combined(best, last, bound, improvements, work, start)
+        if bound <= 1.0:
+            return  # proven optimal: nothing left to improve
+    if best is None and last is not None:
+        yield _combined(last, last, None, improvements, work, start)
+    elif best is not None and last is not None and last is not best:
+        # The run ended on an unsolved round: report its work too (the best solution is unchanged).
+        yield _combined(best, last, bound, improvements, work, start)
+
+
+def _combined(best: SolveResult, last: SolveResult, bound: Optional[float],
+              improvements: List[Tuple[float, int, float]], work: Dict[str, float], start: float) -> SolveResult:
+    counts = {k: (type(getattr(best, k)))(v) for k, v in work.items()}
+    return replace(best, anytime=True, proven_bound=bound, improvements=tuple(improvements),
+                   runtime_s=time.perf_counter() - start, memory_bytes=max(best.memory_bytes, last.memory_bytes),
+                   max_collision_set=max(best.max_collision_set, last.max_collision_set), **counts)
+
+
+def solve_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,
+                  node_limit: Optional[int] = None, schedule: Optional[Sequence[float]] = None,
+                  on_improvement: Optional[Callable[[float, int, float], Any]] = None,
+                  **solve_kwargs: Any) -> SolveResult:
+    """The best result of :func:`iter_anytime`; ``on_improvement(seconds, sum_of_loss, bound)``
+    is called after every improving round, and returning ``False`` stops the run there."""
+    result: Optional[SolveResult] = None
+    reported = 0
+    for result in iter_anytime(grid, starts, goals, inflation=inflation, time_limit=time_limit,
+                               node_limit=node_limit, schedule=schedule, **solve_kwargs):
+        if on_improvement is not None and len(result.improvements) > reported:
+            reported = len(result.improvements)
+            if on_improvement(*result.improvements[-1]) is False:
+                break
+    assert result is not None  # the first round always runs and yields
+    return result

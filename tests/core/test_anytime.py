@@ -1,0 +1,126 @@
+"""Anytime M* (lmstar.solve(..., anytime=True)): the best of a decreasing-eps schedule, every
+improvement recorded, and a proven bound that the brute-force optimum never contradicts."""
+
+from __future__ import annotations
+
+import functools
+import json
+import random
+
+import numpy as np
+import pytest
+
+import lmstar
+from lmstar.anytime import DEFAULT_SCHEDULE, iter_anytime, schedule_for
+from tests.helpers import assert_valid, brute_force_sum_of_loss, grid_from_rows
+
+ROOM = grid_from_rows([
+    ".....",
+    ".@.@.",
+    ".....",
+    "@.@.@",
+    ".....",
+])
+
+
+@functools.lru_cache(maxsize=None)
+def _tiny_instances(count: int, seed: int = 5):
+    """``count`` random instances on ROOM (2-3 agents) with their brute-force optimum."""
+    rng = random.Random(seed)
+    free = [(r, c) for r in range(ROOM.shape[0]) for c in range(ROOM.shape[1]) if ROOM[r, c]]
+    out = []
+    for _ in range(count):
+        n = rng.randint(2, 3)
+        cells = rng.sample(free, 2 * n)
+        out.append((cells[:n], cells[n:], brute_force_sum_of_loss(ROOM, cells[:n], cells[n:])))
+    return tuple(out)
+
+
+@pytest.mark.parametrize("planner", lmstar.PLANNERS)
+def test_the_proven_bound_holds_against_the_brute_force_optimum(planner):
+    for starts, goals, optimum in _tiny_instances(10):
+        r = lmstar.solve(ROOM, starts, goals, planner=planner, anytime=True, time_limit=None)
+        if optimum is None:
+            assert r.status == "infeasible"
+            continue
+        assert_valid(ROOM, starts, goals, r)
+        # No limit: the eps = 1 round (or the lower bound) proves optimality.
+        assert r.optimal and r.proven_bound == 1.0 and r.sum_of_loss == optimum
+        costs = [c for _, c, _ in r.improvements]
+        bounds = [b for _, _, b in r.improvements]
+        times = [t for t, _, _ in r.improvements]
+        assert costs == sorted(costs, reverse=True) and bounds == sorted(bounds, reverse=True)
+        assert times == sorted(times) and costs[-1] == r.sum_of_loss and bounds[-1] == 1.0
+        for _, cost, bound in r.improvements:  # every bound claimed along the way was true
+            assert cost <= bound * optimum + 1e-9
+
+
+def test_a_limited_run_returns_its_best_solution_with_a_bound_it_proved(shipped_random):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 40)
+    r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, node_limit=40_000)
+    one_shot = lmstar.solve(grid, starts, goals, inflation=10.0, time_limit=None, node_limit=40_000)
+    assert_valid(grid, starts, goals, r)
+    assert r.anytime and r.status == "solved" and len(r.improvements) >= 1
+    # The first round is the one-shot eps-10 search: the same first solution.
+    assert r.improvements[0][1] == one_shot.sum_of_loss
+    assert r.sum_of_loss <= one_shot.sum_of_loss
+    assert r.proven_bound == pytest.approx(min(b for _, _, b in r.improvements))
+    assert 1.0 <= r.proven_bound <= min(10.0, r.sum_of_loss / r.soc_lb) + 1e-12
+    assert r.generated <= 40_000 + 5 * 40  # the limit is shared by the rounds (one expansion of slack)
+    # Reproducible under a node limit.
+    again = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, node_limit=40_000)
+    assert (again.paths, [i[1:] for i in again.improvements]) == (r.paths, [i[1:] for i in r.improvements])
+
+
+def test_a_one_shot_result_states_its_bound(shipped_random):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 10)
+    exact = lmstar.solve(grid, starts, goals, inflation=1.0)
+    assert exact.proven_bound == 1.0 and exact.optimal and not exact.anytime and exact.improvements == ()
+    loose = lmstar.solve(grid, starts, goals, inflation=3.0)
+    assert loose.proven_bound == pytest.approx(min(3.0, loose.sum_of_loss / loose.soc_lb))
+    # A free-mode external policy keeps no eps bound: only the lower bound is claimed.
+    wait = lambda agents, positions, need: np.zeros(len(need), dtype=np.int64)  # noqa: E731
+    free = lmstar.solve(grid, starts, goals, inflation=1.0, policy=wait, policy_mode="free")
+    assert free.proven_bound == pytest.approx(free.sum_of_loss / free.soc_lb)
+
+
+def test_on_improvement_sees_every_improvement_and_can_stop(shipped_random):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 40)
+    seen = []
+    r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, node_limit=40_000,
+                     on_improvement=lambda t, cost, bound: seen.append((t, cost, bound)))
+    assert seen == list(r.improvements)
+    first = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, node_limit=40_000,
+                         on_improvement=lambda t, cost, bound: False)
+    assert len(first.improvements) == 1 and first.improvements[0][1] == seen[0][1]
+    yielded = list(iter_anytime(grid, starts, goals, time_limit=None, node_limit=40_000))
+    assert yielded[-1].paths == r.paths and [len(y.improvements) for y in yielded][:2] == [1, 2]
+
+
+def test_schedules():
+    assert schedule_for(1.0) == DEFAULT_SCHEDULE
+    assert schedule_for(1.5) == (10.0, 3.0, 2.0, 1.5)
+    assert schedule_for(1.3) == (10.0, 3.0, 2.0, 1.5, 1.3)
+    assert schedule_for(1.0, [4, 2, 1]) == (4.0, 2.0, 1.0)
+    for bad in ([], [2, 2], [1, 2], [0.5], [float("nan")]):
+        with pytest.raises(lmstar.InvalidInputError, match="schedule"):
+            schedule_for(1.0, bad)
+    with pytest.raises(lmstar.InvalidInputError, match="anytime=True"):
+        lmstar.solve(ROOM, [(0, 0)], [(4, 4)], schedule=[2, 1])
+
+
+def test_an_infeasible_instance_is_infeasible():
+    r = lmstar.solve(grid_from_rows([".."]), [(0, 0), (0, 1)], [(0, 1), (0, 0)], anytime=True)
+    assert r.status == "infeasible" and r.proven_bound is None and r.improvements == ()
+
+
+def test_the_command_line(lmstar_cli, shipped_random, tmp_path):
+    map_path, scen_path = shipped_random
+    run = lmstar_cli("solve", "-m", map_path, "-i", scen_path, "-N", "30", "--anytime", "--node-limit", "30000",
+                     "--json")
+    assert run.code == 0, run.err
+    d = json.loads(run.out)
+    assert d["anytime"] and d["status"] == "solved" and d["improvements"]
+    assert d["proven_bound"] == min(b for _, _, b in d["improvements"])
+    run = lmstar_cli("solve", "-m", map_path, "-i", scen_path, "-N", "10", "--anytime", "-t", "5")
+    assert run.code == 0 and "proven bound" in run.out and "improvements" in run.out and "anytime" in run.out
