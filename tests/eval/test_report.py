@@ -106,3 +106,27 @@ def test_a_malformed_row_names_the_file_and_line(results, tmp_path, lmstar_cli):
     results.write_text("")
     with pytest.raises(lmstar.InvalidInputError, match="no rows"):
         write_report(results, tmp_path / "r")
+
+
+def test_anytime_rows_and_their_report_section(tmp_path, lmstar_cli):
+    from tests.eval.conftest import tiny_config
+    from lmstar.eval import read_rows, run_sweep
+
+    config = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "anytime": True, "eps": [1.0]}],
+                         eps=[10.0, 2.0], agents={"start": 3, "stop": 5}, time_limit=2.0)
+    anytime = config.planners[1]
+    assert anytime.label == "odrmstar[anytime]" and anytime.solve_kwargs()["anytime"] is True
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    mine = [r for r in rows if r["label"] == "odrmstar[anytime]"]
+    assert len(mine) == 3 and all(r["eps"] == 1.0 and r["anytime"] and r["status"] == "solved" for r in mine)
+    assert all(r["proven_bound"] == 1.0 and r["improvements"] for r in mine)
+    assert len([r for r in rows if r["label"] == "odrmstar"]) == 6  # 3 N x 2 eps
+    run = lmstar_cli("report", tmp_path / "results.jsonl", "-o", tmp_path / "report")
+    assert run.code == 0, run.err
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Anytime: cost against time" in text and "#### odrmstar[anytime]" in text
+    assert (tmp_path / "report" / "anytime-odrmstar-anytime-.png").is_file()
+    # N = 3..5 on an open-ish map: eps 1 solves every instance, so the anytime cost is never worse.
+    line = next(ln for ln in text.splitlines() if ln.startswith("| movingai | 5 |"))
+    assert line.endswith("| 1/1 |"), line

@@ -6,7 +6,8 @@ A config names the test sets, planners, inflations and agent counts of a sweep::
     time_limit = 10.0                      # seconds per instance
     eps = [1.1, 10.0]
     agents = { start = 5, stop = 40, step = 5 }   # or a list: [5, 10, 20]
-    planners = ["mstar", "odrmstar", "lmstar", { planner = "odrmstar", policy = "model" }]
+    planners = ["mstar", "odrmstar", "lmstar", { planner = "odrmstar", policy = "model" },
+                { planner = "odrmstar", anytime = true, eps = [1.0] }]   # anytime, its own eps
     stop_after_failure = true              # a failure at N skips larger N of that chain
     memory_limit_gb = 8.0                  # RLIMIT_AS of every worker process (0: none)
 
@@ -57,6 +58,10 @@ class PlannerSpec:
     label: str = ""
     #: LM*'s rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``), as sorted pairs.
     options: Tuple[Tuple[str, Any], ...] = ()
+    #: Anytime M* (:mod:`lmstar.anytime`): the row's eps is the schedule's last inflation.
+    anytime: bool = False
+    #: This planner's own inflations (``None``: the sweep's ``eps``).
+    eps: Optional[Tuple[float, ...]] = None
 
     def solve_kwargs(self) -> Dict[str, Any]:
         """The keyword arguments this spec adds to :func:`lmstar.solve`."""
@@ -64,6 +69,8 @@ class PlannerSpec:
         if self.model is not None:
             kwargs["model"] = self.model
         kwargs.update(self.options)
+        if self.anytime:
+            kwargs["anytime"] = True
         return kwargs
 
 
@@ -137,7 +144,7 @@ def _table(path: str, value: Any, key: str, allowed: Sequence[str], required: Se
 def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     if isinstance(value, str):
         value = {"planner": value}
-    t = _table(path, value, key, ("planner", "policy", "model", "label") + _MODEL_OPTIONS, ("planner",))
+    t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + _MODEL_OPTIONS, ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
     given = _string(path, t["policy"], f"{key}.policy") if "policy" in t else None
     try:
@@ -173,7 +180,15 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
             label += f"[{Path(model).stem}]"
         for name, v in options:
             label += f"[{name.split('_')[0]}={v}]"
-    return PlannerSpec(planner, policy, model, label, tuple(sorted(options)))
+    anytime = check_value(t.get("anytime", False), bool, f"{key}.anytime", path)
+    if anytime and "label" not in t:
+        label += "[anytime]"
+    eps = None
+    if "eps" in t:
+        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0}) for v in _array(path, t["eps"], f"{key}.eps"))
+        if len(set(eps)) != len(eps):
+            raise _fail(path, f"{key}.eps", "values must be distinct")
+    return PlannerSpec(planner, policy, model, label, tuple(sorted(options)), anytime, eps)
 
 
 def _test_set(path: str, value: Any, key: str) -> TestSetSpec:

@@ -154,6 +154,6 @@ def sweep_instances(config: EvalConfig) -> List[Instance]:
     for ts in config.test_sets:
         for scenario in resolve_test_set(ts):
             for spec in config.planners:
-                for eps in config.eps:
+                for eps in spec.eps if spec.eps is not None else config.eps:
                     out.extend(Instance(scenario, n, spec, eps) for n in config.agents if n <= scenario.size)
     return out

@@ -4,7 +4,8 @@ The report holds success rate and mean runtime against N (one figure per test se
 per planner, one row of panels per eps), the paper's Tables I/II (percentage decrease of B
 against A in max collision set size, nodes generated and nodes expanded) and Table III (share
 of instances where B's sum of loss is within 10 % of A's, worst ratio), SoC / soc_lb, and a
-conflict-location figure of one instance. The definitions are in :mod:`lmstar.eval.aggregate`
+conflict-location figure of one instance, and for anytime rows their cost against time beside the
+one-shot rows (:mod:`lmstar.eval.anytime_report`). The definitions are in :mod:`lmstar.eval.aggregate`
 and are printed in the report. Cells are ``(row, col)``; ``conflict_cells`` rows are
 ``[row, col, count]``.
 """
@@ -22,6 +23,7 @@ from .._lmstar import InvalidInputError, LmstarError, read_map
 from ..shipped import find_map
 from .aggregate import (Problem, default_pairs, latest, pair_rows, pair_stats, planner_labels, problem,
                              soc_ratios, success_runtime)
+from .anytime_report import anytime_section
 from .results import read_rows
 
 __all__ = ["write_report"]
@@ -270,6 +272,7 @@ def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str
     for (ts, eps, label), (n, mean, worst) in sorted(soc_ratios(rows).items(),
                                                      key=lambda kv: (kv[0][0], kv[0][1], labels.index(kv[0][2]))):
         md.append(f"| {ts} | {eps:g} | {label} | {n} | {mean:.3f} | {worst:.3f} |")
+    md += [""] + anytime_section(rows, out)
     md += ["", "## Conflict locations", ""]
     chosen = _parse_instance(conflict_instance) if conflict_instance else _pick_instance(rows)
     if chosen is None:
