@@ -57,12 +57,32 @@ def test_aggregates_by_hand():
     assert s.within_10 == pytest.approx(50.0)  # 21/20 = 1.05 yes, 46/40 = 1.15 no
     assert s.worst_ratio == pytest.approx(1.15)
     table = success_runtime(ROWS)
-    assert table[("ts", 1.0, "mstar", 2)] == (2, 2, pytest.approx(1.5))
-    assert table[("ts", 1.0, "mstar", 4)] == (1, 2, pytest.approx(6.5))  # the timeout counts as 10 s
-    assert table[("ts", 1.0, "lmstar", 2)] == (1, 2, pytest.approx(5.25))
+    t = table[("ts", 1.0, "mstar", 2)]
+    assert (t.solved, t.ran, t.mean_runtime) == (2, 2, pytest.approx(1.5))
+    t = table[("ts", 1.0, "mstar", 4)]
+    assert (t.solved, t.ran, t.mean_runtime) == (1, 2, pytest.approx(6.5))  # the timeout counts as 10 s
+    t = table[("ts", 1.0, "lmstar", 2)]
+    assert (t.solved, t.ran, t.mean_runtime) == (1, 2, pytest.approx(5.25))
     ratios = soc_ratios(ROWS)[("ts", 1.0, "mstar")]
     assert ratios[0] == 3 and ratios[1] == pytest.approx((1.1 + 1.1 + 1.0) / 3) and ratios[2] == pytest.approx(1.1)
     assert default_pairs(ROWS) == [("mstar", "lmstar")]
+
+
+def test_error_rows_are_their_own_category(tmp_path):
+    # A planner whose every run errored, and one with an error, a skipped and a memory row.
+    rows = [row("mstar", "s1", 2, "solved", runtime=1.0), row("mstar", "s2", 2, "error", runtime=0.0),
+            row("mstar", "s3", 2, "skipped"), row("mstar", "s4", 2, "memory"),
+            row("rmstar", "s1", 2, "error"), row("rmstar", "s2", 2, "crashed")]
+    table = success_runtime(rows)
+    m = table[("ts", 1.0, "mstar", 2)]
+    assert m.counts == {"solved": 1, "error": 1, "skipped": 1, "memory": 1}
+    assert (m.ran, m.success, m.mean_runtime) == (3, pytest.approx(1 / 3), pytest.approx(1.0))
+    r = table[("ts", 1.0, "rmstar", 2)]
+    assert (r.ran, r.success, r.mean_runtime, r.others()) == (0, None, None, "2 error")
+    path = tmp_path / "results.jsonl"
+    path.write_text("".join(json.dumps(x) + "\n" for x in rows))
+    md = write_report(path, tmp_path / "report").read_text()
+    assert "| 2 | 33 % / 1.00 s (1 memory, 1 skipped, 1 error) | - (2 error) |" in md
 
 
 def test_the_report_holds_the_tables_and_figures(results, tmp_path):

@@ -160,3 +160,37 @@ def test_eval_on_the_command_line(lmstar_cli, write_toml, tmp_path):
     assert [r["agents"] for r in rows] == [2, 4] and rows[0]["config"] == "cli" and rows[0]["workers"] == 1
     assert rows[0]["map_file"] == "room-32-32-4.map"  # shipped data recorded by name
     assert not (tmp_path / "o" / ".workers").exists()
+
+
+def test_failed_rows_make_the_eval_command_exit_1(tmp_path, write_toml, monkeypatch, capsys):
+    import lmstar.eval
+    from lmstar.cli import main
+
+    real = lmstar.eval.run_sweep
+    monkeypatch.setattr(lmstar.eval, "run_sweep",
+                        lambda *a, **kw: real(*a, solve_fn=hooks.raise_at_three, **kw))
+    config = write_toml('test_sets = [{ source = "movingai", maps = ["random-32-32-20"], scenarios = 1 }]\n'
+                        'planners = ["mstar"]\neps = [1.0]\nagents = [2, 3]\ntime_limit = 5\n'
+                        'stop_after_failure = false\n')
+    code = main(["eval", "--config", str(config), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 1 and "1 row(s) failed to run (1 error)" in err, err
+    rows = read_rows(tmp_path / "out" / "results.jsonl")
+    assert sorted(r["status"] for r in rows) == ["error", "solved"]
+
+
+def test_a_planner_that_cannot_run_on_a_test_set_is_rejected_up_front(tmp_path, write_toml):
+    # The paper-observation model takes maps up to 32 x 32: the 64 x 64 map is refused at once.
+    import lmstar
+    from lmstar.eval import load_config
+
+    model = lmstar.data_path("random-32-32-20.map").parents[2] / "models" / "lmstar-cpu-tiny.onnx"
+    config = write_toml('test_sets = [{ source = "movingai", maps = ["random-32-32-20", "random-64-64-10"], '
+                        'scenarios = 1 }]\n'
+                        f'planners = ["mstar", {{ planner = "mstar", policy = "model", model = "{model}" }}]\n'
+                        'eps = [1.0]\nagents = [2]\n')
+    with pytest.raises(lmstar.InvalidInputError) as e:
+        run_sweep(load_config(config), tmp_path / "out", workers=1, progress=False)
+    text = str(e.value)
+    assert "planners[1]" in text and "test set 'movingai'" in text and "random-64-64-10.map" in text, text
+    assert not (tmp_path / "out" / "results.jsonl").exists()

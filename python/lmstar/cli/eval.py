@@ -6,7 +6,7 @@
 - ``lmstar viz RESULT.txt -o out.svg`` animates a ``result.txt`` solution on its map.
 
 Bad input raises :class:`lmstar.InvalidInputError`, which the command line turns into one
-``lmstar: error: ...`` line and exit status 2. ``eval`` exits 1 when a solution fails validation.
+``lmstar: error: ...`` line and exit status 2. ``eval`` exits 1 when a solution fails validation or a row failed to run (error, crashed).
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ def register(sub: Any) -> None:
     from .common import positive_int as _workers
     p = sub.add_parser("eval", help="run an evaluation sweep (test sets x planners x eps x N)",
                        description="Run every instance of an evaluation config, each in its own worker "
-                                   "process, appending one row per instance to DIR/results.jsonl.")
+                                   "process, appending one row per instance to DIR/results.jsonl. Exits 1 when "
+                                   "a row failed to run (error, crashed) or a solution failed validation.")
     p.add_argument("--config", required=True, metavar="CONFIG.toml", help="evaluation config (configs/eval/)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: results/eval/<config name>)")
@@ -86,9 +87,13 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(f"lmstar eval {config.name}: {counts}; {summary.already_done} already done; "
           f"{summary.wall_s:.1f} s; rows in {summary.results}")
     print(f"  next: lmstar report {summary.results} -o {out}")
-    if summary.invalid:
-        for msg in summary.invalid:
-            print(f"lmstar: {msg}", file=sys.stderr)
+    for msg in summary.invalid:
+        print(f"lmstar: {msg}", file=sys.stderr)
+    failed = {s: n for s, n in summary.written.items() if s in ("error", "crashed", "invalid")}
+    if failed:
+        what = ", ".join(f"{n} {s}" for s, n in sorted(failed.items()))
+        print(f"lmstar: {sum(failed.values())} row(s) failed to run ({what}); their messages are in "
+              f"{summary.results} and report.md shows them apart", file=sys.stderr)
         return 1
     return 0
 

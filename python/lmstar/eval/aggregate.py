@@ -2,10 +2,15 @@
 
 Definitions (they are also printed in the report):
 
-- *success rate* of (test set, planner, eps, N): solved instances / all instances, where
-  instances skipped after an earlier failure of their chain count as not solved;
-- *mean runtime*: the mean of the planner's ``runtime_s`` over the same instances, an unsolved
-  (or skipped) instance counting as the time limit (so a lower bound where there are failures);
+- *row categories*: ``solved``; ``limit`` (timeout or node limit: not solved within the limits);
+  ``infeasible`` (proven); ``memory`` (the worker's memory cap); ``skipped`` (an earlier N of the
+  chain failed); ``error`` (error, crashed or invalid: the run failed, which is not a result);
+- *success rate* of (test set, planner, eps, N): solved / the instances that ran, i.e. every row
+  but ``error`` ones (skipped and memory rows count as not solved, as the protocol says);
+  ``error`` rows are counted and shown apart, never as failures of the planner;
+- *mean runtime*: the mean of the planner's ``runtime_s`` over the solved, limit and infeasible
+  rows, a limit row counting as the time limit (so a lower bound where there are failures);
+  memory, skipped and error rows have no runtime and are shown by their counts;
 - *percentage decrease* of B against A in a statistic x (Tables I/II), over the instances
   (test set, map, scenario, N, eps) that both solved:
   ``100 * (mean_A(x) - mean_B(x)) / mean_A(x)``; positive means B needs less;
@@ -22,7 +27,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 from ..planner import PLANNERS
 from .instances import instance_key
 
-__all__ = ["Cell", "PairStats", "cost_within", "default_pairs", "latest", "pair_rows", "pair_stats",
+__all__ = ["CATEGORIES", "Cell", "CellStats", "PairStats", "category", "cost_within", "default_pairs", "latest", "pair_rows", "pair_stats",
            "percent_decrease", "planner_labels", "soc_ratios", "success_runtime"]
 
 #: (test set, eps, label, N)
@@ -53,18 +58,63 @@ def problem(row: Dict[str, Any]) -> Problem:
     return (row["test_set"], row["map"], row["scen"], int(row["agents"]), float(row["eps"]))
 
 
-def success_runtime(rows: Sequence[Dict[str, Any]]) -> Dict[Cell, Tuple[int, int, float]]:
-    """``(solved, instances, mean runtime)`` per (test set, eps, label, N) (module docstring)."""
-    acc: Dict[Cell, List[float]] = {}
+#: The row categories of the tables (module docstring), in display order.
+CATEGORIES = ("solved", "limit", "infeasible", "memory", "skipped", "error")
+_CATEGORY = {"solved": "solved", "timeout": "limit", "node_limit": "limit", "infeasible": "infeasible",
+             "memory": "memory", "skipped": "skipped", "error": "error", "crashed": "error", "invalid": "error"}
+
+
+def category(status: str) -> str:
+    """The table category of a row status (module docstring)."""
+    return _CATEGORY[status]
+
+
+@dataclass
+class CellStats:
+    """The rows of one (test set, eps, label, N): counts per category and the runtime sum."""
+
+    counts: Dict[str, int]
+    runtime_sum: float = 0.0
+    runtime_rows: int = 0
+
+    @property
+    def solved(self) -> int:
+        return self.counts.get("solved", 0)
+
+    @property
+    def ran(self) -> int:
+        """The instances that ran (every row but ``error`` ones): the success rate's denominator."""
+        return sum(n for c, n in self.counts.items() if c != "error")
+
+    @property
+    def success(self) -> Optional[float]:
+        """Solved / ran, ``None`` when nothing ran."""
+        return self.solved / self.ran if self.ran else None
+
+    @property
+    def mean_runtime(self) -> Optional[float]:
+        return self.runtime_sum / self.runtime_rows if self.runtime_rows else None
+
+    def others(self) -> str:
+        """The memory, skipped and error counts as text (``""`` when there are none)."""
+        return ", ".join(f"{self.counts[c]} {c}" for c in ("memory", "skipped", "error") if self.counts.get(c))
+
+
+def success_runtime(rows: Sequence[Dict[str, Any]]) -> Dict[Cell, CellStats]:
+    """The :class:`CellStats` of every (test set, eps, label, N) (module docstring)."""
+    acc: Dict[Cell, CellStats] = {}
     for r in rows:
         cell = (r["test_set"], float(r["eps"]), r["label"], int(r["agents"]))
-        solved = r["status"] == "solved"
-        runtime = float(r["runtime_s"]) if solved else float(r.get("time_limit") or 0.0)
-        a = acc.setdefault(cell, [0.0, 0.0, 0.0])
-        a[0] += solved
-        a[1] += 1
-        a[2] += runtime
-    return {c: (int(a[0]), int(a[1]), a[2] / a[1]) for c, a in acc.items()}
+        kind = category(r["status"])
+        a = acc.setdefault(cell, CellStats({}))
+        a.counts[kind] = a.counts.get(kind, 0) + 1
+        if kind in ("solved", "infeasible") and r.get("runtime_s") is not None:
+            a.runtime_sum += float(r["runtime_s"])
+            a.runtime_rows += 1
+        elif kind == "limit":
+            a.runtime_sum += float(r.get("time_limit") or r.get("runtime_s") or 0.0)
+            a.runtime_rows += 1
+    return acc
 
 
 def pair_rows(rows: Sequence[Dict[str, Any]], a: str, b: str) -> List[Tuple[Dict[str, Any], Dict[str, Any]]]:

@@ -21,7 +21,7 @@ import numpy as np
 
 from .._lmstar import InvalidInputError, LmstarError, read_map
 from ..shipped import find_map
-from .aggregate import (Problem, default_pairs, latest, pair_rows, pair_stats, planner_labels, problem,
+from .aggregate import (CellStats, Problem, default_pairs, latest, pair_rows, pair_stats, planner_labels, problem,
                              soc_ratios, success_runtime)
 from .anytime_report import anytime_section
 from .results import read_rows
@@ -29,10 +29,13 @@ from .results import read_rows
 __all__ = ["write_report"]
 
 DEFINITIONS = """\
-- **Success rate** of (test set, planner, eps, N): solved instances / instances. Instances skipped
-  after an earlier failure of their (map, scenario, planner, eps) chain count as not solved.
-- **Mean runtime**: the mean planner runtime over the same instances, an unsolved or skipped
-  instance counting as the time limit (a lower bound wherever instances fail).
+- **Success rate** of (test set, planner, eps, N): solved instances / instances that ran. Rows
+  whose run failed (status error, crashed or invalid) are not instances that ran: they are
+  counted beside the cell ("2 error") and marked x in the figures, never taken as failures of
+  the planner. Instances skipped after an earlier failure of their (map, scenario, planner, eps)
+  chain, and runs that hit the memory cap, count as not solved and are counted beside the cell.
+- **Mean runtime**: the mean planner runtime over the solved, timed-out and infeasible
+  instances, a timed-out one counting as the time limit (a lower bound wherever instances fail).
 - **Percentage decrease** of B against A in a statistic x (Tables I/II), over the instances
   (test set, map, scenario, N, eps) both solved: `100 * (mean_A(x) - mean_B(x)) / mean_A(x)`.
   Positive: B needs less.
@@ -75,8 +78,15 @@ def _plot_success_runtime(rows: Sequence[Dict[str, Any]], test_set: str, out: Pa
             if not ns:
                 continue
             vals = [table[(test_set, eps, label, n)] for n in ns]
-            axes[i][0].plot(ns, [100.0 * s / t for s, t, _ in vals], marker="o", label=label)
-            axes[i][1].plot(ns, [m for _, _, m in vals], marker="o", label=label)
+            # A cell where nothing ran (every row an error) is a gap, not a 0 %.
+            rate = [np.nan if v.success is None else 100.0 * v.success for v in vals]
+            line, = axes[i][0].plot(ns, rate, marker="o", label=label)
+            axes[i][1].plot(ns, [np.nan if v.mean_runtime is None else v.mean_runtime for v in vals], marker="o",
+                            label=label, color=line.get_color())
+            bad = [(n, v) for n, v in zip(ns, vals) if v.counts.get("error")]
+            if bad:  # errors are marked where they happened, never drawn as failures
+                axes[i][0].plot([n for n, _ in bad], [102.0] * len(bad), marker="x", linestyle="none",
+                                color=line.get_color(), label=f"{label}: error rows")
         axes[i][0].set(title=f"{test_set}, eps {eps:g}: success rate", xlabel="agents N", ylabel="solved (%)",
                        ylim=(-5, 105))
         axes[i][1].set(title=f"{test_set}, eps {eps:g}: mean runtime", xlabel="agents N", ylabel="seconds",
@@ -89,6 +99,13 @@ def _plot_success_runtime(rows: Sequence[Dict[str, Any]], test_set: str, out: Pa
     fig.savefig(out / name, dpi=90)
     plt.close(fig)
     return name
+
+
+def _cell(v: CellStats) -> str:
+    """``success % / mean runtime``, then the memory / skipped / error counts (never averaged)."""
+    text = "-" if v.success is None else f"{100.0 * v.success:.0f} %"
+    text += "" if v.mean_runtime is None else f" / {v.mean_runtime:.2f} s"
+    return text + (f" ({v.others()})" if v.others() else "")
 
 
 def _success_markdown(rows: Sequence[Dict[str, Any]], test_set: str) -> List[str]:
@@ -104,7 +121,7 @@ def _success_markdown(rows: Sequence[Dict[str, Any]], test_set: str) -> List[str
             cells = []
             for label in columns:
                 v = table.get((test_set, eps, label, n))
-                cells.append("" if v is None else f"{100.0 * v[0] / v[1]:.0f} % / {v[2]:.2f} s")
+                cells.append("" if v is None else _cell(v))
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines

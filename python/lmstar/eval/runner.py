@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from .._lmstar import InvalidInputError, __version__
 from .config import EvalConfig, PlannerSpec
@@ -42,20 +42,31 @@ class SweepSummary:
     wall_s: float = 0.0
 
 
-def check_planners(config: EvalConfig, solve_fn: Optional[SolveFn] = None) -> None:
-    """Runs every planner spec once on a one-agent instance, so that an unusable spec (LM*
-    without a model, a missing model file) is one clear error before the sweep starts."""
-    import numpy as np
-
+def check_planners(config: EvalConfig, solve_fn: Optional[SolveFn] = None,
+                   instances: Optional[Sequence[Instance]] = None) -> None:
+    """Runs every planner spec once on a one-agent instance of the largest map of every test
+    set (the first agent of one of its scenarios), so that a spec that cannot run there (LM*
+    without a model, a missing model file, a model whose observation does not fit the map) is
+    one clear error, naming the planner, the test set and the reason, before the sweep starts."""
     import lmstar
 
     fn = solve_fn if solve_fn is not None else lmstar.solve
-    grid = np.ones((2, 2), dtype=bool)
+    cells: Dict[str, int] = {}  # map path -> number of cells
+    largest: Dict[str, Any] = {}  # test set -> its scenario on the largest map
+    for inst in instances if instances is not None else sweep_instances(config):
+        s = inst.scenario
+        if s.map_path not in cells:
+            cells[s.map_path] = int(lmstar.read_map(s.map_path).size)
+        if s.test_set not in largest or cells[s.map_path] > cells[largest[s.test_set].map_path]:
+            largest[s.test_set] = s
     for i, spec in enumerate(config.planners):
-        try:
-            fn(grid, [(0, 0)], [(1, 1)], inflation=1.0, time_limit=60.0, **spec.solve_kwargs())
-        except (lmstar.LmstarError, TypeError, ValueError, OSError) as e:
-            raise InvalidInputError(f"{config.path}: planners[{i}] ({spec.label}) cannot run: {e}") from None
+        for ts, s in sorted(largest.items()):
+            try:
+                grid, starts, goals = lmstar.load_instance(s.map_path, s.scen_path, 1)
+                fn(grid, starts, goals, inflation=1.0, time_limit=60.0, **spec.solve_kwargs())
+            except (lmstar.LmstarError, TypeError, ValueError, OSError) as e:
+                raise InvalidInputError(f"{config.path}: planners[{i}] ({spec.label}) cannot run on test set {ts!r} "
+                                        f"({Path(s.map_path).name}): {e}") from None
 
 
 @dataclass
@@ -148,7 +159,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     workers = workers or config.workers or os.cpu_count() or 1
     instances = sweep_instances(config)
     if check:
-        check_planners(config, solve_fn)
+        check_planners(config, solve_fn, instances)
     out_dir.mkdir(parents=True, exist_ok=True)
     results = out_dir / "results.jsonl"
     done, notes = _load_done(results, resume, config)
