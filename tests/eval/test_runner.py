@@ -194,3 +194,25 @@ def test_a_planner_that_cannot_run_on_a_test_set_is_rejected_up_front(tmp_path, 
     text = str(e.value)
     assert "planners[1]" in text and "test set 'movingai'" in text and "random-64-64-10.map" in text, text
     assert not (tmp_path / "out" / "results.jsonl").exists()
+
+
+def test_a_resume_with_a_changed_config_is_refused_unless_forced(tmp_path):
+    from lmstar.eval.runner import CONFIGS_NAME
+
+    config = tiny_config(agents={"start": 1, "stop": 2})
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    recorded = json.loads((tmp_path / CONFIGS_NAME).read_text())["configs"]
+    assert [c["hash"] for c in recorded] == [config.digest()]
+    rows = read_rows(tmp_path / "results.jsonl")
+    assert {r["config_hash"] for r in rows} == {config.digest()}
+    # The unchanged config resumes (nothing left to do); another eps list is refused, naming it.
+    again = run_sweep(config, tmp_path, workers=1, progress=False, resume=True)
+    assert again.already_done == len(rows) and not again.written
+    other = tiny_config(agents={"start": 1, "stop": 2}, eps=[1.0, 1.5])
+    with pytest.raises(lmstar.InvalidInputError) as e:
+        run_sweep(other, tmp_path, workers=1, progress=False, resume=True)
+    assert "eps: [1.0] -> [1.0, 1.5]" in str(e.value) and "--force-append" in str(e.value)
+    assert len(read_rows(tmp_path / "results.jsonl")) == len(rows)  # nothing was written
+    forced = run_sweep(other, tmp_path, workers=1, progress=False, resume=True, force_append=True)
+    assert sum(forced.written.values()) == len(rows) and any("--force-append" in n for n in forced.notes)
+    assert len(json.loads((tmp_path / CONFIGS_NAME).read_text())["configs"]) == 2

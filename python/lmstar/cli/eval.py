@@ -44,7 +44,11 @@ def register(sub: Any) -> None:
     p.add_argument("--workers", type=_workers, default=None, metavar="K",
                    help="parallel worker processes (default: the config's, else the number of CPUs)")
     p.add_argument("--resume", action="store_true",
-                   help="continue the sweep in DIR: rows already in results.jsonl are not run again")
+                   help="continue the sweep in DIR: rows already in results.jsonl are not run again; "
+                        "a config that changed since (DIR/configs.json) is refused with the differences")
+    p.add_argument("--force-append", action="store_true",
+                   help="with --resume: add the rows of a changed config to the same results.jsonl "
+                        "(the report then lists every config)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_eval)
 
@@ -82,7 +86,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     out = Path(args.out) if args.out is not None else Path("results") / "eval" / config.name
-    summary = run_sweep(config, out, workers=args.workers, resume=args.resume, progress=not args.no_progress)
+    summary = run_sweep(config, out, workers=args.workers, resume=args.resume, progress=not args.no_progress,
+                        force_append=args.force_append)
     counts = ", ".join(f"{n} {s}" for s, n in sorted(summary.written.items())) or "nothing new"
     print(f"lmstar eval {config.name}: {counts}; {summary.already_done} already done; "
           f"{summary.wall_s:.1f} s; rows in {summary.results}")

@@ -22,6 +22,8 @@ file. Folder paths are taken relative to the working directory.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -105,6 +107,22 @@ class EvalConfig:
     seed: int = setting(0, minimum=0)
     workers: Optional[int] = setting(None, minimum=1)
     description: str = ""
+
+    def effective(self) -> Dict[str, Any]:
+        """What decides the rows (JSON-ready): test sets, planners, eps, agents and limits; not
+        the name, description, file, workers or grace period."""
+        import dataclasses
+
+        d = dataclasses.asdict(self)
+        for k in ("name", "path", "description", "workers", "grace_s"):
+            d.pop(k)
+        out: Dict[str, Any] = json.loads(json.dumps(d))
+        return out
+
+    def digest(self) -> str:
+        """A short hash of :meth:`effective` (rows record it as ``config_hash``)."""
+        text = json.dumps(self.effective(), sort_keys=True)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
     @property
     def memory_limit_bytes(self) -> Optional[int]:

@@ -232,8 +232,10 @@ def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: O
     machine = first.get("machine") or {}
     workers = sorted({int(r["workers"]) for r in rows if r.get("workers") is not None})
     if command is None:
-        command = (f"lmstar eval --config {first.get('config_file')} --out {results.parent} --workers "
-                   f"{workers[0] if workers else 1} && lmstar report {results} -o {out}")
+        files = sorted({str(r.get("config_file")) for r in rows})
+        command = " && ".join(f"lmstar eval --config {f} --out {results.parent} --workers {workers[0] if workers else 1}"
+                              + (" --resume --force-append" if i else "") for i, f in enumerate(files))
+        command += f" && lmstar report {results} -o {out}"
     times = sorted(str(r["finished_at"]) for r in rows if r.get("finished_at"))
     busy = sum(float(r.get("wall_s") or 0.0) for r in rows)
     limits = sorted({float(r["time_limit"]) for r in rows if r.get("time_limit") is not None})

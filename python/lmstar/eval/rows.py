@@ -73,6 +73,7 @@ class EvalRow:
     memory_limit_bytes: Optional[int] = _f("run")
     config: str = _f("run", "")
     config_file: str = _f("run", "")
+    config_hash: str = _f("run", "")
     seed: int = _f("run", 0)
     workers: Optional[int] = _f("run")
     lmstar_version: str = _f("run", "")

@@ -10,6 +10,7 @@ with ``resume`` the rows already there are skipped.
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import os
 import signal
@@ -90,6 +91,7 @@ class _Running:
 def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) -> Dict[str, Any]:
     return {"time_limit": config.time_limit, "node_limit": config.node_limit,
             "memory_limit_bytes": config.memory_limit_bytes, "config": config.name, "config_file": config.path,
+            "config_hash": config.digest(),
             "seed": config.seed, "workers": workers, "lmstar_version": __version__, "machine": machine}
 
 
@@ -117,7 +119,8 @@ def _death_row(run: _Running, memory_limit: Optional[int]) -> Dict[str, Any]:
     return {"status": status, "message": message}
 
 
-def _load_done(results: Path, resume: bool, config: EvalConfig) -> Tuple[Dict[Tuple[Any, ...], Dict[str, Any]], List[str]]:
+def _load_done(results: Path, resume: bool, config: EvalConfig,
+               check_time_limit: bool = True) -> Tuple[Dict[Tuple[Any, ...], Dict[str, Any]], List[str]]:
     notes: List[str] = []
     if not results.exists() or results.stat().st_size == 0:
         return {}, notes
@@ -129,11 +132,52 @@ def _load_done(results: Path, resume: bool, config: EvalConfig) -> Tuple[Dict[Tu
         notes.append(note)
     done: Dict[Tuple[Any, ...], Dict[str, Any]] = {}
     for row in read_rows(results):
-        if row.get("time_limit") is not None and row["time_limit"] != config.time_limit:
+        if check_time_limit and row.get("time_limit") is not None and row["time_limit"] != config.time_limit:
             raise InvalidInputError(f"{results}:{row['_line']}: row ran with time_limit {row['time_limit']} but "
                                     f"{config.path} says {config.time_limit}; use another --out")
         done[instance_key(row)] = row
     return done, notes
+
+
+#: Beside results.jsonl: the effective configs (:meth:`EvalConfig.effective`) its rows ran under.
+CONFIGS_NAME = "configs.json"
+
+
+def _differences(old: Dict[str, Any], new: Dict[str, Any]) -> List[str]:
+    def short(v: Any) -> str:
+        text = json.dumps(v)
+        return text if len(text) <= 60 else text[:57] + "..."
+
+    return [f"{k}: {short(old.get(k))} -> {short(new.get(k))}" for k in sorted(set(old) | set(new))
+            if old.get(k) != new.get(k)]
+
+
+def _record_config(out_dir: Path, config: EvalConfig, has_rows: bool, force_append: bool) -> List[str]:
+    """Checks (on resume) and records the effective config beside the results; a resumed
+    sweep with another config is an error naming the differences, unless ``force_append``."""
+    path = out_dir / CONFIGS_NAME
+    entry: Dict[str, Any] = {"hash": config.digest(), "file": config.path, "name": config.name,
+                             "config": config.effective()}
+    recorded: List[Dict[str, Any]] = []
+    if has_rows and path.is_file():
+        try:
+            recorded = list(json.loads(path.read_text(encoding="utf-8"))["configs"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise InvalidInputError(f"{path}: unreadable ({e}); it records the configs of {out_dir / 'results.jsonl'}")
+    notes: List[str] = []
+    if any(r.get("hash") == entry["hash"] for r in recorded):
+        return notes
+    if recorded and not force_append:
+        diff = "; ".join(_differences(recorded[-1]["config"], entry["config"]))
+        raise InvalidInputError(f"{out_dir / 'results.jsonl'} holds rows of another config ({recorded[-1]['file']}): "
+                                f"{diff}. Use another --out, or --force-append to add these rows to the same file")
+    if recorded:
+        notes.append(f"{path}: rows of {config.path} are appended beside those of "
+                     f"{', '.join(r['file'] for r in recorded)} (--force-append)")
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"configs": recorded + [entry]}, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return notes
 
 
 def _chains(instances: List[Instance], stop_after_failure: bool) -> List[_Chain]:
@@ -146,10 +190,13 @@ def _chains(instances: List[Instance], stop_after_failure: bool) -> List[_Chain]
 
 
 def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = None, resume: bool = False,
-              progress: bool = True, solve_fn: Optional[SolveFn] = None, check: bool = True) -> SweepSummary:
+              progress: bool = True, solve_fn: Optional[SolveFn] = None, check: bool = True,
+              force_append: bool = False) -> SweepSummary:
     """Runs (or resumes) a sweep, appending rows to ``out_dir/results.jsonl``.
 
-    ``workers`` defaults to the config's ``workers`` and then to ``os.cpu_count()``.
+    ``workers`` defaults to the config's ``workers`` and then to ``os.cpu_count()``. Resuming
+    with another effective config than the one recorded in ``out_dir/configs.json`` is an error
+    naming the differences, unless ``force_append`` (the report then lists every config).
     ``solve_fn`` replaces :func:`lmstar.solve` (tests use it to crash workers on purpose); it
     must be importable by name (a module-level function).
     """
@@ -162,7 +209,10 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
         check_planners(config, solve_fn, instances)
     out_dir.mkdir(parents=True, exist_ok=True)
     results = out_dir / "results.jsonl"
-    done, notes = _load_done(results, resume, config)
+    # Older sweeps have no configs.json: their rows' time limit is checked instead.
+    legacy = not (out_dir / CONFIGS_NAME).is_file() and not force_append
+    done, notes = _load_done(results, resume, config, check_time_limit=legacy)
+    notes += _record_config(out_dir, config, bool(done), force_append)
     summary = SweepSummary(results, notes=notes)
     common = _common_fields(config, workers, machine_info())
     chains = _chains(instances, config.stop_after_failure)
