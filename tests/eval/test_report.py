@@ -150,3 +150,23 @@ def test_anytime_rows_and_their_report_section(tmp_path, lmstar_cli):
     # N = 3..5 on an open-ish map: eps 1 solves every instance, so the anytime cost is never worse.
     line = next(ln for ln in text.splitlines() if ln.startswith("| movingai | 5 |"))
     assert line.endswith("| 1/1 |"), line
+
+
+def test_pairs_from_the_config_and_runtime_columns(tmp_path, lmstar_cli):
+    from tests.eval.conftest import tiny_config
+    from lmstar.eval import run_sweep
+    from lmstar.eval.aggregate import default_pairs
+
+    with pytest.raises(lmstar.InvalidInputError, match=r"pairs\[0\]: no planner labelled 'astar'"):
+        tiny_config(pairs=[["mstar", "astar"]])
+    config = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "policy": "avoid"}, "rmstar"],
+                         pairs=[["rmstar", "odrmstar+avoid"]], agents={"start": 2, "stop": 3})
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    # Without a config: each avoid / LM* row against its own base planner.
+    assert default_pairs(rows) == [("odrmstar", "odrmstar+avoid")]
+    md = write_report(tmp_path / "results.jsonl", tmp_path / "report").read_text()
+    assert "#### odrmstar+avoid against rmstar" in md and "against odrmstar\n" not in md
+    assert "runtime rmstar (mean / median)" in md and "runtime odrmstar+avoid (mean / median)" in md
+    line = next(ln for ln in md.splitlines() if ln.startswith("| **all** | all | 2 |"))
+    assert line.count(" s / ") == 2, line

@@ -58,8 +58,9 @@ def register(sub: Any) -> None:
     p.add_argument("results", metavar="RESULTS.jsonl", help="the results of 'lmstar eval'")
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder for report.md and PNGs")
     p.add_argument("--pair", nargs=2, action="append", default=None, metavar=("A", "B"),
-                   help="compare planner B against planner A (labels; repeatable; default: every "
-                        "planner against mstar, and each LM* variant against its M* variant)")
+                   help="compare planner B against planner A (labels; repeatable; default: the config's "
+                        "pairs (configs.json beside the results), else every planner against mstar and "
+                        "each avoid / LM* variant against its base planner)")
     p.add_argument("--conflict-instance", default=None, metavar="TESTSET/MAP/SCEN/N/EPS",
                    help="the instance of the conflict figure (default: chosen from the data)")
     p.add_argument("--command", default=None, metavar="TEXT",

@@ -160,30 +160,48 @@ class PairStats:
     expanded: Optional[float]
     within_10: Optional[float]
     worst_ratio: Optional[float]
+    #: Runtimes over the same instances: (mean, median) of A and of B, seconds.
+    runtime_a: Optional[Tuple[float, float]] = None
+    runtime_b: Optional[Tuple[float, float]] = None
 
 
 def pair_stats(pairs: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]]) -> PairStats:
     """The percentage decreases and the cost comparison over ``pairs``."""
     within, worst = cost_within(pairs)
+
+    def runtimes(side: int) -> Optional[Tuple[float, float]]:
+        values = sorted(float(p[side]["runtime_s"]) for p in pairs if p[side].get("runtime_s") is not None)
+        if not values:
+            return None
+        mid = len(values) // 2
+        median = values[mid] if len(values) % 2 else (values[mid - 1] + values[mid]) / 2
+        return (sum(values) / len(values), median)
+
     return PairStats(len(pairs), percent_decrease(pairs, "max_collision_set"), percent_decrease(pairs, "generated"),
-                     percent_decrease(pairs, "expanded"), within, worst)
+                     percent_decrease(pairs, "expanded"), within, worst, runtimes(0), runtimes(1))
 
 
 def default_pairs(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, str]]:
-    """Every planner against ``mstar`` (when present), and each LM* variant against the M*
-    variant with the optimal policy (``lm-odrmstar`` against ``odrmstar``)."""
+    """Every one-shot planner against ``mstar`` (when present), and each avoid or LM* variant
+    against its own base variant, the same planner with the optimal policy (``lm-odrmstar`` and
+    ``odrmstar+avoid`` against ``odrmstar``). Anytime rows have their own report section."""
     specs: Dict[str, Tuple[str, str]] = {}
     for r in rows:
-        specs.setdefault(r["label"], (r["planner"], r["policy"]))
-    labels = planner_labels(rows)
-    optimal = {planner: label for label, (planner, policy) in specs.items() if policy == "optimal"}
+        if not r.get("anytime"):
+            specs.setdefault(r["label"], (r["planner"], r["policy"]))
+    labels = [label for label in planner_labels(rows) if label in specs]
+    optimal: Dict[str, str] = {}
+    for label in labels:  # the first optimal-policy label of each planner is its base
+        planner, policy = specs[label]
+        if policy == "optimal":
+            optimal.setdefault(planner, label)
     pairs: List[Tuple[str, str]] = []
     if "mstar" in specs:
         pairs += [("mstar", b) for b in labels if b != "mstar"]
     for b in labels:
         planner, policy = specs[b]
         a = optimal.get(planner)
-        if policy == "model" and a is not None and (a, b) not in pairs:
+        if policy != "optimal" and a is not None and (a, b) not in pairs:
             pairs.append((a, b))
     return pairs
 

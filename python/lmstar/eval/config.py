@@ -9,6 +9,8 @@ A config names the test sets, planners, inflations and agent counts of a sweep::
     planners = ["mstar", "odrmstar", "lmstar", { planner = "odrmstar", policy = "model" },
                 { planner = "odrmstar", anytime = true, eps = [1.0] }]   # anytime, its own eps
     stop_after_failure = true              # a failure at N skips larger N of that chain
+    pairs = [["odrmstar", "lm-odrmstar"]]  # optional: the report's Tables I-III (default: each
+                                           # avoid / LM* row against its own base planner)
     memory_limit_gb = 8.0                  # RLIMIT_AS of every worker process (0: none)
 
     [[test_sets]]
@@ -107,6 +109,8 @@ class EvalConfig:
     seed: int = setting(0, minimum=0)
     workers: Optional[int] = setting(None, minimum=1)
     description: str = ""
+    #: The (A, B) planner labels the report compares (Tables I-III); empty: its defaults.
+    pairs: Tuple[Tuple[str, str], ...] = ()
 
     def effective(self) -> Dict[str, Any]:
         """What decides the rows (JSON-ready): test sets, planners, eps, agents and limits; not
@@ -235,9 +239,9 @@ def _agents(path: str, value: Any) -> Tuple[int, ...]:
 
 def parse_config(data: Dict[str, Any], path: str) -> EvalConfig:
     """Validates a config already read from TOML; ``path`` names the file in errors."""
-    structured = ("name", "test_sets", "planners", "eps", "agents")
+    structured = ("name", "test_sets", "planners", "eps", "agents", "pairs")
     scalars = read_table(EvalConfig, data, path, skip=structured, exclude=("path",))
-    for key in structured[1:]:
+    for key in structured[1:5]:
         if key not in data:
             raise _fail(path, key, "missing")
     test_sets = tuple(_test_set(path, v, f"test_sets[{i}]") for i, v in enumerate(_array(path, data["test_sets"], "test_sets")))
@@ -252,8 +256,16 @@ def parse_config(data: Dict[str, Any], path: str) -> EvalConfig:
     if len(set(eps)) != len(eps):
         raise _fail(path, "eps", "values must be distinct")
     name = _string(path, data["name"], "name") if "name" in data else Path(path).stem
+    pairs = []
+    for i, pair in enumerate(_array(path, data["pairs"], "pairs") if "pairs" in data else []):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(x, str) for x in pair)):
+            raise _fail(path, f"pairs[{i}]", f"must be two planner labels [A, B], got {describe(pair)}")
+        for x in pair:
+            if x not in labels:
+                raise _fail(path, f"pairs[{i}]", f"no planner labelled {x!r} (labels: {', '.join(labels)})")
+        pairs.append((pair[0], pair[1]))
     return EvalConfig(name=name, path=path, test_sets=test_sets, planners=planners, eps=eps,
-                      agents=_agents(path, data["agents"]), **scalars)
+                      agents=_agents(path, data["agents"]), pairs=tuple(pairs), **scalars)
 
 
 def load_config(path: Union[str, Path]) -> EvalConfig:

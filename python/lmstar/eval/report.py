@@ -127,6 +127,10 @@ def _success_markdown(rows: Sequence[Dict[str, Any]], test_set: str) -> List[str
     return lines
 
 
+def _runtimes(v: Optional[Tuple[float, float]]) -> str:
+    return "-" if v is None else f"{v[0]:.3g} s / {v[1]:.3g} s"
+
+
 def _pair_tables(rows: Sequence[Dict[str, Any]], pairs: Sequence[Tuple[str, str]]) -> Tuple[List[str], List[str]]:
     """Markdown of Tables I/II and of Table III, one block per pair."""
     tables12: List[str] = []
@@ -134,8 +138,9 @@ def _pair_tables(rows: Sequence[Dict[str, Any]], pairs: Sequence[Tuple[str, str]
     groups = sorted({(r["test_set"], float(r["eps"])) for r in rows})
     for a, b in pairs:
         t12 = [f"#### {b} against {a}", "",
-               "| test set | eps | both solved | max collision set | generated | expanded |",
-               "|---|---:|---:|---:|---:|---:|"]
+               "| test set | eps | both solved | max collision set | generated | expanded | "
+               f"runtime {a} (mean / median) | runtime {b} (mean / median) |",
+               "|---|---:|---:|---:|---:|---:|---:|---:|"]
         t3 = [f"#### {b} against {a}", "", "| test set | eps | both solved | within 10 % | worst ratio |",
               "|---|---:|---:|---:|---:|"]
         for ts, eps in list(groups) + [("all", -1.0)]:
@@ -144,7 +149,8 @@ def _pair_tables(rows: Sequence[Dict[str, Any]], pairs: Sequence[Tuple[str, str]
             eps_text = "all" if ts == "all" else f"{eps:g}"
             name = "**all**" if ts == "all" else ts
             t12.append(f"| {name} | {eps_text} | {s.common} | {_fmt(s.max_collision_set, 1, ' %')} | "
-                       f"{_fmt(s.generated, 1, ' %')} | {_fmt(s.expanded, 1, ' %')} |")
+                       f"{_fmt(s.generated, 1, ' %')} | {_fmt(s.expanded, 1, ' %')} | {_runtimes(s.runtime_a)} | "
+                       f"{_runtimes(s.runtime_b)} |")
             t3.append(f"| {name} | {eps_text} | {s.common} | {_fmt(s.within_10, 1, ' %')} | "
                       f"{_fmt(s.worst_ratio, 3)} |")
         tables12.append("\n".join(t12) + "\n")
@@ -255,6 +261,23 @@ def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: O
     return lines
 
 
+def _configured_pairs(results: Path) -> List[Tuple[str, str]]:
+    """The ``pairs`` of the configs recorded beside the results (``configs.json``), in order."""
+    import json
+
+    path = results.parent / "configs.json"
+    pairs: List[Tuple[str, str]] = []
+    try:
+        configs = json.loads(path.read_text(encoding="utf-8"))["configs"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return pairs
+    for c in configs:
+        for a, b in (c.get("config") or {}).get("pairs") or []:
+            if (a, b) not in pairs:
+                pairs.append((a, b))
+    return pairs
+
+
 def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str, str]]] = None,
                  conflict_instance: Optional[str] = None, command: Optional[str] = None,
                  note: Optional[str] = None) -> Path:
@@ -269,7 +292,7 @@ def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str
         raise InvalidInputError(f"{results}: no rows")
     labels = _labels(rows)
     if pairs is None:
-        pairs = default_pairs(rows)
+        pairs = _configured_pairs(results) or default_pairs(rows)
     for a, b in pairs:
         for label in (a, b):
             if label not in labels:
