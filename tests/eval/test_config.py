@@ -134,3 +134,33 @@ def test_the_policy_profiles_parse():
     assert [t.name for t in od.test_sets] == ["movingai", "unseen", "larger"]
     ms = load_config(ROOT / "configs/eval/policies-mstar.toml")
     assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar"] and ms.eps == (1.0, 1.1, 10.0)
+
+
+def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):
+    import shutil
+
+    import lmstar
+
+    root = tmp_path / "mapf"
+    for sub in ("mapf-map", "scen-random", "scen-even"):
+        (root / sub).mkdir(parents=True)
+    for m in ("random-32-32-20", "random-64-64-10"):
+        shutil.copy(lmstar.data_path(m + ".map"), root / "mapf-map")
+    shutil.copy(lmstar.data_path("random-32-32-20-random-1.scen"), root / "scen-random")
+    shutil.copy(lmstar.data_path("random-32-32-20-random-1.scen"), root / "scen-even" / "random-32-32-20-even-1.scen")
+    shutil.copy(lmstar.data_path("random-64-64-10-generated-1.scen"), root / "scen-random")
+    c = tiny_config(test_sets=[{"name": "mapf", "source": str(root)}], planners=["mstar"])
+    scenarios = resolve_test_set(c.test_sets[0])
+    assert sorted((s.map, s.scen) for s in scenarios) == [
+        ("random-32-32-20", "scen-even/random-32-32-20-even-1.scen"),
+        ("random-32-32-20", "scen-random/random-32-32-20-random-1.scen"),
+        ("random-64-64-10", "scen-random/random-64-64-10-generated-1.scen")]
+    assert all(Path(s.map_path).parent.name == "mapf-map" for s in scenarios)
+    loose = tiny_config(test_sets=[{"name": "one", "source": str(root / "scen-random" / "random-32-32-20-random-1.scen")}])
+    (only,) = resolve_test_set(loose.test_sets[0])
+    assert only.map == "random-32-32-20" and Path(only.map_path).parent.name == "mapf-map"
+    # The same map name in two places, neither next to the scenario: ambiguous, said so.
+    (root / "copy").mkdir()
+    shutil.copy(lmstar.data_path("random-32-32-20.map"), root / "copy")
+    with pytest.raises(lmstar.InvalidInputError, match="ambiguous"):
+        resolve_test_set(c.test_sets[0])

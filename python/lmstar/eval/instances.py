@@ -89,14 +89,24 @@ def _scenario(test_set: str, map_name: str, scen: str, map_path: Path, scen_path
 
 
 def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
+    """The scenarios under a folder (any depth) or of one ``.scen`` file. A scenario's map is
+    the file its map column names, found next to it, then anywhere under the folder (the
+    MovingAI layout keeps maps in ``mapf-map/`` and scenarios in ``scen-random/`` and
+    ``scen-even/``), then the ``.map`` of the scenario's own name."""
     root = Path(spec.source)
-    if not root.is_dir():
+    if root.is_file() and root.suffix == ".scen":
+        scens, root = [root], root.parent
+    elif root.is_dir():
+        scens = sorted(root.rglob("*.scen"), key=lambda p: _natural(p.relative_to(root).as_posix()))
+    else:
         raise InvalidInputError(
-            f"test set '{spec.name}': no folder {spec.source!r} (relative paths are taken from the working "
-            "directory; write a test set with 'lmstar gen' or 'lmstar data testsets')")
-    scens = sorted(root.rglob("*.scen"), key=lambda p: _natural(p.relative_to(root).as_posix()))
+            f"test set '{spec.name}': no folder or .scen file {spec.source!r} (relative paths are taken from the "
+            "working directory; write a test set with 'lmstar gen' or 'lmstar data testsets')")
     if not scens:
         raise InvalidInputError(f"test set '{spec.name}': no .scen files under {spec.source!r}")
+    maps: Dict[str, List[Path]] = {}
+    for m in sorted(root.rglob("*.map")):
+        maps.setdefault(m.name, []).append(m)
     out: List[Scenario] = []
     for scen_path in scens:
         try:
@@ -105,10 +115,15 @@ def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
             raise InvalidInputError(f"test set '{spec.name}': {e}") from None
         column = Path(str(entries[0]["map"])).name if entries else ""
         candidates = [scen_path.parent / column] if column else []
-        candidates.append(scen_path.with_suffix(".map"))
+        found = maps.get(column, []) if column else []
+        if len(found) > 1 and not (scen_path.parent / column).is_file():
+            raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} is ambiguous, found at "
+                                    f"{', '.join(str(m) for m in found)}")
+        candidates += found[:1] + [scen_path.with_suffix(".map")]
         map_path = next((c for c in candidates if c.is_file()), None)
         if map_path is None:
-            raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} not found next to it")
+            raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} not found next to it or "
+                                    f"under {root}")
         out.append(_scenario(spec.name, map_path.stem, scen_path.relative_to(root).as_posix(), map_path, scen_path))
     return out
 
