@@ -92,9 +92,11 @@ def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
     """The scenarios under a folder (any depth) or of one ``.scen`` file. A scenario's map is
     the file its map column names, found next to it, then anywhere under the folder (the
     MovingAI layout keeps maps in ``mapf-map/`` and scenarios in ``scen-random/`` and
-    ``scen-even/``), then the ``.map`` of the scenario's own name."""
+    ``scen-even/``), then the ``.map`` of the scenario's own name, then in ``../mapf-map/`` or
+    ``..`` of the scenario (a loose scenario file of that layout)."""
     root = Path(spec.source)
-    if root.is_file() and root.suffix == ".scen":
+    loose = root.is_file() and root.suffix == ".scen"
+    if loose:
         scens, root = [root], root.parent
     elif root.is_dir():
         scens = sorted(root.rglob("*.scen"), key=lambda p: _natural(p.relative_to(root).as_posix()))
@@ -105,7 +107,7 @@ def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
     if not scens:
         raise InvalidInputError(f"test set '{spec.name}': no .scen files under {spec.source!r}")
     maps: Dict[str, List[Path]] = {}
-    for m in sorted(root.rglob("*.map")):
+    for m in sorted(root.glob("*.map") if loose else root.rglob("*.map")):
         maps.setdefault(m.name, []).append(m)
     out: List[Scenario] = []
     for scen_path in scens:
@@ -120,6 +122,8 @@ def _folder_scenarios(spec: TestSetSpec) -> List[Scenario]:
             raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} is ambiguous, found at "
                                     f"{', '.join(str(m) for m in found)}")
         candidates += found[:1] + [scen_path.with_suffix(".map")]
+        if column:  # a scenario of the MovingAI layout beside its maps' folder
+            candidates += [scen_path.parent.parent / "mapf-map" / column, scen_path.parent.parent / column]
         map_path = next((c for c in candidates if c.is_file()), None)
         if map_path is None:
             raise InvalidInputError(f"test set '{spec.name}': {scen_path}: map {column!r} not found next to it or "
