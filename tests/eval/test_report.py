@@ -96,8 +96,23 @@ def test_the_report_holds_the_tables_and_figures(results, tmp_path):
     assert "100 * (mean_A(x) - mean_B(x)) / mean_A(x)" in md
     assert "lmstar eval --config configs/eval/synthetic.toml" in md
     assert "ran on 1 worker(s) of a 2-core machine" in md
-    for png in ("success-runtime-ts.png", "conflicts.png"):
+    for png in ("success-runtime-ts.png", "conflicts.png", "cactus-ts.png"):
         assert (out / png).stat().st_size > 1000 and f"]({png})" in md
+        for fmt in ("svg", "pdf"):
+            assert (out / png.replace(".png", f".{fmt}")).stat().st_size > 1000
+    # CSV and LaTeX tables with the same numbers.
+    import csv
+
+    summary = list(csv.DictReader((out / "summary.csv").open()))
+    cell = next(r for r in summary if r["planner"] == "lmstar" and r["agents"] == "2")
+    assert (cell["instances"], cell["solved"], cell["limit"], cell["success"], cell["mean_runtime_s"]) == (
+        "2", "1", "1", "0.5", "5.25")
+    pairs = list(csv.DictReader((out / "pairs.csv").open()))
+    both = next(r for r in pairs if r["test_set"] == "all")
+    assert (both["a"], both["b"], both["both_solved"], both["worst_cost_ratio"]) == ("mstar", "lmstar", "2", "1.15")
+    tex = (out / "tables.tex").read_text()
+    assert "\\toprule" in tex and "2 & 100 / 1.50 & 50 / 5.25 \\\\" in tex
+    assert "mstar & lmstar & all & all & 2 & 50.0 & 50.0 & 35.0 & 50.0 & 1.150" in tex
     # the conflict figure shows the instance every planner solved with the most agents
     assert "`s1`, N = 4" in md
 
@@ -146,7 +161,7 @@ def test_anytime_rows_and_their_report_section(tmp_path, lmstar_cli):
     assert run.code == 0, run.err
     text = (tmp_path / "report" / "report.md").read_text()
     assert "## Anytime: cost against time" in text and "#### odrmstar[anytime]" in text
-    assert (tmp_path / "report" / "anytime-odrmstar-anytime-.png").is_file()
+    assert (tmp_path / "report" / "anytime-odrmstar-anytime.png").is_file()
     # N = 3..5 on an open-ish map: eps 1 solves every instance, so the anytime cost is never worse.
     line = next(ln for ln in text.splitlines() if ln.startswith("| movingai | 5 |"))
     assert line.endswith("| 1/1 |"), line

@@ -21,6 +21,8 @@ import math
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from .exports import save_figure
+
 __all__ = ["anytime_section"]
 
 Key = Tuple[str, str, str, int]  # test set, map, scenario, N
@@ -124,8 +126,7 @@ def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[s
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="x-small")
     fig.tight_layout()
-    name = "anytime-" + "".join(ch if ch.isalnum() else "-" for ch in label) + ".png"
-    fig.savefig(out / name, dpi=90)
+    name = save_figure(fig, out, "anytime-" + "".join(ch if ch.isalnum() else "-" for ch in label).strip("-"))
     plt.close(fig)
     return name
 

@@ -24,6 +24,7 @@ from ..shipped import find_map
 from .aggregate import (CellStats, Problem, default_pairs, latest, pair_rows, pair_stats, planner_labels, problem,
                              soc_ratios, success_runtime)
 from .anytime_report import anytime_section
+from .exports import plot_cactus, save_figure, write_csv, write_latex
 from .results import read_rows
 
 __all__ = ["write_report"]
@@ -95,8 +96,7 @@ def _plot_success_runtime(rows: Sequence[Dict[str, Any]], test_set: str, out: Pa
             ax.grid(True, alpha=0.3)
         axes[i][0].legend(fontsize="small")
     fig.tight_layout()
-    name = f"success-runtime-{_slug(test_set)}.png"
-    fig.savefig(out / name, dpi=90)
+    name = save_figure(fig, out, f"success-runtime-{_slug(test_set)}")
     plt.close(fig)
     return name
 
@@ -225,8 +225,7 @@ def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Pa
     fig.colorbar(im, ax=list(axes[0]), shrink=0.8, label="conflicts detected in the cell (log scale)")
     ts, m, scen, n, eps = chosen
     fig.suptitle(f"{ts}: {m}, {scen}, N = {n}, eps {eps:g}", fontsize="medium")
-    name = "conflicts.png"
-    fig.savefig(out / name, dpi=90)
+    name = save_figure(fig, out, "conflicts")
     plt.close(fig)
     return name, note
 
@@ -304,6 +303,8 @@ def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str
     for ts in sorted({r["test_set"] for r in rows}):
         md += [f"### {ts}", "", f"![{ts}]({_plot_success_runtime(rows, ts, out)})", "",
                "Success rate / mean runtime:", ""] + _success_markdown(rows, ts)
+        md += ["Instances solved within a time limit t (cactus plot):", "",
+               f"![cactus {ts}]({plot_cactus(rows, ts, labels, out)})", ""]
     t12, t3 = _pair_tables(rows, pairs)
     md += ["## Tables I/II: percentage decrease of B against A", "",
            "Over the instances both planners solved; positive: B needs less.", ""]
@@ -324,6 +325,9 @@ def write_report(results: Path, out: Path, *, pairs: Optional[Sequence[Tuple[str
         ts, m, scen, n, eps = chosen
         md += [f"The cells where each planner detected conflicts on {ts} `{m}` `{scen}`, N = {n}, eps {eps:g}{note} "
                f"(choose another with `--conflict-instance {ts}/{m}/{scen}/{n}/{eps:g}`).", "", f"![conflicts]({name})"]
+    files = write_csv(rows, pairs, out) + [write_latex(rows, pairs, labels, out)]
+    md += ["", "## Files", "", "Tables as CSV and LaTeX (booktabs): " + ", ".join(f"[{f}]({f})" for f in files)
+           + "; every figure also as SVG and PDF beside its PNG."]
     path = out / "report.md"
     tmp = out / "report.md.tmp"
     tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
