@@ -216,3 +216,42 @@ def test_a_resume_with_a_changed_config_is_refused_unless_forced(tmp_path):
     forced = run_sweep(other, tmp_path, workers=1, progress=False, resume=True, force_append=True)
     assert sum(forced.written.values()) == len(rows) and any("--force-append" in n for n in forced.notes)
     assert len(json.loads((tmp_path / CONFIGS_NAME).read_text())["configs"]) == 2
+
+
+@pytest.mark.parametrize("mode, status, words", [
+    ("valid", "solved", []),
+    ("invalid", "invalid", ["validator rejects"]),
+    ("unsolved", "timeout", ["solved=0"]),
+    ("crash", "error", ["exit code 3", "segmentation fault (pretend)"]),
+    ("hang", "timeout", ["killed after"]),
+])
+def test_a_peer_solver_is_run_validated_and_costed_by_lmstar(tmp_path, mode, status, words):
+    script = Path(__file__).with_name("standin_solver.py")
+    command = f"{sys.executable} {script} --mode {mode} -m {{map}} -i {{scen}} -N {{n}} -t {{time_limit}} -o {{out}}"
+    config = tiny_config(planners=["odrmstar", {"name": "standin", "command": command}], agents=[4],
+                         time_limit=1.0, grace_s=5.0)
+    peer = config.planners[1]
+    assert (peer.planner, peer.policy, peer.label) == ("external", "external", "standin")
+    run_sweep(config, tmp_path, workers=2, progress=False)
+    rows = {r["label"]: r for r in read_rows(tmp_path / "results.jsonl")}
+    ours, theirs = rows["odrmstar"], rows["standin"]
+    assert ours["status"] == "solved"
+    assert theirs["status"] == status, theirs
+    for w in words:
+        assert w in theirs["message"], theirs["message"]
+    if status == "solved":
+        # Costed by lmstar's validator (eps 1.5: at most 1.5 x the optimum ODrM* found).
+        assert theirs["valid"] and theirs["soc_lb"] == ours["soc_lb"] and theirs["runtime_s"] == 0.0125
+        assert ours["sum_of_loss"] <= theirs["sum_of_loss"] <= 1.5 * ours["sum_of_loss"]
+
+
+def test_peer_solver_configs_are_checked(tmp_path):
+    with pytest.raises(lmstar.InvalidInputError, match="must write its result.txt to {out}"):
+        tiny_config(planners=[{"name": "x", "command": "x -m {map}"}])
+    with pytest.raises(lmstar.InvalidInputError, match="unknown or malformed field"):
+        tiny_config(planners=[{"name": "x", "command": "x -m {mapfile} -o {out}"}])
+    with pytest.raises(lmstar.InvalidInputError, match="one of lmstar's planners"):
+        tiny_config(planners=[{"name": "mstar", "command": "x -o {out}"}])
+    config = tiny_config(planners=[{"name": "nope", "command": "no-such-solver-xyz -o {out}"}])
+    with pytest.raises(lmstar.InvalidInputError, match="'no-such-solver-xyz' is not an executable"):
+        run_sweep(config, tmp_path, workers=1, progress=False)

@@ -7,7 +7,8 @@ A config names the test sets, planners, inflations and agent counts of a sweep::
     eps = [1.1, 10.0]
     agents = { start = 5, stop = 40, step = 5 }   # or a list: [5, 10, 20]
     planners = ["mstar", "odrmstar", "lmstar", { planner = "odrmstar", policy = "model" },
-                { planner = "odrmstar", anytime = true, eps = [1.0] }]   # anytime, its own eps
+                { planner = "odrmstar", anytime = true, eps = [1.0] },   # anytime, its own eps
+                { name = "lacam3", command = "lacam3 -m {map} -i {scen} -N {n} -t {time_limit} -o {out}" }]
     stop_after_failure = true              # a failure at N skips larger N of that chain
     pairs = [["odrmstar", "lm-odrmstar"]]  # optional: the report's Tables I-III (default: each
                                            # avoid / LM* row against its own base planner)
@@ -66,6 +67,11 @@ class PlannerSpec:
     anytime: bool = False
     #: This planner's own inflations (``None``: the sweep's ``eps``).
     eps: Optional[Tuple[float, ...]] = None
+    #: A peer solver (``planner = policy = "external"``, ``label`` its name): the shell command
+    #: template that runs it on one instance, with the fields of :data:`COMMAND_FIELDS`
+    #: (``{map}``, ``{scen}``, ``{n}``, ``{time_limit}``, ``{eps}``, ``{seed}``, ``{out}``: where
+    #: it must write a LaCAM-format result.txt).
+    command: Optional[str] = None
 
     def solve_kwargs(self) -> Dict[str, Any]:
         """The keyword arguments this spec adds to :func:`lmstar.solve`."""
@@ -75,6 +81,8 @@ class PlannerSpec:
         kwargs.update(self.options)
         if self.anytime:
             kwargs["anytime"] = True
+        if self.command is not None:
+            return {"command": self.command}
         return kwargs
 
 
@@ -163,9 +171,34 @@ def _table(path: str, value: Any, key: str, allowed: Sequence[str], required: Se
     return value
 
 
+#: The fields a peer solver's command template may use (see :class:`PlannerSpec`).
+COMMAND_FIELDS = ("map", "scen", "n", "time_limit", "eps", "seed", "out")
+
+
+def _external(path: str, value: Dict[str, Any], key: str) -> PlannerSpec:
+    t = _table(path, value, key, ("name", "command", "eps"), ("name", "command"))
+    name = _string(path, t["name"], f"{key}.name")
+    if name in PLANNERS + (LMSTAR,):
+        raise _fail(path, f"{key}.name", f"{name!r} is one of lmstar's planners; give the peer solver its own name")
+    command = _string(path, t["command"], f"{key}.command")
+    try:
+        command.format(**{f: "" for f in COMMAND_FIELDS})
+    except (KeyError, IndexError, ValueError) as e:
+        raise _fail(path, f"{key}.command", f"unknown or malformed field {e} (fields: "
+                    + ", ".join("{" + f + "}" for f in COMMAND_FIELDS) + ")") from None
+    if "{out}" not in command:
+        raise _fail(path, f"{key}.command", "must write its result.txt to {out}")
+    eps = None
+    if "eps" in t:
+        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0}) for v in _array(path, t["eps"], f"{key}.eps"))
+    return PlannerSpec("external", "external", None, name, (), False, eps, command)
+
+
 def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     if isinstance(value, str):
         value = {"planner": value}
+    if isinstance(value, dict) and "command" in value:
+        return _external(path, value, key)
     t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + _MODEL_OPTIONS, ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
     given = _string(path, t["policy"], f"{key}.policy") if "policy" in t else None

@@ -61,6 +61,14 @@ def check_planners(config: EvalConfig, solve_fn: Optional[SolveFn] = None,
         if s.test_set not in largest or cells[s.map_path] > cells[largest[s.test_set].map_path]:
             largest[s.test_set] = s
     for i, spec in enumerate(config.planners):
+        if spec.command is not None:  # a peer solver: its program must exist (it is run by the sweep)
+            from .external import check_command
+
+            try:
+                check_command(spec.command)
+            except ValueError as e:
+                raise InvalidInputError(f"{config.path}: planners[{i}] ({spec.label}) cannot run: {e}") from None
+            continue
         for ts, s in sorted(largest.items()):
             try:
                 grid, starts, goals = lmstar.load_instance(s.map_path, s.scen_path, 1)
@@ -263,7 +271,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     def start(inst: Instance, chain: _Chain) -> None:
         task = {"map_path": inst.scenario.map_path, "scen_path": inst.scenario.scen_path, "agents": inst.agents,
                 "eps": float(inst.eps), "time_limit": config.time_limit, "node_limit": config.node_limit,
-                "solve_kwargs": inst.spec.solve_kwargs()}
+                "seed": config.seed, "solve_kwargs": inst.spec.solve_kwargs()}
         receive, send = ctx.Pipe(duplex=False)
         stderr = work_dir / f"worker-{os.getpid()}-{len(running)}-{time.monotonic_ns()}.stderr"
         proc = ctx.Process(target=child_main, args=(task, send, str(stderr), config.memory_limit_bytes, solve_fn),

@@ -50,6 +50,13 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
     """
     import lmstar
 
+    if "command" in task["solve_kwargs"]:
+        from .external import run_external
+
+        row = _empty()
+        row.update({"message": "", "valid": None, "violations": []})
+        row.update(run_external(task))
+        return row
     fn = solve_fn if solve_fn is not None else lmstar.solve
     grid, starts, goals = lmstar.load_instance(task["map_path"], task["scen_path"], task["agents"])
     result = fn(grid, starts, goals, inflation=task["eps"], time_limit=task["time_limit"],
