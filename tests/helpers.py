@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import itertools
+import os
+import signal
+import socket
 import subprocess
 import sys
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+import time
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -113,3 +118,45 @@ def run_cli(*args: Any, cwd: Any = None, timeout: float = 120) -> Run:
     """``python -m lmstar ARGS...`` in a subprocess (the one command-line runner of the suite)."""
     cmd: List[str] = [sys.executable, "-m", "lmstar", *map(str, args)]
     return Run(subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout))
+
+
+#: The environment of the Ray tests: token authentication and usage stats off (a user's
+#: cluster keeps Ray's default token authentication; see docs/data.md).
+RAY_ENV = dict(os.environ, RAY_AUTH_MODE="disabled", RAY_USAGE_STATS_ENABLED="0")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextlib.contextmanager
+def ray_head(cpus: int = 2) -> Iterator[str]:
+    """A Ray head node of this test alone: ``ray start --head --block`` in its own process
+    group, stopped by signalling that group (never ``ray stop``, which ends every Ray cluster on
+    the machine). Yields its ``HOST:PORT``."""
+    port = _free_port()
+    proc = subprocess.Popen(["ray", "start", "--head", "--block", f"--num-cpus={cpus}", f"--port={port}",
+                             "--include-dashboard=false", "--disable-usage-stats"], env=RAY_ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    address = f"127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 180
+        while subprocess.run(["ray", "status", f"--address={address}"], env=RAY_ENV, capture_output=True,
+                             timeout=120).returncode != 0:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"ray start --head failed: {(proc.stderr.read() if proc.stderr else '')[-2000:]}")
+            time.sleep(1.0)
+        yield address
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(timeout=30)
+                break
+            except subprocess.TimeoutExpired:
+                continue

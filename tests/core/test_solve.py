@@ -103,7 +103,6 @@ def test_node_limit_is_a_status(shipped_random):
 
 
 def _hard_instance():
-    grid = lmstar.read_map(lmstar.data_path("maze-32-32-2.map"))
     return lmstar.load_instance(lmstar.data_path("maze-32-32-2.map"), lmstar.data_path("maze-32-32-2-random-1.scen"), 60)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -16,6 +15,7 @@ import numpy as np
 import pytest
 
 import lmstar
+from tests.helpers import RAY_ENV, ray_head
 from lmstar.dataset.generate import GenerateConfig, generate, solve_map
 from lmstar.dataset.samples import open_splits
 from lmstar.dataset.shards import grid_array, list_shards, paths_array, read_shard
@@ -166,18 +166,11 @@ def test_config_file(tmp_path: Path, lmstar_cli) -> None:
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("ray") is None, reason="the ray extra is not installed")
 def test_ray_cluster_gives_the_same_data(small_set: Path, tmp_path: Path) -> None:
-    env = dict(os.environ, RAY_AUTH_MODE="disabled", RAY_USAGE_STATS_ENABLED="0")
-    port = "6397"
-    start = subprocess.run(["ray", "start", "--head", "--num-cpus=2", f"--port={port}", "--include-dashboard=false",
-                            "--disable-usage-stats"], env=env, capture_output=True, text=True, timeout=180)
-    assert start.returncode == 0, start.stderr[-2000:]
-    try:
+    with ray_head() as address:
         r = subprocess.run([sys.executable, "-m", "lmstar", "data", "generate", "--out", str(tmp_path), "--maps", "4",
                             "--agents", "2:9", "--seed", "5", *LIMITS, "--maps-per-shard", "2", "-q",
-                            "--ray", f"127.0.0.1:{port}"], env=env, capture_output=True, text=True, timeout=300)
+                            "--ray", address], env=RAY_ENV, capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
-    finally:
-        subprocess.run(["ray", "stop", "--force"], env=env, capture_output=True, timeout=120)
     assert rows_of(tmp_path) == rows_of(small_set)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import lmstar
-from lmstar.eval import load_config, parse_config, sweep_instances
+from lmstar.eval import load_config, sweep_instances
 from lmstar.eval.instances import resolve_test_set
 
 from .conftest import tiny_config

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -255,3 +256,36 @@ def test_peer_solver_configs_are_checked(tmp_path):
     config = tiny_config(planners=[{"name": "nope", "command": "no-such-solver-xyz -o {out}"}])
     with pytest.raises(lmstar.InvalidInputError, match="'no-such-solver-xyz' is not an executable"):
         run_sweep(config, tmp_path, workers=1, progress=False)
+
+
+TIMING = ("runtime_s", "wall_s", "finished_at", "policy_time_s", "model_time_s", "improvements", "memory_bytes",
+          "workers", "_line")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("ray") is None, reason="the ray extra is not installed")
+def test_a_sweep_on_ray_gives_the_rows_of_a_local_one(tmp_path, lmstar_cli):
+    from tests.helpers import RAY_ENV, ray_head
+
+    config = tiny_config(planners=["mstar", {"planner": "odrmstar", "policy": "avoid"}], agents={"start": 1, "stop": 4},
+                         eps=[1.0, 1.5])
+    run_sweep(config, tmp_path / "local", workers=2, progress=False)
+    with ray_head() as address:
+        # The CLI in a subprocess, as a user would run it against a cluster.
+        toml = tmp_path / "tiny.toml"
+        toml.write_text('test_sets = [{ source = "movingai", maps = ["random-32-32-20"], scenarios = 1 }]\n'
+                        'planners = ["mstar", { planner = "odrmstar", policy = "avoid" }]\n'
+                        'eps = [1.0, 1.5]\nagents = { start = 1, stop = 4 }\ntime_limit = 5.0\n'
+                        'memory_limit_gb = 1.0\ngrace_s = 5.0\n')
+        proc = subprocess.run([sys.executable, "-m", "lmstar", "eval", "--config", str(toml), "--out",
+                               str(tmp_path / "ray"), "--ray", address, "--no-progress"], env=RAY_ENV,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+
+    def strip(rows):
+        return sorted((json.dumps({k: v for k, v in r.items() if k not in TIMING + ("config", "config_file")},
+                                  sort_keys=True) for r in rows))
+
+    local, ray = read_rows(tmp_path / "local" / "results.jsonl"), read_rows(tmp_path / "ray" / "results.jsonl")
+    assert len(local) == len(ray) == 16
+    assert strip(local) == strip(ray)

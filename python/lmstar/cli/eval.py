@@ -49,6 +49,9 @@ def register(sub: Any) -> None:
     p.add_argument("--force-append", action="store_true",
                    help="with --resume: add the rows of a changed config to the same results.jsonl "
                         "(the report then lists every config)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run the instances as Ray tasks on the cluster at ADDRESS (HOST:PORT, or 'local' for "
+                        "a Ray instance of this process); same limits and rows as a local run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=_cmd_eval)
 
@@ -88,7 +91,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     out = Path(args.out) if args.out is not None else Path("results") / "eval" / config.name
     summary = run_sweep(config, out, workers=args.workers, resume=args.resume, progress=not args.no_progress,
-                        force_append=args.force_append)
+                        force_append=args.force_append, ray_address=args.ray)
     counts = ", ".join(f"{n} {s}" for s, n in sorted(summary.written.items())) or "nothing new"
     print(f"lmstar eval {config.name}: {counts}; {summary.already_done} already done; "
           f"{summary.wall_s:.1f} s; rows in {summary.results}")

@@ -16,7 +16,7 @@ from .. import _lmstar
 from .._lmstar import InvalidInputError, LmstarError
 from ..shipped import data_path, shipped_maps, shipped_scenarios
 from .config import EvalConfig, PlannerSpec, TestSetSpec
-from .rows import KEY_FIELDS, row_key
+from .rows import row_key
 
 __all__ = ["Instance", "Scenario", "instance_key", "resolve_test_set", "sweep_instances"]
 

@@ -1,4 +1,5 @@
-"""Runs a sweep: one fresh worker process per instance, chains, resume, progress.
+"""Runs a sweep: one fresh worker process per instance, chains, resume, progress; on this
+machine or, with ``ray_address``, as Ray tasks on a cluster (same isolation, same rows).
 
 Each instance runs in its own process (``forkserver`` start method: a clean server process
 forks the workers, so threads and libraries of the sweep itself never leak into them). A
@@ -11,22 +12,21 @@ with ``resume`` the rows already there are skipped.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from .._lmstar import InvalidInputError, __version__
-from .config import EvalConfig, PlannerSpec
+from .config import EvalConfig
 from .instances import Instance, instance_key, sweep_instances
 from .results import ResultsWriter, read_rows, repair
 from .rows import MEASURES, EvalRow
-from .worker import SolveFn, child_main, machine_info
+from .isolate import Worker, context, run_isolated, start_worker
+from .worker import SolveFn, machine_info
 
 __all__ = ["SweepSummary", "check_planners", "run_sweep"]
 
@@ -86,16 +86,6 @@ class _Chain:
     failed: bool = False
 
 
-@dataclass
-class _Running:
-    instance: Instance
-    proc: Any
-    conn: Any
-    stderr: Path
-    started: float
-    chain: _Chain
-
-
 def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) -> Dict[str, Any]:
     return {"time_limit": config.time_limit, "node_limit": config.node_limit,
             "memory_limit_bytes": config.memory_limit_bytes, "config": config.name, "config_file": config.path,
@@ -109,22 +99,6 @@ def _row(inst: Instance, measured: Dict[str, Any], common: Dict[str, Any], wall_
     measures: Dict[str, Any] = {k: measured.get(k) for k in MEASURES}
     return EvalRow(**inst.fields(), **outcome, **measures, **common,
                    wall_s=None if wall_s is None else round(wall_s, 4)).stamp()
-
-
-def _death_row(run: _Running, memory_limit: Optional[int]) -> Dict[str, Any]:
-    code = run.proc.exitcode
-    tail = ""
-    try:
-        tail = run.stderr.read_text(encoding="utf-8", errors="replace").strip()[-400:]
-    except OSError:
-        pass
-    how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-    message = f"the worker died ({how}) without a result" + (f"; stderr: {' '.join(tail.split())}" if tail else "")
-    out_of_memory = "memory allocation of" in tail or "MemoryError" in tail or "Cannot allocate memory" in tail
-    status = "memory" if out_of_memory else "crashed"
-    if memory_limit is not None and not out_of_memory and code in (-signal.SIGABRT, -signal.SIGSEGV):
-        message += f" (possibly out of memory under the {memory_limit / (1 << 30):g} GiB cap)"
-    return {"status": status, "message": message}
 
 
 def _load_done(results: Path, resume: bool, config: EvalConfig,
@@ -145,6 +119,18 @@ def _load_done(results: Path, resume: bool, config: EvalConfig,
                                     f"{config.path} says {config.time_limit}; use another --out")
         done[instance_key(row)] = row
     return done, notes
+
+
+def _ray_cpus(address: str) -> Optional[int]:
+    try:
+        import ray
+    except ImportError:
+        raise InvalidInputError("--ray needs Ray: pip install 'lmstar[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, log_to_driver=False,
+                 include_dashboard=False, configure_logging=False)
+    cpus = ray.cluster_resources().get("CPU")
+    return int(cpus) if cpus else None
 
 
 #: Beside results.jsonl: the effective configs (:meth:`EvalConfig.effective`) its rows ran under.
@@ -197,12 +183,86 @@ def _chains(instances: List[Instance], stop_after_failure: bool) -> List[_Chain]
     return list(by_chain.values())
 
 
+Ready = Callable[[int], List[Tuple[Instance, "_Chain"]]]
+Finish = Callable[[Instance, "_Chain", Dict[str, Any], float], None]
+
+
+def _run_locally(out_dir: Path, config: EvalConfig, solve_fn: Optional[SolveFn],
+                 task_of: Callable[[Instance], Dict[str, Any]], next_ready: Ready, finish: Finish) -> None:
+    """Keeps up to ``workers`` worker processes of this machine busy until every chain is done."""
+    work_dir = out_dir / ".workers"
+    work_dir.mkdir(exist_ok=True)
+    ctx = context()
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["lmstar", "lmstar.eval.worker"])
+    running: List[Tuple[Instance, _Chain, Worker]] = []
+    try:
+        while True:
+            for inst, chain in next_ready(len(running)):
+                running.append((inst, chain, start_worker(ctx, task_of(inst), work_dir, config.memory_limit_bytes,
+                                                          solve_fn)))
+            if not running:
+                break
+            wait([w.conn for _, _, w in running] + [w.proc.sentinel for _, _, w in running], timeout=0.25)
+            for item in list(running):
+                inst, chain, w = item
+                measured = w.poll(config.time_limit, config.grace_s, config.memory_limit_bytes)
+                if measured is not None:
+                    running.remove(item)
+                    finish(inst, chain, measured, time.monotonic() - w.started)
+    finally:
+        for _, _, w in running:
+            w.kill()
+        try:
+            for leftover in work_dir.iterdir():
+                leftover.unlink()
+            work_dir.rmdir()
+        except OSError:
+            pass
+
+
+def _run_on_ray(address: str, config: EvalConfig, solve_fn: Optional[SolveFn],
+                task_of: Callable[[Instance], Dict[str, Any]], next_ready: Ready, finish: Finish) -> None:
+    """The same on a Ray cluster: every instance is a task (one CPU) that runs it in its own
+    process with the same limits (:func:`lmstar.eval.isolate.run_isolated`); rows are written by
+    this process as the tasks finish. ``address`` is a cluster's (``HOST:PORT``) or ``local``."""
+    try:
+        import ray
+    except ImportError:
+        raise InvalidInputError("--ray needs Ray: pip install 'lmstar[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, log_to_driver=False,
+                 include_dashboard=False, configure_logging=False)
+    remote = ray.remote(num_cpus=1, max_retries=0)(run_isolated)
+    pending: Dict[Any, Tuple[Instance, _Chain]] = {}
+    try:
+        while True:
+            for inst, chain in next_ready(len(pending)):
+                ref = remote.remote(task_of(inst), config.time_limit, config.grace_s, config.memory_limit_bytes,
+                                    solve_fn)
+                pending[ref] = (inst, chain)
+            if not pending:
+                break
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                inst, chain = pending.pop(ref)
+                try:
+                    measured, wall = ray.get(ref)
+                except ray.exceptions.RayError as e:  # the task itself died (a node went away)
+                    measured, wall = {"status": "crashed", "message": f"the Ray task failed: {e}"}, 0.0
+                finish(inst, chain, measured, wall)
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+
+
 def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = None, resume: bool = False,
               progress: bool = True, solve_fn: Optional[SolveFn] = None, check: bool = True,
-              force_append: bool = False) -> SweepSummary:
+              force_append: bool = False, ray_address: Optional[str] = None) -> SweepSummary:
     """Runs (or resumes) a sweep, appending rows to ``out_dir/results.jsonl``.
 
-    ``workers`` defaults to the config's ``workers`` and then to ``os.cpu_count()``. Resuming
+    ``workers`` defaults to the config's ``workers`` and then to ``os.cpu_count()`` (with
+    ``ray_address``: the instances in flight at once, default the cluster's CPUs). Resuming
     with another effective config than the one recorded in ``out_dir/configs.json`` is an error
     naming the differences, unless ``force_append`` (the report then lists every config).
     ``solve_fn`` replaces :func:`lmstar.solve` (tests use it to crash workers on purpose); it
@@ -211,7 +271,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     from tqdm import tqdm
 
     started = time.monotonic()
-    workers = workers or config.workers or os.cpu_count() or 1
+    workers = workers or config.workers or (_ray_cpus(ray_address) if ray_address else None) or os.cpu_count() or 1
     instances = sweep_instances(config)
     if check:
         check_planners(config, solve_fn, instances)
@@ -224,18 +284,12 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     summary = SweepSummary(results, notes=notes)
     common = _common_fields(config, workers, machine_info())
     chains = _chains(instances, config.stop_after_failure)
-    work_dir = out_dir / ".workers"
-    work_dir.mkdir(exist_ok=True)
-    ctx: Any = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["lmstar", "lmstar.eval.worker"])
     total = sum(1 for i in instances if i.key() not in done)
     summary.already_done = len(instances) - total
     bar = tqdm(total=total, desc=f"lmstar eval {config.name}", unit="inst", disable=not progress,
                dynamic_ncols=True, file=sys.stderr)
     for note in notes:
         bar.write(f"lmstar: {note}")
-    running: List[_Running] = []
     writer = ResultsWriter(results)
 
     def record(inst: Instance, chain: _Chain, measured: Dict[str, Any], wall: Optional[float]) -> None:
@@ -268,70 +322,37 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
             return inst
         return None
 
-    def start(inst: Instance, chain: _Chain) -> None:
-        task = {"map_path": inst.scenario.map_path, "scen_path": inst.scenario.scen_path, "agents": inst.agents,
+    def task_of(inst: Instance) -> Dict[str, Any]:
+        return {"map_path": inst.scenario.map_path, "scen_path": inst.scenario.scen_path, "agents": inst.agents,
                 "eps": float(inst.eps), "time_limit": config.time_limit, "node_limit": config.node_limit,
                 "seed": config.seed, "solve_kwargs": inst.spec.solve_kwargs()}
-        receive, send = ctx.Pipe(duplex=False)
-        stderr = work_dir / f"worker-{os.getpid()}-{len(running)}-{time.monotonic_ns()}.stderr"
-        proc = ctx.Process(target=child_main, args=(task, send, str(stderr), config.memory_limit_bytes, solve_fn),
-                           daemon=True)
-        proc.start()
-        send.close()
-        chain.busy = True
-        running.append(_Running(inst, proc, receive, stderr, time.monotonic(), chain))
+
+    def finish(inst: Instance, chain: _Chain, measured: Dict[str, Any], wall: float) -> None:
+        chain.busy = False
+        chain.next += 1
+        record(inst, chain, measured, wall)
+
+    def next_ready(in_flight: int) -> List[Tuple[Instance, _Chain]]:
+        """The chain heads to start now, at most ``workers - in_flight``."""
+        out: List[Tuple[Instance, _Chain]] = []
+        for chain in chains:
+            if in_flight + len(out) >= workers:
+                break
+            if not chain.busy:
+                inst = advance(chain)
+                if inst is not None:
+                    chain.busy = True
+                    out.append((inst, chain))
+        return out
 
     try:
-        while True:
-            for chain in chains:
-                if len(running) >= workers:
-                    break
-                if not chain.busy:
-                    inst = advance(chain)
-                    if inst is not None:
-                        start(inst, chain)
-            if not running:
-                break
-            wait([r.conn for r in running] + [r.proc.sentinel for r in running], timeout=0.25)
-            hard_limit = config.time_limit + config.grace_s
-            for run in list(running):
-                measured: Optional[Dict[str, Any]] = None
-                alive = run.proc.is_alive()  # before the poll: a worker sends, then exits
-                if run.conn.poll():
-                    try:
-                        measured = run.conn.recv()
-                    except (EOFError, OSError):
-                        measured = None
-                if measured is None and alive:
-                    if time.monotonic() - run.started <= hard_limit:
-                        continue
-                    run.proc.kill()
-                    measured = {"status": "timeout", "message": f"the worker was killed after {hard_limit:g} s "
-                                f"(time limit {config.time_limit:g} s + grace {config.grace_s:g} s)"}
-                run.proc.join()
-                if measured is None:
-                    measured = _death_row(run, config.memory_limit_bytes)
-                run.conn.close()
-                running.remove(run)
-                run.chain.busy = False
-                run.chain.next += 1
-                record(run.instance, run.chain, measured, time.monotonic() - run.started)
-                try:
-                    run.stderr.unlink()
-                except OSError:
-                    pass
+        if ray_address is not None:
+            _run_on_ray(ray_address, config, solve_fn, task_of, next_ready, finish)
+        else:
+            _run_locally(out_dir, config, solve_fn, task_of, next_ready, finish)
     finally:
-        for run in running:
-            run.proc.kill()
-            run.proc.join()
         writer.close()
         bar.close()
-        try:
-            for leftover in work_dir.iterdir():
-                leftover.unlink()
-            work_dir.rmdir()
-        except OSError:
-            pass
     summary.wall_s = time.monotonic() - started
     return summary
 
