@@ -186,3 +186,20 @@ def test_demo_prints_odrmstar_avoid_and_lmstar_side_by_side(lmstar_cli):
     assert "all solutions checked by the independent validator" in run.out
     queries = next(line for line in run.out.splitlines() if "policy queries" in line).split()
     assert queries[-3:-1] == ["-", "-"] and int(queries[-1]) > 0
+
+
+def test_gen_scenarios_for_a_map(lmstar_cli, tmp_path):
+    map_path = lmstar.data_path("room-64-64-8.map")
+    for out in ("a", "b"):
+        run = lmstar_cli("gen", "--scen-for", map_path, "-o", tmp_path / out, "--agents", 40, "--scenarios", 2,
+                         "--seed", 7)
+        assert run.code == 0, run.err
+    files = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert files == ["room-64-64-8-generated-1.scen", "room-64-64-8-generated-2.scen"]
+    for name in files:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()  # seeded
+        grid, starts, goals = lmstar.load_instance(map_path, tmp_path / "a" / name, 40)
+        assert len(starts) == 40 and lmstar.read_scen(tmp_path / "a" / name)[0]["map"] == "room-64-64-8.map"
+    first = lmstar.read_scen(tmp_path / "a" / files[0])
+    second = lmstar.read_scen(tmp_path / "a" / files[1])
+    assert [e["start"] for e in first] != [e["start"] for e in second]

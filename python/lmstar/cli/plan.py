@@ -69,9 +69,12 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object (paths as [row, col] pairs)")
     p.set_defaults(run=_cmd_solve)
 
-    p = sub.add_parser("gen", help="generate random maps and scenarios",
+    p = sub.add_parser("gen", help="generate random maps and scenarios, or scenarios for a map",
                        description="Write DIR/<name>.map and DIR/<name>.scen for random maps; the "
-                                   "first K lines of each scenario form a K-agent instance.")
+                                   "first K lines of each scenario form a K-agent instance. With --scen-for "
+                                   "MAP.map: write DIR/<map>-generated-1..S.scen, MovingAI-format scenarios for a "
+                                   "map that has none (starts and goals drawn from the free cells of one connected "
+                                   "component, seeded; 'generated' in the name says they are not MovingAI's).")
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--maps", type=positive_int, default=1, metavar="M", help="number of maps (default: 1)")
     p.add_argument("--size", type=positive_int, default=32, help="height and width of the maps (default: 32)")
@@ -82,6 +85,10 @@ def register(sub: Any) -> None:
     p.add_argument("--agents", type=positive_int, default=50, metavar="N",
                    help="scenario entries (agents) per map (default: 50)")
     p.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed (default: 0)")
+    p.add_argument("--scen-for", default=None, metavar="MAP.map",
+                   help="write scenarios for this MovingAI map instead of random maps")
+    p.add_argument("--scenarios", type=positive_int, default=3, metavar="S",
+                   help="with --scen-for: number of scenario files (default: 3)")
     p.set_defaults(run=_cmd_gen)
 
     p = sub.add_parser("validate", help="check a result.txt solution",
@@ -267,6 +274,8 @@ def _cmd_gen(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UsageError(f"cannot create {out}: {e.strerror or e}") from None
+    if args.scen_for is not None:
+        return _scen_for(args, out)
     pct = round(args.p * 100)
     for m in range(args.maps):
         name = f"random-{args.size}-{args.size}-{pct}-seed{args.seed}-{m}"
@@ -276,6 +285,17 @@ def _cmd_gen(args: argparse.Namespace) -> int:
         _lmstar.write_scen(str(out / f"{name}.scen"), f"{name}.map", grid, starts, goals)
         print(f"wrote {out / name}.map and .scen ({int(grid.sum())} free cells, {args.agents} agents)")
     return 0
+
+def _scen_for(args: argparse.Namespace, out: Path) -> int:
+    grid = _lmstar.read_map(args.scen_for)
+    name = Path(args.scen_for).stem
+    for k in range(1, args.scenarios + 1):
+        starts, goals = _lmstar.random_instance(grid, args.agents, _lmstar.derive_seed(args.seed, k))
+        path = out / f"{name}-generated-{k}.scen"
+        _lmstar.write_scen(str(path), Path(args.scen_for).name, grid, starts, goals)
+        print(f"wrote {path} ({args.agents} agents)")
+    return 0
+
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     res = _lmstar.read_result(args.result)
