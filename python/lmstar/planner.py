@@ -80,6 +80,11 @@ class SolveResult:
     ``policy_mode`` and ``gate_radius`` are the rules it ran
     under.
 
+    ``expanded`` counts every expansion, ``generated`` every node created once: a node is
+    expanded again when its collision set grows (back-propagation) and, in the recursive
+    variants, in each later query of a sub-planner, which reuses the nodes it stored, so
+    ``expanded`` may exceed ``generated`` (ODrM* often does).
+
     ``proven_bound`` (solved results only) is what the run proves about ``sum_of_loss``: it is at
     most ``proven_bound`` times the optimum; ``1.0`` means proven optimal. It is the smaller of the
     inflation (where the eps bound holds: the optimal and ``avoid`` policies, and external

@@ -179,6 +179,9 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
+    if result.expanded > result.generated:
+        print("  (expanded > generated: nodes are expanded again when their collision set grows and in later "
+              "sub-planner queries; generated counts each node once)")
     if result.status in ("timeout", "node_limit"):
         print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
 
