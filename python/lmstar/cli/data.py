@@ -80,6 +80,17 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     out = args.out or extras.get("out")
     if not out:
         raise InvalidInputError("give the output folder with --out DIR (or 'out' in the config)")
+    if not args.quiet and cfg.time_limit is not None:
+        import os
+
+        runs = cfg.maps * (cfg.agents_max - cfg.agents_min + 1)
+        procs = args.workers or extras.get("workers") or os.cpu_count() or 1
+        worst_h = runs * cfg.time_limit / 3600.0 / (1 if args.ray or extras.get("ray") else procs)
+        print(f"lmstar data generate: {cfg.maps} maps x N = {cfg.agents_min}..{cfg.agents_max}: up to {runs} "
+              f"instances of at most {cfg.time_limit:g} s each (worst case {worst_h:.1f} h"
+              + ("" if args.ray or extras.get("ray") else f" on {procs} processes")
+              + "; most end far sooner, a failure at N skips the larger N of its map); -t sets the limit",
+              file=sys.stderr)
     manifest = generate(cfg, Path(out), workers=args.workers or extras.get("workers"),
                         ray_address=args.ray or extras.get("ray"), progress=not args.quiet)
     t = manifest["totals"]
