@@ -87,7 +87,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         procs = args.workers or extras.get("workers") or os.cpu_count() or 1
         worst_h = runs * cfg.time_limit / 3600.0 / (1 if args.ray or extras.get("ray") else procs)
         print(f"lmstar data generate: {cfg.maps} maps x N = {cfg.agents_min}..{cfg.agents_max}: up to {runs} "
-              f"instances of at most {cfg.time_limit:g} s each (worst case {worst_h:.1f} h"
+              f"instances of at most {cfg.time_limit:g} s each (worst case "
+              + (f"{worst_h:.1f} h" if worst_h >= 1 else f"{worst_h * 60:.1f} min")
               + ("" if args.ray or extras.get("ray") else f" on {procs} processes")
               + "; most end far sooner, a failure at N skips the larger N of its map); -t sets the limit",
               file=sys.stderr)
