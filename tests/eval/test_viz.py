@@ -76,3 +76,33 @@ def test_viz_finds_the_map_next_to_the_result_or_fails_clearly(lmstar_cli, tmp_p
     assert "tiny.map" in line and "not found" in line
     line = lmstar_cli("viz", tmp_path / "missing.txt", "-o", tmp_path / "x.svg").assert_bad_input()
     assert "missing.txt" in line
+
+
+def test_the_viewer_shows_time_ids_and_trails(tmp_path):
+    from lmstar.viz import agent_colour, text_colour, write_gif
+
+    grid, starts, goals = lmstar.load_instance(ROOM_MAP, ROOM_SCEN, 12)
+    res = lmstar.solve(grid, starts, goals, inflation=1.1)
+    steps = max(len(p) for p in res.paths)
+    svg = ET.fromstring(svg_animation(grid, starts, goals, res.paths, trails=True))
+    clock = [t.text.strip() for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
+    assert clock == [f"t = {t} / {steps - 1}" for t in range(steps)]
+    # Exactly one counter is visible at each key time.
+    shown = [t.find("svg:animate", NS).get("values").split(";") for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
+    assert all(sum(int(v[k]) for v in shown) == 1 for k in range(steps))
+    goal_ids = [t.text for t in svg.findall(".//svg:g[@class='goal-ids']/svg:text", NS)]
+    assert goal_ids == [str(i) for i in range(12)]
+    trails = svg.findall(".//svg:polyline[@class='trail']", NS)
+    assert len(trails) == 12 and len(trails[0].get("points").split()) == steps
+    assert not ET.fromstring(svg_animation(grid, starts, goals, res.paths)).findall(".//svg:polyline", NS)
+    # Distinct colours for many agents, and ids that read on them.
+    colours = [agent_colour(i) for i in range(80)]
+    assert len(set(colours)) == 80
+    assert {text_colour("#ffff00"), text_colour("#202080")} == {"#000000", "#ffffff"}
+    # The GIF is scaled to the map (about 14 px per cell) and has one frame per step.
+    from PIL import Image
+
+    gif = tmp_path / "a.gif"
+    assert write_gif(gif, grid, goals, res.paths, title="room", trails=True) == steps
+    with Image.open(gif) as im:
+        assert im.n_frames == steps and im.size[0] >= 32 * 14 - 20

@@ -82,6 +82,7 @@ def register(sub: Any) -> None:
     p.add_argument("--step-time", type=_step_time, default=0.4, metavar="SECONDS",
                    help="seconds per time step (default: 0.4)")
     p.add_argument("--gif", default=None, metavar="out.gif", help="also write a GIF (matplotlib)")
+    p.add_argument("--trails", action="store_true", help="draw each agent's whole path as a faint trail")
     p.set_defaults(run=_cmd_viz)
 
 
@@ -127,10 +128,12 @@ def _cmd_viz(args: argparse.Namespace) -> int:
     grid = _lmstar.read_map(map_path)
     if not res["paths"]:
         raise InvalidInputError(f"{args.result} holds no solution to animate")
+    title = f"{Path(args.result).name} on {Path(map_path).name}"
     frames = write_svg(args.out, grid, res["starts"], res["goals"], res["paths"], step_time=args.step_time,
-                       title=f"{Path(args.result).name} on {Path(map_path).name}")
+                       title=title, trails=args.trails)
     print(f"wrote {args.out} ({len(res['paths'])} agents, {frames} frames)")
     if args.gif is not None:
-        write_gif(args.gif, grid, res["goals"], res["paths"], step_time=args.step_time)
+        write_gif(args.gif, grid, res["goals"], res["paths"], step_time=args.step_time, title=Path(map_path).stem,
+                  trails=args.trails)
         print(f"wrote {args.gif}")
     return 0
