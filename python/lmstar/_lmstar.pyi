@@ -70,7 +70,7 @@ class _SolveOutputBase(TypedDict):
     planner: str
     inflation: float
 
-class SolveOutput(_SolveOutputBase, total=False):
+class _SolveOutput(_SolveOutputBase, total=False):
     """What :func:`solve` returns: the fields of ``lmstar.SolveResult`` that the core knows
     (``predictions``, ``cache_hits`` and ``model_time_s`` only when a ``NativeModel`` ran)."""
 
@@ -105,7 +105,7 @@ def solve(
     fallback_slack: Optional[float] = None,
     model: Optional["NativeModel"] = None,
     phi_prior: float = 0.0,
-) -> SolveOutput:
+) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
