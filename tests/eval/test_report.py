@@ -185,3 +185,40 @@ def test_pairs_from_the_config_and_runtime_columns(tmp_path, lmstar_cli):
     assert "runtime rmstar (mean / median)" in md and "runtime odrmstar+avoid (mean / median)" in md
     line = next(ln for ln in md.splitlines() if ln.startswith("| **all** | all | 2 |"))
     assert line.count(" s / ") == 2, line
+
+
+def test_a_movingai_layout_sweep_with_a_peer_solver_gives_every_output(tmp_path, lmstar_cli):
+    """A MovingAI-layout folder with maps of two sizes, odrmstar and a stand-in peer solver:
+    report.md, the CSV and LaTeX tables, SVG/PDF figures and a cactus plot."""
+    import shutil
+    import sys
+
+    root = tmp_path / "mapf"
+    for sub in ("mapf-map", "scen-random"):
+        (root / sub).mkdir(parents=True)
+    for m, scen in (("random-32-32-20", "random-32-32-20-random-1.scen"),
+                    ("random-64-64-10", "random-64-64-10-generated-1.scen")):
+        shutil.copy(lmstar.data_path(m + ".map"), root / "mapf-map")
+        shutil.copy(lmstar.data_path(scen), root / "scen-random")
+    standin = Path(__file__).with_name("standin_solver.py")
+    config = tmp_path / "peers.toml"
+    config.write_text(
+        f'test_sets = [{{ name = "mapf", source = "{root.as_posix()}" }}]\n'
+        'planners = ["odrmstar", { name = "standin", command = "'
+        f'{Path(sys.executable).as_posix()} {standin.as_posix()} --mode valid -m {{map}} -i {{scen}} -N {{n}} '
+        '-t {time_limit} -o {out}" }]\n'
+        'pairs = [["odrmstar", "standin"]]\neps = [1.5]\nagents = [4, 8]\ntime_limit = 5.0\n')
+    run = lmstar_cli("eval", "--config", config, "--out", tmp_path / "out", "--workers", "2", "--no-progress",
+                     timeout=300)
+    assert run.code == 0, run.err
+    run = lmstar_cli("report", tmp_path / "out" / "results.jsonl", "-o", tmp_path / "out")
+    assert run.code == 0, run.err
+    out = tmp_path / "out"
+    md = (out / "report.md").read_text()
+    assert "#### standin against odrmstar" in md and "| 8 | 100 % /" in md
+    for name in ("summary.csv", "pairs.csv", "tables.tex", "cactus-mapf.png", "cactus-mapf.svg", "cactus-mapf.pdf",
+                 "success-runtime-mapf.svg", "success-runtime-mapf.pdf"):
+        assert (out / name).stat().st_size > 100, name
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 8 and all(r["status"] == "solved" for r in rows)
+    assert {r["map"] for r in rows} == {"random-32-32-20", "random-64-64-10"}

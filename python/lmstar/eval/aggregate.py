@@ -125,8 +125,9 @@ def pair_rows(rows: Sequence[Dict[str, Any]], a: str, b: str) -> List[Tuple[Dict
 
 
 def percent_decrease(pairs: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]], field: str) -> Optional[float]:
-    """``100 * (mean_A - mean_B) / mean_A`` of ``field`` over the pairs (``None``: no pairs or
-    mean_A = 0)."""
+    """``100 * (mean_A - mean_B) / mean_A`` of ``field`` over the pairs where both rows have it
+    (a peer solver reports no node counts); ``None``: no such pairs, or mean_A = 0."""
+    pairs = [(x, y) for x, y in pairs if x.get(field) is not None and y.get(field) is not None]
     if not pairs:
         return None
     mean_a = sum(float(x[field]) for x, _ in pairs) / len(pairs)
