@@ -118,7 +118,7 @@ def svg_animation(grid: npt.NDArray[np.bool_], starts: Sequence[Cell], goals: Se
             f'<animate attributeName="width" values="{";".join(f"{width * t / max(steps - 1, 1):g}" for t in range(steps))}" '
             f'keyTimes="{key_times}" calcMode="{calc}" dur="{dur:g}s" repeatCount="indefinite"/>',
             "</rect>",
-            f'<g class="clock" font-family="sans-serif" font-size="11" fill="#000000">']
+            '<g class="clock" font-family="sans-serif" font-size="11" fill="#000000">']
     # The counter: one text per time step, shown during its step (discrete opacity animation).
     for t in range(steps):
         if steps == 1:
