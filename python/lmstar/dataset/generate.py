@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from .. import _lmstar
+from .._ray import connect
 from .._lmstar import InvalidInputError, LmstarIOError
 from .shards import list_shards, read_shard, shard_name, write_shard
 
@@ -275,13 +276,7 @@ def _solve_task(args: Tuple[GenerateConfig, int]) -> Tuple[int, List[Dict[str, A
 
 
 def _ray_results(cfg: GenerateConfig, maps: List[int], address: str) -> Iterator[Tuple[int, List[Dict[str, Any]]]]:
-    try:
-        import ray
-    except ImportError:
-        raise InvalidInputError("--ray needs Ray: pip install 'lmstar[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, log_to_driver=False,
-                 include_dashboard=False, configure_logging=False)
+    ray = connect(address)
     task = ray.remote(num_cpus=1)(_solve_task)
     pending = [task.remote((cfg, m)) for m in maps]
     while pending:

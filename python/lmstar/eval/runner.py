@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from .._lmstar import InvalidInputError, __version__
+from .._ray import connect
 from .config import EvalConfig
 from .instances import Instance, instance_key, sweep_instances
 from .results import ResultsWriter, read_rows, repair
@@ -122,14 +123,7 @@ def _load_done(results: Path, resume: bool, config: EvalConfig,
 
 
 def _ray_cpus(address: str) -> Optional[int]:
-    try:
-        import ray
-    except ImportError:
-        raise InvalidInputError("--ray needs Ray: pip install 'lmstar[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, log_to_driver=False,
-                 include_dashboard=False, configure_logging=False)
-    cpus = ray.cluster_resources().get("CPU")
+    cpus = connect(address).cluster_resources().get("CPU")
     return int(cpus) if cpus else None
 
 
@@ -226,13 +220,7 @@ def _run_on_ray(address: str, config: EvalConfig, solve_fn: Optional[SolveFn],
     """The same on a Ray cluster: every instance is a task (one CPU) that runs it in its own
     process with the same limits (:func:`lmstar.eval.isolate.run_isolated`); rows are written by
     this process as the tasks finish. ``address`` is a cluster's (``HOST:PORT``) or ``local``."""
-    try:
-        import ray
-    except ImportError:
-        raise InvalidInputError("--ray needs Ray: pip install 'lmstar[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, log_to_driver=False,
-                 include_dashboard=False, configure_logging=False)
+    ray = connect(address)
     remote = ray.remote(num_cpus=1, max_retries=0)(run_isolated)
     pending: Dict[Any, Tuple[Instance, _Chain]] = {}
     try:
