@@ -29,7 +29,8 @@ def grid_from_rows(rows: Sequence[str]) -> np.ndarray:
 
 def assert_valid(grid: np.ndarray, starts, goals, result: lmstar.SolveResult) -> dict:
     """Every solver test ends here: the independent validator must accept the paths and agree
-    with the costs the planner reported."""
+    with the costs the planner reported, and the sum of loss the search accumulated (its goal
+    node's g, not computed from the paths) must be the validator's."""
     assert result.status == "solved", result.status
     report = lmstar.validate(grid, starts, goals, result.paths)
     assert report["valid"], report["violations"]
@@ -40,6 +41,12 @@ def assert_valid(grid: np.ndarray, starts, goals, result: lmstar.SolveResult) ->
         "makespan": result.makespan,
         "soc_lb": result.soc_lb,
     }
+    # The search's own account (its goal node's g) is never below the paths' cost, and equal to
+    # it where the search is exact (eps 1 with a policy that keeps the bound).
+    assert result.search_cost is not None and costs["sum_of_loss"] <= result.search_cost, (result.search_cost, costs)
+    exact = result.inflation == 1.0 and (result.policy in ("optimal", "avoid") or result.policy_mode == "tie-break")
+    if exact:
+        assert result.search_cost == costs["sum_of_loss"], (result.search_cost, costs)
     return costs
 
 

@@ -56,6 +56,7 @@ class _SolveOutputBase(TypedDict):
     sum_of_loss: Optional[int]
     makespan: Optional[int]
     soc_lb: int
+    search_cost: Optional[int]
     runtime_s: float
     expanded: int
     generated: int
@@ -105,6 +106,7 @@ def solve(
     fallback_slack: Optional[float] = None,
     model: Optional["NativeModel"] = None,
     phi_prior: float = 0.0,
+    learn_heuristic: bool = True,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 

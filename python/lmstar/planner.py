@@ -80,6 +80,10 @@ class SolveResult:
     ``policy_mode`` and ``gate_radius`` are the rules it ran
     under.
 
+    ``search_cost`` is the sum of loss the search itself accumulated (its goal node's ``g``),
+    not recomputed from the paths: it equals ``sum_of_loss`` for a correct search, an
+    independent check that the evaluation harness and the tests make.
+
     ``expanded`` counts every expansion, ``generated`` every node created once: a node is
     expanded again when its collision set grows (back-propagation) and, in the recursive
     variants, in each later query of a sub-planner, which reuses the nodes it stored, so
@@ -114,6 +118,7 @@ class SolveResult:
     planner: str
     inflation: float
     policy: str = "optimal"
+    search_cost: Optional[int] = None
     model_time_s: float = 0.0
     predictions: int = 0
     cache_hits: int = 0
@@ -165,6 +170,7 @@ def solve(
     policy_mode: Optional[str] = None,
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    learn_heuristic: bool = True,
     anytime: bool = False,
     schedule: Optional[Sequence[float]] = None,
     on_improvement: Optional[Callable[[float, int, float], Any]] = None,
@@ -205,6 +211,10 @@ def solve(
             the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
             list is empty). A callable's own ``fallback_slack`` attribute overrides it. The
             search stays complete either way.
+        learn_heuristic: at ``inflation == 1``, the recursive variants' sub-planners raise the
+            heuristic of the nodes a sub-query expanded to what that query proved (still
+            admissible); it changes the expanded and generated counts, never the cost (see
+            docs/deviations.md). ``False`` turns it off.
         anytime: return the best of a schedule of searches with decreasing inflation, run until
             ``time_limit`` / ``node_limit`` or until one proves its solution optimal (see
             :mod:`lmstar.anytime`); ``inflation`` is then the last (smallest) eps tried.
@@ -218,7 +228,8 @@ def solve(
         PolicyError: the callable policy returned the wrong shape, dtype or values.
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
-                                  policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack)
+                                  policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
+                                  learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
 
@@ -245,6 +256,7 @@ def solve_once(
     policy_mode: Optional[str] = None,
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    learn_heuristic: bool = True,
 ) -> SolveResult:
     """One search: :func:`solve` without ``anytime`` (same arguments)."""
     # (The API cannot tell a default policy from an explicit "optimal": both mean "none given".)
@@ -317,6 +329,7 @@ def solve_once(
         fallback_slack=None if fallback_slack is None else float(fallback_slack),
         model=native,
         phi_prior=float(prior),
+        learn_heuristic=bool(learn_heuristic),
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:

@@ -51,3 +51,12 @@ def raise_at_three(grid: Any, starts: Any, goals: Any, **kwargs: Any) -> lmstar.
     if len(starts) == 3:
         raise lmstar.PolicyError("the test policy gave up")
     return lmstar.solve(grid, starts, goals, **kwargs)
+
+
+def wrong_search_cost_at_three(grid: Any, starts: Any, goals: Any, **kwargs: Any) -> lmstar.SolveResult:
+    """A search whose accumulated cost disagrees with its paths (a broken cost accounting)."""
+    result = lmstar.solve(grid, starts, goals, **kwargs)
+    if len(starts) == 3 and result.solved:
+        assert result.search_cost is not None
+        result = dataclasses.replace(result, search_cost=result.sum_of_loss - 1)
+    return result

@@ -102,6 +102,14 @@ def test_a_solution_the_validator_rejects_is_a_loud_row(tmp_path):
     assert len(summary.invalid) == 1
 
 
+def test_a_search_cost_that_disagrees_with_the_paths_is_invalid(tmp_path):
+    run_sweep(tiny_config(planners=["mstar"]), tmp_path, workers=1, progress=False,
+              solve_fn=hooks.wrong_search_cost_at_three)
+    rows = by_n(read_rows(tmp_path / "results.jsonl"))
+    assert rows[3]["status"] == "invalid" and "the search accumulated" in rows[3]["violations"][0]
+    assert all(r["status"] == "solved" and r["search_cost"] == r["sum_of_loss"] for n, r in rows.items() if n < 3)
+
+
 def test_resume_after_a_torn_last_line(tmp_path):
     config = tiny_config()
     run_sweep(config, tmp_path, workers=2, progress=False)

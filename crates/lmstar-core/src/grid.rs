@@ -40,6 +40,18 @@ impl Action {
         Action::ALL.get(i as usize).copied()
     }
 
+    /// The action that undoes this one (`Wait` for `Wait`).
+    #[inline]
+    pub fn opposite(self) -> Action {
+        match self {
+            Action::Wait => Action::Wait,
+            Action::Up => Action::Down,
+            Action::Down => Action::Up,
+            Action::Left => Action::Right,
+            Action::Right => Action::Left,
+        }
+    }
+
     /// `(d_row, d_col)` of the action.
     pub fn delta(self) -> (i64, i64) {
         match self {
@@ -165,8 +177,15 @@ impl Grid {
     pub fn moves(&self, cell: Cell) -> &[Cell; 5] {
         &self.moves[cell as usize]
     }
-    /// The action that moves `from` to `to`, if they are equal or 4-adjacent and `to` is free.
+    /// The action that moves `from` to `to`, if both are free and equal or 4-adjacent.
+    #[inline]
     pub fn action_between(&self, from: Cell, to: Cell) -> Option<Action> {
         self.moves(from).iter().position(|&c| c == to).and_then(|a| Action::from_index(a as u8))
+    }
+    /// The cell an agent came from, given the free cell `now` it is on and the action it took
+    /// to get there ([`NO_CELL`] if no free cell leads to `now` by that action).
+    #[inline]
+    pub fn origin(&self, now: Cell, action: Action) -> Cell {
+        self.step(now, action.opposite() as usize)
     }
 }

@@ -28,7 +28,7 @@ pub mod rng;
 pub mod samples;
 pub mod solution;
 
-pub use error::{CoreError, Result};
+pub use error::{CoreError, Endpoint, InstanceError, Result};
 pub use grid::{Action, Cell, Grid};
 pub use instance::Instance;
 pub use mstar::{solve, PlannerKind, SolveOptions, SolveOutput, Stats, Status};

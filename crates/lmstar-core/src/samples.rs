@@ -71,16 +71,10 @@ pub struct SampleBuilder {
     kind: ObsKind,
 }
 
-/// The expert's action between two cells of a grid of width `w` (`None` if not a legal move).
-fn action(from: Cell, to: Cell, w: usize) -> Option<u8> {
-    match to as i64 - from as i64 {
-        0 => Some(0),
-        d if d == -(w as i64) => Some(1),
-        d if d == w as i64 => Some(2),
-        -1 if from as usize % w != 0 => Some(3),
-        1 if (from as usize + 1) % w != 0 => Some(4),
-        _ => None,
-    }
+/// The label of the move `from -> to` between free cells of `grid`: its action index (0 wait,
+/// 1 up, 2 down, 3 left, 4 right), or 0 if it is not a legal move.
+fn label(grid: &Grid, from: Cell, to: Cell) -> u8 {
+    grid.action_between(from, to).map_or(0, |a| a as u8)
 }
 
 impl SampleBuilder {
@@ -125,12 +119,11 @@ impl SampleBuilder {
                 cells.len()
             ));
         }
-        let w = grid.width();
         for (k, &c) in cells.iter().enumerate() {
             if c as usize >= grid.num_cells() || !grid.is_free(c) {
                 return bad(format!("agent {} at t = {} is not on a free cell", k % n, k / n));
             }
-            if k >= n && action(cells[k - n], c, w).is_none() {
+            if k >= n && grid.action_between(cells[k - n], c).is_none() {
                 return bad(format!(
                     "agent {} does not make a legal move from t = {} to t = {}",
                     k % n,
@@ -250,10 +243,10 @@ impl SampleBuilder {
             let (k, tt, a) = (instance[j] as usize, t[j] as usize, agent[j] as usize);
             let tables = self.local_tables(k)?;
             let s = &self.instances[k];
-            let (n, w) = (s.goals.len(), s.grid.width());
+            let n = s.goals.len();
             let at = |time: usize, i: usize| s.cells[time.min(s.steps - 1) * n + i];
             let here = at(tt, a);
-            let expert = action(here, at(tt + 1, a), w).unwrap_or(0);
+            let expert = label(&s.grid, here, at(tt + 1, a));
             let clear = |first: Cell, path: &mut Vec<Cell>| -> bool {
                 path.clear();
                 path.push(here);
@@ -330,16 +323,15 @@ impl SampleBuilder {
             ids.extend(0..n as u32);
             let builder = LocalObs::new(&s.grid, &tables);
             builder.fill(&ids, now, a, &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN]);
-            let w = s.grid.width();
             let here = now[a];
-            expert[j] = action(here, s.cells[(tt + 1) * n + a], w).unwrap_or(0);
-            optimal[j] = action(here, tables[a].phi(here), w).unwrap_or(0);
+            expert[j] = label(&s.grid, here, s.cells[(tt + 1) * n + a]);
+            optimal[j] = label(&s.grid, here, tables[a].phi(here));
             if av.cells() != s.grid.num_cells() {
                 av = Avoid::new(s.grid.num_cells());
             }
             moves.resize(n, NO_CELL);
             av.moves(&s.grid, &tables, &ids, now, &ids, &mut moves);
-            avoid[j] = action(here, moves[a], w).unwrap_or(0);
+            avoid[j] = label(&s.grid, here, moves[a]);
             for (x, &q) in s.grid.moves(here).iter().enumerate() {
                 shortest[5 * j + x] = u8::from(q != NO_CELL && is_shortest(&tables[a], here, q));
             }
@@ -400,7 +392,7 @@ impl SampleBuilder {
             let now = &s.cells[tt * n..(tt + 1) * n];
             let members: Vec<usize> = (0..n).collect();
             tables.fill_zeroed(&members, now, &[a], &mut obs[j * OBS_LEN..(j + 1) * OBS_LEN]);
-            expert[j] = action(now[a], s.cells[(tt + 1) * n + a], s.grid.width()).unwrap_or(0);
+            expert[j] = label(&s.grid, now[a], s.cells[(tt + 1) * n + a]);
             optimal[j] = tables.optimal_action(a, now[a]);
         }
         Ok(())

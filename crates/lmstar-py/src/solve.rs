@@ -72,6 +72,7 @@ fn output_to_py<'py>(
     d.set_item("sum_of_loss", costs.map(|c| c.sum_of_loss))?;
     d.set_item("makespan", costs.map(|c| c.makespan))?;
     d.set_item("soc_lb", out.soc_lb)?;
+    d.set_item("search_cost", out.search_cost)?;
     let s = &out.stats;
     d.set_item("runtime_s", s.runtime_s)?;
     d.set_item("expanded", s.expanded)?;
@@ -109,14 +110,19 @@ fn output_to_py<'py>(
 /// base policy alone) or a callable `policy(agents, positions, need)`, see
 /// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius` and `fallback_slack` are
 /// the policy rules (lmstar-core's `PolicyOptions`; `fallback_slack=None` is the core's
-/// default). Returns a dict of the result; running out of time or nodes is a status, not an
-/// error.
+/// default). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
+/// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
+/// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
+/// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time or
+/// nodes is a status, not an error.
 #[pyfunction]
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
-                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0),
+                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
+                 learn_heuristic=true),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
-                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0)"
+                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
+                      learn_heuristic=True)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -135,6 +141,7 @@ pub fn solve<'py>(
     fallback_slack: Option<f64>,
     model: Option<PyRef<'py, NativeModel>>,
     phi_prior: f64,
+    learn_heuristic: bool,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -157,6 +164,7 @@ pub fn solve<'py>(
         node_limit: node_limit_from(node_limit)?,
         cancel: Some(Arc::new(AtomicBool::new(false))),
         policy: policy_opts,
+        learn_heuristic,
     };
     if !(inflation.is_finite() && inflation >= 1.0) {
         return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));

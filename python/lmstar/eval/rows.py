@@ -50,6 +50,7 @@ class EvalRow:
     sum_of_loss: Optional[int] = _f("measure")
     makespan: Optional[int] = _f("measure")
     soc_lb: Optional[int] = _f("measure")
+    search_cost: Optional[int] = _f("measure")
     runtime_s: Optional[float] = _f("measure")
     expanded: Optional[int] = _f("measure")
     generated: Optional[int] = _f("measure")

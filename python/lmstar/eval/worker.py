@@ -46,7 +46,9 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
 
     ``task`` holds ``map_path``, ``scen_path``, ``agents``, ``eps``, ``time_limit``,
     ``node_limit`` and ``solve_kwargs`` (planner, policy and, when set, model). A solution the
-    validator rejects, or whose costs disagree with the planner's, gets status ``invalid``.
+    validator rejects, or whose costs disagree with the planner's, or whose sum of loss is not
+    the one the search accumulated (``search_cost``, the goal node's ``g``), gets status
+    ``invalid``.
     """
     import lmstar
 
@@ -72,6 +74,16 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
         if costs is not None:
             problems += [f"planner reports {k}={d[k]} but the paths give {costs[k]}"
                          for k in ("soc", "sum_of_loss", "makespan", "soc_lb") if d[k] != costs[k]]
+            # The independent check: the cost the search accumulated (its goal node's g) is never
+            # below the paths' and equals it where the search is exact (eps 1, a bound-keeping
+            # policy); an inflated search may reach its goal before a cheaper prefix is carried
+            # down, so there the paths may cost less than its account (docs/deviations.md).
+            sc = d.get("search_cost")
+            exact = float(task["eps"]) == 1.0 and not d.get("anytime") and (
+                d.get("policy") in ("optimal", "avoid") or d.get("policy_mode") == "tie-break")
+            if sc is not None and (sc < costs["sum_of_loss"] or (exact and sc != costs["sum_of_loss"])):
+                problems.append(f"the search accumulated a sum of loss of {sc} but the paths "
+                                f"give {costs['sum_of_loss']}")
         row["valid"] = not problems
         if problems:
             row["violations"] = problems[:20]

@@ -1,12 +1,15 @@
 //! The M* family: M*, rM*, ODM* and ODrM* (subdimensional expansion).
 //!
-//! One engine ([`search`]) runs all four variants: `recursive` selects rM*'s grouped collision
-//! sets and sub-planners, `od` selects operator decomposition for the coupled agents.
-//! [`solve`] is the one entry point.
+//! One engine ([`search`], with node expansion in [`expand`] and rM*'s sub-planners in
+//! [`subplan`]) runs all four variants: `recursive` selects rM*'s grouped collision sets and
+//! sub-planners, `od` selects operator decomposition for the coupled agents. [`solve`] is the one
+//! entry point.
 
 mod cset;
+mod expand;
 mod search;
 mod store;
+mod subplan;
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -84,6 +87,14 @@ pub struct SolveOptions {
     /// The individual policy's rules: base policy, gate, mode and fallback slack (see
     /// [`crate::policy`]).
     pub policy: PolicyOptions,
+    /// Heuristic learning in the recursive variants' sub-planners (rM*, ODrM*), at
+    /// `inflation == 1` only: after each sub-query, the `h` of every node it expanded is raised
+    /// to the now known optimal cost of the query's root minus the node's `g` (still admissible),
+    /// so later queries of the same sub-planner expand fewer nodes. It changes the expanded and
+    /// generated counts (and the runtime) but not the cost of the solution, which is optimal at
+    /// `inflation == 1` either way; ignored by M* and ODM* and for `inflation > 1`. Default
+    /// `true`.
+    pub learn_heuristic: bool,
 }
 
 impl Default for SolveOptions {
@@ -95,6 +106,7 @@ impl Default for SolveOptions {
             node_limit: None,
             cancel: None,
             policy: PolicyOptions::default(),
+            learn_heuristic: true,
         }
     }
 }
@@ -163,6 +175,14 @@ pub struct SolveOutput {
     pub costs: Option<Costs>,
     /// `soc_lb` of the instance (always known).
     pub soc_lb: u64,
+    /// The sum of loss the search itself accumulated for its solution: the `g` of the top-level
+    /// goal node, not recomputed from `paths` (`None` unless solved), an independent check of
+    /// the path extraction and of the cost accounting. At `inflation == 1` it equals
+    /// `costs.sum_of_loss`. Above 1 it can exceed it (never fall below it; both stay within the
+    /// bound): inflated A* may pop the goal while a cheaper route to one of its ancestors is
+    /// known but not yet propagated to the goal, and the returned path follows the improved
+    /// parents.
+    pub search_cost: Option<u64>,
     /// Search statistics.
     pub stats: Stats,
 }
@@ -203,5 +223,5 @@ pub fn solve(
         }
         None => (Vec::new(), None),
     };
-    Ok(SolveOutput { status: raw.status, paths, costs, soc_lb, stats: raw.stats })
+    Ok(SolveOutput { status: raw.status, paths, costs, soc_lb, search_cost: raw.search_cost, stats: raw.stats })
 }

@@ -16,6 +16,9 @@
 //! The open list is a binary heap with lazy deletion: an entry is live only if its node is
 //! marked open in the current query and the entry's `f` equals the node's current `f`. Ties on
 //! `f` go to the smaller `h`, then to the earlier insertion, so runs are deterministic.
+//!
+//! Expansion lives in [`super::expand`], the recursive variants' sub-planners in
+//! [`super::subplan`].
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -25,7 +28,8 @@ use std::time::Instant;
 use rustc_hash::FxHashMap;
 
 use super::cset::{CsetId, CsetTable, EMPTY};
-use super::store::{Node, Store, ACTION_SHIFT, CACHED, CELL_MASK, DEAD_END, INF, INTERMEDIATE, IN_OPEN, MOVED, NONE};
+use super::expand::Scratch;
+use super::store::{Node, Store, CACHED, CELL_MASK, INF, INTERMEDIATE, IN_OPEN, NONE};
 use super::{SolveOptions, Stats, Status};
 use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
@@ -38,21 +42,23 @@ pub(crate) struct RawOutput {
     pub status: Status,
     /// The joint configurations from t = 0 to the goal (solved runs only).
     pub joint_path: Option<Vec<Vec<Cell>>>,
+    /// The top-level goal node's `g`: the sum of loss the search accumulated (solved runs only).
+    pub search_cost: Option<u64>,
     pub stats: Stats,
 }
 
 /// Why a search stopped early.
-enum Abort {
+pub(super) enum Abort {
     Timeout,
     Cancelled,
     NodeLimit,
     Error(CoreError),
 }
 
-type SResult<T> = std::result::Result<T, Abort>;
+pub(super) type SResult<T> = std::result::Result<T, Abort>;
 
 /// How one query of a planner ended.
-enum QueryEnd {
+pub(super) enum QueryEnd {
     /// Popped the goal configuration.
     Goal(u32),
     /// Popped a node on a cached path (sub-planners only).
@@ -61,18 +67,43 @@ enum QueryEnd {
     Exhausted,
 }
 
+/// An open-list (or fallback) entry: the node, its `f` (as bits: `f >= 0`, so they order like
+/// the numbers) and `h` when pushed, and the insertion count.
+///
+/// `h` and `node` share one word (`h` in the upper half), so that an entry is written and read
+/// back as three whole words: pushing into the heap writes the entry and sift-up reads it
+/// again, and two half-word writes read back as one word stall the processor (a failed store
+/// forward, which showed up as a slowdown of M* in some builds).
 #[derive(Clone, Copy, PartialEq, Eq)]
 struct HeapEntry {
     f: u64,
-    h: u32,
-    node: u32,
+    h_node: u64,
     seq: u64,
+}
+
+impl HeapEntry {
+    #[inline]
+    fn new(f: f64, h: u32, node: u32, seq: u64) -> HeapEntry {
+        HeapEntry { f: f.to_bits(), h_node: u64::from(h) << 32 | u64::from(node), seq }
+    }
+    #[inline]
+    fn f(&self) -> f64 {
+        f64::from_bits(self.f)
+    }
+    #[inline]
+    fn h(&self) -> u32 {
+        (self.h_node >> 32) as u32
+    }
+    #[inline]
+    fn node(&self) -> u32 {
+        self.h_node as u32
+    }
 }
 
 impl Ord for HeapEntry {
     fn cmp(&self, other: &Self) -> Ordering {
         // BinaryHeap is a max-heap: the "largest" entry is the one with the smallest f, h, seq.
-        other.f.cmp(&self.f).then(other.h.cmp(&self.h)).then(other.seq.cmp(&self.seq))
+        other.f.cmp(&self.f).then(other.h().cmp(&self.h())).then(other.seq.cmp(&self.seq))
     }
 }
 impl PartialOrd for HeapEntry {
@@ -82,28 +113,29 @@ impl PartialOrd for HeapEntry {
 }
 
 /// One (sub)planner: its agents, nodes, collision sets and open list.
-struct Planner {
+pub(super) struct Planner {
     /// Global agent ids, ascending.
-    agents: Vec<u32>,
-    goal: Vec<Cell>,
-    store: Store,
-    csets: CsetTable,
+    pub agents: Vec<u32>,
+    pub goal: Vec<Cell>,
+    pub store: Store,
+    pub csets: CsetTable,
     heap: BinaryHeap<HeapEntry>,
-    epoch: u32,
-    seq: u64,
-    top: bool,
+    pub epoch: u32,
+    pub seq: u64,
+    pub top: bool,
     /// Nodes whose individual-policy successors differ from the optimal ones (external
     /// policies only), best first; expanded again with `phi_i` when the open list runs dry.
     fallback: BinaryHeap<HeapEntry>,
     /// Nodes expanded in the current query (sub-planners only): their `h` is raised after an
-    /// exact query (see [`Ctx::learn_heuristic`]).
-    expanded_log: Vec<u32>,
-    /// Scratch: the configuration being expanded.
-    cfg: Vec<Cell>,
+    /// exact query (see [`super::SolveOptions::learn_heuristic`]).
+    pub expanded_log: Vec<u32>,
+    /// The buffers of its expansions (boxed, so that taking them out for an expansion moves
+    /// a pointer; `None` until the first expansion, and while one runs).
+    pub scratch: Option<Box<Scratch>>,
 }
 
 impl Planner {
-    fn new(agents: Vec<u32>, goals: &[Cell], flat: bool, top: bool) -> Planner {
+    pub fn new(agents: Vec<u32>, goals: &[Cell], flat: bool, top: bool) -> Planner {
         let n = agents.len();
         let goal = agents.iter().map(|&a| goals[a as usize]).collect();
         Planner {
@@ -117,11 +149,11 @@ impl Planner {
             top,
             fallback: BinaryHeap::new(),
             expanded_log: Vec::new(),
-            cfg: Vec::with_capacity(n),
+            scratch: None,
         }
     }
 
-    fn n(&self) -> usize {
+    pub fn n(&self) -> usize {
         self.agents.len()
     }
 
@@ -132,50 +164,46 @@ impl Planner {
 
 /// Cost of one agent's step: 1, except staying on its own goal.
 #[inline]
-fn step_cost(from: Cell, to: Cell, goal: Cell) -> u32 {
+pub(super) fn step_cost(from: Cell, to: Cell, goal: Cell) -> u32 {
     u32::from(!(from == to && to == goal))
 }
 
-/// The action index that moves `from` to `to` (they are equal or adjacent).
-#[inline]
-fn action_of(grid: &Grid, from: Cell, to: Cell) -> u32 {
-    grid.moves(from).iter().position(|&c| c == to).map_or(0, |a| a as u32)
-}
-
-/// The cell an agent came from, given where it is and the action it took.
-#[inline]
-fn origin(grid: &Grid, now: Cell, action: u32) -> Cell {
-    // Opposite actions: up <-> down, left <-> right.
-    const OPPOSITE: [usize; 5] = [0, 2, 1, 4, 3];
-    grid.step(now, OPPOSITE[action as usize])
-}
-
 /// Search state shared by all planners of one query.
-struct Ctx<'a, 'p> {
-    grid: &'a Grid,
+pub(super) struct Ctx<'a, 'p> {
+    pub grid: &'a Grid,
     tables: &'a [DistTable],
-    goals: &'a [Cell],
+    pub goals: &'a [Cell],
     /// The individual policy with its rules (base policy, gate, external policy, fallback).
     policy: Policy<'a, 'p>,
-    recursive: bool,
-    od: bool,
+    pub recursive: bool,
+    pub od: bool,
     eps: f64,
+    /// Raise sub-planners' `h` after each exact query ([`SolveOptions::learn_heuristic`] at
+    /// eps = 1).
+    pub learn: bool,
     deadline: Option<Instant>,
     node_limit: u64,
     cancel: Option<&'a AtomicBool>,
-    stats: Stats,
+    pub stats: Stats,
     conflict_counts: Vec<u32>,
-    planners: Vec<Option<Box<Planner>>>,
-    planner_index: FxHashMap<Vec<u32>, usize>,
-    occ_old: CellMap,
-    occ_new: CellMap,
+    /// The sub-planners (`None` while one runs), indexed through `planner_index`.
+    pub planners: Vec<Option<Box<Planner>>>,
+    pub planner_index: FxHashMap<Vec<u32>, usize>,
+    /// Which local agent occupies a cell before / after the step being expanded.
+    pub occ_old: CellMap,
+    pub occ_new: CellMap,
     ticks: u32,
+    /// Reused buffers: a path of node ids ([`Ctx::path_to`]) and back-propagation's work list
+    /// and predecessor list.
+    pub path: Vec<u32>,
+    bp_stack: Vec<(u32, CsetId)>,
+    bp_preds: Vec<u32>,
 }
 
 impl Ctx<'_, '_> {
     /// Checks the time limit every few calls.
     #[inline]
-    fn tick(&mut self) -> SResult<()> {
+    pub(super) fn tick(&mut self) -> SResult<()> {
         self.ticks = self.ticks.wrapping_add(1);
         if self.ticks % 32 == 0 {
             if let Some(d) = self.deadline {
@@ -203,7 +231,14 @@ impl Ctx<'_, '_> {
         node.flags |= IN_OPEN;
         let node = *node;
         p.seq += 1;
-        p.heap.push(HeapEntry { f: self.f_of(&node).to_bits(), h: node.h, node: id, seq: p.seq });
+        p.heap.push(HeapEntry::new(self.f_of(&node), node.h, id, p.seq));
+    }
+
+    /// Queues node `v` for an expansion with the base policy (see [`Ctx::search`]).
+    pub(super) fn push_fallback(&self, p: &mut Planner, v: u32) {
+        let node = p.store.nodes[v];
+        p.seq += 1;
+        p.fallback.push(HeapEntry::new(self.f_of(&node), node.h, v, p.seq));
     }
 
     /// Sum of the planner's agents' distances at an (encoded) configuration.
@@ -219,7 +254,15 @@ impl Ctx<'_, '_> {
 
     /// Records a conflict between local agents `a` and `b` at `cell`, unless they are already
     /// coupled in `cs` or in what the expansion has gathered so far.
-    fn record(&mut self, p: &mut Planner, cs: CsetId, pending: &mut CsetId, a: usize, b: usize, cells: &[Cell]) {
+    pub(super) fn record(
+        &mut self,
+        p: &mut Planner,
+        cs: CsetId,
+        pending: &mut CsetId,
+        a: usize,
+        b: usize,
+        cells: &[Cell],
+    ) {
         if p.csets.same_group(cs, a, b) || p.csets.same_group(*pending, a, b) {
             return;
         }
@@ -233,7 +276,7 @@ impl Ctx<'_, '_> {
 
     /// Asks the individual policy for the next cells of the local agents `need`; returns
     /// whether some move leaves every shortest path (see [`Policy::moves`]).
-    fn policy_moves(
+    pub(super) fn policy_moves(
         &mut self,
         p: &Planner,
         cfg: &[Cell],
@@ -252,7 +295,7 @@ impl Ctx<'_, '_> {
     /// Adds the transition `v -> cfg` (cost `cost`): creates or finds the node, records the
     /// back-propagation link, gathers its collision set and relaxes its `g`.
     #[allow(clippy::too_many_arguments)]
-    fn add_successor(
+    pub(super) fn add_successor(
         &mut self,
         p: &mut Planner,
         v: u32,
@@ -296,9 +339,19 @@ impl Ctx<'_, '_> {
 
     /// Adds `add` to the collision set of `v` and, when it grows, re-opens `v` and pushes the
     /// larger set through the back-propagation graph.
-    fn backprop(&mut self, p: &mut Planner, v: u32, add: CsetId) -> SResult<()> {
-        let mut stack = vec![(v, add)];
-        let mut preds = Vec::new();
+    pub(super) fn backprop(&mut self, p: &mut Planner, v: u32, add: CsetId) -> SResult<()> {
+        let mut stack = std::mem::take(&mut self.bp_stack);
+        let mut preds = std::mem::take(&mut self.bp_preds);
+        stack.clear();
+        stack.push((v, add));
+        let r = self.backprop_from(p, &mut stack, &mut preds);
+        self.bp_stack = stack;
+        self.bp_preds = preds;
+        r
+    }
+
+    /// Runs back-propagation's work list `stack` (`preds`: a buffer).
+    fn backprop_from(&mut self, p: &mut Planner, stack: &mut Vec<(u32, CsetId)>, preds: &mut Vec<u32>) -> SResult<()> {
         while let Some((x, s)) = stack.pop() {
             self.tick()?;
             let cx = p.store.nodes[x].cset;
@@ -315,285 +368,14 @@ impl Ctx<'_, '_> {
                 self.push(p, x);
             }
             preds.clear();
-            p.store.preds_into(x, &mut preds);
+            p.store.preds_into(x, preds);
             stack.extend(preds.iter().map(|&q| (q, nc)));
         }
         Ok(())
     }
 
-    /// Expands node `v` of planner `p`; with `base_only` the uncoupled agents take the base
-    /// policy's moves without asking the external policy (the completeness fallback).
-    fn expand(&mut self, p: &mut Planner, v: u32, base_only: bool) -> SResult<()> {
-        let mut cfg = std::mem::take(&mut p.cfg);
-        cfg.clear();
-        cfg.extend_from_slice(p.store.config(v));
-        let r = if p.store.nodes[v].has(INTERMEDIATE) {
-            self.expand_od_step(p, v, &cfg)
-        } else {
-            self.expand_standard(p, v, &cfg, base_only)
-        };
-        p.cfg = cfg;
-        r
-    }
-
-    fn expand_standard(&mut self, p: &mut Planner, v: u32, cfg: &[Cell], base_only: bool) -> SResult<()> {
-        let n = p.n();
-        let cs = p.store.nodes[v].cset;
-        let full = p.csets.max_group(cs) as usize == n;
-        let mut pending = cs;
-        let free: Vec<u32> = (0..n as u32).filter(|&j| !p.csets.contains(cs, j as usize)).collect();
-        let mut free_next = Vec::new();
-        let departs = self.policy_moves(p, cfg, &free, &mut free_next, base_only)?;
-        let seq_before = p.seq;
-        let mut next = vec![NO_CELL; n];
-        for (&j, &c) in free.iter().zip(&free_next) {
-            next[j as usize] = c;
-        }
-
-        if self.recursive && !full && cs != EMPTY {
-            // Every group follows its sub-problem's optimal joint policy.
-            let w = p.csets.words();
-            let groups: Vec<Vec<u32>> = p
-                .csets
-                .groups(cs)
-                .chunks_exact(w)
-                .map(|g| (0..n as u32).filter(|&j| g[j as usize / 64] >> (j % 64) & 1 == 1).collect())
-                .collect();
-            for g in &groups {
-                let global: Vec<u32> = g.iter().map(|&j| p.agents[j as usize]).collect();
-                let sub_cfg: Vec<Cell> = g.iter().map(|&j| cfg[j as usize]).collect();
-                match self.sub_policy(global, &sub_cfg)? {
-                    Some(step) => {
-                        for (&j, &c) in g.iter().zip(&step) {
-                            next[j as usize] = c;
-                        }
-                    }
-                    None => return Ok(()), // the group alone cannot reach its goals: a dead end
-                }
-            }
-        }
-
-        // Agents whose move is fixed are assigned first, checking every pair.
-        self.occ_old.clear();
-        self.occ_new.clear();
-        for (j, &c) in cfg.iter().enumerate() {
-            self.occ_old.set(c, j as u32);
-        }
-        let mut clash = false;
-        for j in 0..n {
-            let q = next[j];
-            if q == NO_CELL {
-                continue;
-            }
-            if let Some((b, cells)) = self.conflict(cfg, &next, j, q) {
-                self.record(p, cs, &mut pending, b, j, &cells);
-                clash = true;
-            } else {
-                self.occ_new.set(q, j as u32);
-            }
-        }
-        if !clash {
-            let coupled: Vec<u32> = (0..n as u32).filter(|&j| next[j as usize] == NO_CELL).collect();
-            if coupled.is_empty() {
-                let cost: u32 = (0..n).map(|j| step_cost(cfg[j], next[j], p.goal[j])).sum();
-                self.add_successor(p, v, &next, cost, false, cs, &mut pending)?;
-            } else if self.od {
-                self.od_first_step(p, v, cfg, &mut next, &coupled, cs, &mut pending)?;
-            } else {
-                let base: u32 =
-                    (0..n).filter(|&j| next[j] != NO_CELL).map(|j| step_cost(cfg[j], next[j], p.goal[j])).sum();
-                self.enumerate(p, v, cfg, &mut next, &coupled, 0, base, cs, &mut pending)?;
-            }
-        }
-        if pending != cs {
-            self.backprop(p, v, pending)?;
-        }
-        if departs {
-            // Completeness fallback: where the policy's moves led nowhere new (a cycle, a known
-            // node, a dead end), expand at once with the base policy; otherwise keep that
-            // expansion in the fallback heap (see `search`), so that running out of nodes never
-            // claims infeasibility that M* would not.
-            if p.seq == seq_before {
-                self.stats.expanded += 1;
-                return self.expand_standard(p, v, cfg, true);
-            }
-            let node = p.store.nodes[v];
-            p.seq += 1;
-            p.fallback.push(HeapEntry { f: self.f_of(&node).to_bits(), h: node.h, node: v, seq: p.seq });
-        }
-        Ok(())
-    }
-
-    /// A conflict of local agent `a` moving to `q` with an agent already assigned in `next`:
-    /// `(other agent, cells)`.
-    #[inline]
-    fn conflict(&self, old: &[Cell], next: &[Cell], a: usize, q: Cell) -> Option<(usize, [Cell; 1])> {
-        let b = self.occ_new.get(q);
-        if b != NONE {
-            return Some((b as usize, [q]));
-        }
-        let p = old[a];
-        if p != q {
-            let b = self.occ_old.get(q);
-            if b != NONE && b as usize != a && next[b as usize] == p {
-                return Some((b as usize, [q]));
-            }
-        }
-        None
-    }
-
-    /// M*: every combination of actions of the coupled agents (depth first, pruning conflicts).
-    #[allow(clippy::too_many_arguments)]
-    fn enumerate(
-        &mut self,
-        p: &mut Planner,
-        v: u32,
-        cfg: &[Cell],
-        next: &mut [Cell],
-        coupled: &[u32],
-        k: usize,
-        cost: u32,
-        cs: CsetId,
-        pending: &mut CsetId,
-    ) -> SResult<()> {
-        if k == coupled.len() {
-            return self.add_successor(p, v, next, cost, false, cs, pending);
-        }
-        let a = coupled[k] as usize;
-        let moves = *self.grid.moves(cfg[a]);
-        for q in moves {
-            if q == NO_CELL {
-                continue;
-            }
-            // Large joint expansions may prune for a long time without creating a node.
-            self.tick()?;
-            if let Some((b, cells)) = self.conflict(cfg, next, a, q) {
-                self.record(p, cs, pending, b, a, &cells);
-                continue;
-            }
-            next[a] = q;
-            self.occ_new.set(q, a as u32);
-            let c = cost + step_cost(cfg[a], q, p.goal[a]);
-            let r = self.enumerate(p, v, cfg, next, coupled, k + 1, c, cs, pending);
-            self.occ_new.unset(q);
-            next[a] = NO_CELL;
-            r?;
-        }
-        Ok(())
-    }
-
-    /// OD, from a standard node: the uncoupled agents take their policy moves and the first
-    /// coupled agent takes each of its actions.
-    #[allow(clippy::too_many_arguments)]
-    fn od_first_step(
-        &mut self,
-        p: &mut Planner,
-        v: u32,
-        cfg: &[Cell],
-        next: &mut [Cell],
-        coupled: &[u32],
-        cs: CsetId,
-        pending: &mut CsetId,
-    ) -> SResult<()> {
-        let n = p.n();
-        let mut enc = vec![0u32; n];
-        let mut base = 0u32;
-        for j in 0..n {
-            if next[j] == NO_CELL {
-                enc[j] = cfg[j];
-            } else {
-                enc[j] = MOVED | action_of(self.grid, cfg[j], next[j]) << ACTION_SHIFT | next[j];
-                base += step_cost(cfg[j], next[j], p.goal[j]);
-            }
-        }
-        let a = coupled[0] as usize;
-        let last = coupled.len() == 1;
-        let moves = *self.grid.moves(cfg[a]);
-        for (act, q) in moves.into_iter().enumerate() {
-            if q == NO_CELL {
-                continue;
-            }
-            if let Some((b, cells)) = self.conflict(cfg, next, a, q) {
-                self.record(p, cs, pending, b, a, &cells);
-                continue;
-            }
-            let cost = base + step_cost(cfg[a], q, p.goal[a]);
-            if last {
-                next[a] = q;
-                self.add_successor(p, v, next, cost, false, cs, pending)?;
-                next[a] = NO_CELL;
-            } else {
-                enc[a] = MOVED | (act as u32) << ACTION_SHIFT | q;
-                self.add_successor(p, v, &enc, cost, true, cs, pending)?;
-                enc[a] = cfg[a];
-            }
-        }
-        Ok(())
-    }
-
-    /// OD, from an intermediate node: the lowest-numbered agent that has not moved yet takes
-    /// each of its actions.
-    fn expand_od_step(&mut self, p: &mut Planner, v: u32, enc: &[Cell]) -> SResult<()> {
-        let n = p.n();
-        let cs = p.store.nodes[v].cset;
-        let mut pending = cs;
-        // Decode: old and new cells of the agents that moved; unmoved agents are NO_CELL in `next`.
-        let mut old = vec![0u32; n];
-        let mut next = vec![NO_CELL; n];
-        self.occ_old.clear();
-        self.occ_new.clear();
-        let mut a = usize::MAX;
-        let mut remaining = 0;
-        for j in 0..n {
-            let e = enc[j];
-            if e & MOVED != 0 {
-                let now = e & CELL_MASK;
-                let act = (e & !MOVED) >> ACTION_SHIFT;
-                next[j] = now;
-                old[j] = origin(self.grid, now, act);
-                self.occ_old.set(old[j], j as u32);
-                self.occ_new.set(now, j as u32);
-            } else {
-                old[j] = e;
-                if a == usize::MAX {
-                    a = j;
-                }
-                remaining += 1;
-            }
-        }
-        debug_assert!(a != usize::MAX);
-        let last = remaining == 1;
-        let moves = *self.grid.moves(old[a]);
-        let mut child = enc.to_vec();
-        for (act, q) in moves.into_iter().enumerate() {
-            if q == NO_CELL {
-                continue;
-            }
-            // The conflict test reads `occ_old` for moved agents only: unmoved ones are not in it.
-            if let Some((b, cells)) = self.conflict(&old, &next, a, q) {
-                self.record(p, cs, &mut pending, b, a, &cells);
-                continue;
-            }
-            let cost = step_cost(old[a], q, p.goal[a]);
-            if last {
-                for j in 0..n {
-                    child[j] = if j == a { q } else { enc[j] & CELL_MASK };
-                }
-                self.add_successor(p, v, &child, cost, false, cs, &mut pending)?;
-            } else {
-                child.copy_from_slice(enc);
-                child[a] = MOVED | (act as u32) << ACTION_SHIFT | q;
-                self.add_successor(p, v, &child, cost, true, cs, &mut pending)?;
-            }
-        }
-        if pending != cs {
-            self.backprop(p, v, pending)?;
-        }
-        Ok(())
-    }
-
     /// Runs one query of planner `p` from `root`.
-    fn search(&mut self, p: &mut Planner, root: &[Cell]) -> SResult<QueryEnd> {
+    pub(super) fn search(&mut self, p: &mut Planner, root: &[Cell]) -> SResult<QueryEnd> {
         p.epoch += 1;
         p.heap.clear();
         p.fallback.clear();
@@ -622,140 +404,46 @@ impl Ctx<'_, '_> {
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
                 (_, None) => false,
                 (None, Some(_)) => true,
-                (Some(o), Some(fb)) => f64::from_bits(fb.f) + self.policy.fallback_slack() < f64::from_bits(o.f),
+                (Some(o), Some(fb)) => fb.f() + self.policy.fallback_slack() < o.f(),
             };
             let popped = if fallback_first { None } else { p.heap.pop() };
             let Some(e) = popped else {
                 let Some(fb) = p.fallback.pop() else { break };
-                let node = p.store.nodes[fb.node];
+                let id = fb.node();
+                let node = p.store.nodes[id];
                 if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
                     continue;
                 }
                 self.stats.expanded += 1;
                 self.tick()?;
                 if !p.top {
-                    p.expanded_log.push(fb.node);
+                    p.expanded_log.push(id);
                 }
-                self.expand(p, fb.node, true)?;
+                self.expand(p, id, true)?;
                 continue;
             };
-            let node = p.store.nodes[e.node];
+            let id = e.node();
+            let node = p.store.nodes[id];
             if !node.has(IN_OPEN) || node.epoch != p.epoch || self.f_of(&node).to_bits() != e.f {
                 continue;
             }
-            p.store.nodes[e.node].flags &= !IN_OPEN;
+            p.store.nodes[id].flags &= !IN_OPEN;
             if !node.has(INTERMEDIATE) {
-                if p.store.config(e.node) == &p.goal[..] {
-                    return Ok(QueryEnd::Goal(e.node));
+                if p.store.config(id) == &p.goal[..] {
+                    return Ok(QueryEnd::Goal(id));
                 }
                 if node.has(CACHED) {
-                    return Ok(QueryEnd::Cached(e.node));
+                    return Ok(QueryEnd::Cached(id));
                 }
             }
             self.stats.expanded += 1;
             self.tick()?;
             if !p.top {
-                p.expanded_log.push(e.node);
+                p.expanded_log.push(id);
             }
-            self.expand(p, e.node, false)?;
+            self.expand(p, id, false)?;
         }
         Ok(QueryEnd::Exhausted)
-    }
-
-    /// After an exact (eps = 1) query from `root` whose optimal cost is now cached, raises the
-    /// heuristic of every node expanded in it to `cost(root) - g(s)`. That stays admissible:
-    /// `cost(root) <= g*(s) + h*(s) <= g(s) + h*(s)`. Later queries of the same sub-planner, which
-    /// start from nearby configurations, then expand far fewer nodes (as in real-time adaptive A*).
-    fn learn_heuristic(&mut self, sp: &mut Planner, root: u32) {
-        let total = sp.store.nodes[root].cache_cost;
-        for &s in &sp.expanded_log {
-            let node = &mut sp.store.nodes[s];
-            if node.epoch == sp.epoch && node.g <= total {
-                node.h = node.h.max(total - node.g);
-            }
-        }
-    }
-
-    /// The standard nodes from the query's root to `end`.
-    fn path_to(p: &Planner, end: u32) -> Vec<u32> {
-        let mut path = Vec::new();
-        let mut x = end;
-        while x != NONE {
-            let node = &p.store.nodes[x];
-            if !node.has(INTERMEDIATE) {
-                path.push(x);
-            }
-            x = node.parent;
-        }
-        path.reverse();
-        path
-    }
-
-    /// The next joint step of the group `global` (ascending global ids) from `cfg` along its
-    /// sub-problem's optimal policy; `None` if the group cannot reach its goals from there.
-    fn sub_policy(&mut self, global: Vec<u32>, cfg: &[Cell]) -> SResult<Option<Vec<Cell>>> {
-        let pid = match self.planner_index.get(&global) {
-            Some(&pid) => pid,
-            None => {
-                let pid = self.planners.len();
-                self.planners.push(Some(Box::new(Planner::new(global.clone(), self.goals, false, false))));
-                self.planner_index.insert(global, pid);
-                self.stats.subplanners += 1;
-                pid
-            }
-        };
-        let mut sp = self.planners[pid].take().expect("a sub-planner is never queried while it runs");
-        let r = self.sub_query(&mut sp, cfg);
-        self.planners[pid] = Some(sp);
-        r
-    }
-
-    fn sub_query(&mut self, sp: &mut Planner, cfg: &[Cell]) -> SResult<Option<Vec<Cell>>> {
-        if let Some(id) = sp.store.find(cfg) {
-            let node = &sp.store.nodes[id];
-            if node.has(CACHED) {
-                return Ok(Some(sp.store.config(node.cache_next).to_vec()));
-            }
-            if node.has(DEAD_END) {
-                return Ok(None);
-            }
-        }
-        let end = match self.search(sp, cfg)? {
-            QueryEnd::Exhausted => {
-                if let Some(id) = sp.store.find(cfg) {
-                    sp.store.nodes[id].flags |= DEAD_END;
-                }
-                return Ok(None);
-            }
-            QueryEnd::Goal(end) => {
-                let node = &mut sp.store.nodes[end];
-                node.flags |= CACHED;
-                node.cache_next = end;
-                node.cache_cost = 0;
-                end
-            }
-            QueryEnd::Cached(end) => end,
-        };
-        // Cached costs are summed from the path's own steps (not from g, which may be stale
-        // for nodes whose parent improved after they were reached).
-        let path = Self::path_to(sp, end);
-        let mut to_go = sp.store.nodes[end].cache_cost;
-        for w in path.windows(2).rev() {
-            let step: u32 = {
-                let (x, y) = (sp.store.config(w[0]), sp.store.config(w[1]));
-                (0..x.len()).map(|j| step_cost(x[j], y[j], sp.goal[j])).sum()
-            };
-            to_go += step;
-            let node = &mut sp.store.nodes[w[0]];
-            node.flags |= CACHED;
-            node.cache_next = w[1];
-            node.cache_cost = to_go;
-        }
-        if self.eps == 1.0 {
-            self.learn_heuristic(sp, path[0]);
-        }
-        let root = path[0];
-        Ok(Some(sp.store.config(sp.store.nodes[root].cache_next).to_vec()))
     }
 }
 
@@ -778,6 +466,7 @@ pub(crate) fn run(
         recursive: opts.planner.recursive(),
         od: opts.planner.od(),
         eps: opts.inflation,
+        learn: opts.learn_heuristic && opts.inflation == 1.0,
         deadline: opts.time_limit.map(|d| t0 + d),
         node_limit: opts.node_limit.unwrap_or(u64::MAX),
         cancel: opts.cancel.as_deref(),
@@ -788,18 +477,25 @@ pub(crate) fn run(
         occ_old: CellMap::new(grid.num_cells()),
         occ_new: CellMap::new(grid.num_cells()),
         ticks: 0,
+        path: Vec::new(),
+        bp_stack: Vec::new(),
+        bp_preds: Vec::new(),
     };
     let all: Vec<u32> = (0..n as u32).collect();
     let mut top = Planner::new(all, instance.goals(), !opts.planner.recursive(), true);
     let outcome = ctx.search(&mut top, instance.starts());
-    let (status, joint_path) = match outcome {
+    let (status, joint_path, search_cost) = match outcome {
         Ok(QueryEnd::Goal(end)) | Ok(QueryEnd::Cached(end)) => {
-            let path = Ctx::path_to(&top, end);
-            (Status::Solved, Some(path.iter().map(|&x| top.store.config(x).to_vec()).collect()))
+            let mut path = Vec::new();
+            Ctx::path_to(&top, end, &mut path);
+            let node = &top.store.nodes[end];
+            // The top level caches nothing, so `cache_cost` is 0 there.
+            let cost = u64::from(node.g) + if node.has(CACHED) { u64::from(node.cache_cost) } else { 0 };
+            (Status::Solved, Some(path.iter().map(|&x| top.store.config(x).to_vec()).collect()), Some(cost))
         }
-        Ok(QueryEnd::Exhausted) => (Status::Infeasible, None),
-        Err(Abort::Timeout) => (Status::Timeout, None),
-        Err(Abort::NodeLimit) => (Status::NodeLimit, None),
+        Ok(QueryEnd::Exhausted) => (Status::Infeasible, None, None),
+        Err(Abort::Timeout) => (Status::Timeout, None, None),
+        Err(Abort::NodeLimit) => (Status::NodeLimit, None, None),
         Err(Abort::Cancelled) => return Err(CoreError::Cancelled),
         Err(Abort::Error(e)) => return Err(e),
     };
@@ -811,5 +507,5 @@ pub(crate) fn run(
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();
     stats.runtime_s = t0.elapsed().as_secs_f64();
-    Ok(RawOutput { status, joint_path, stats })
+    Ok(RawOutput { status, joint_path, search_cost, stats })
 }

@@ -186,6 +186,8 @@ impl Store {
     }
 
     /// The node with this configuration, created by `make` if new; `true` when created.
+    // Inlined into the search's successor step whichever codegen unit that lands in.
+    #[inline]
     pub(crate) fn find_or_insert(&mut self, cfg: &[Cell], make: impl FnOnce() -> Node) -> (u32, bool) {
         let h32 = hash_config(cfg);
         let configs = &self.configs;
