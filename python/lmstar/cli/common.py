@@ -11,7 +11,7 @@ from typing import Any, Dict, NoReturn, Optional
 
 from ..shipped import find_map
 
-__all__ = ["UsageError", "Parser", "fail", "positive_float", "inflation", "int_at_least", "positive_int",
+__all__ = ["UsageError", "Parser", "fail", "number", "positive_float", "inflation", "int_at_least", "positive_int",
            "nonnegative_int", "probability", "seed", "result_map"]
 
 
@@ -32,21 +32,23 @@ def fail(message: str) -> NoReturn:
     sys.exit(2)
 
 
-def positive_float(text: str) -> float:
+def number(text: str) -> float:
+    """A float argument, or argparse's one-line "not a number" error."""
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def positive_float(text: str) -> float:
+    value = number(text)
     if not (value > 0 and value != float("inf")):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
 
 
 def inflation(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    value = number(text)
     if not (value >= 1.0 and value != float("inf")):
         raise argparse.ArgumentTypeError(f"the inflation eps must be a finite number >= 1, got {text}")
     return value
@@ -71,10 +73,7 @@ def nonnegative_int(text: str) -> int:
 
 
 def probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    value = number(text)
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
     return value

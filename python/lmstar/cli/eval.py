@@ -17,15 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from .._lmstar import InvalidInputError
+from .common import number
 
 __all__ = ["register"]
 
 
 def _step_time(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    value = number(text)
     if not 0.01 <= value <= 60:
         raise argparse.ArgumentTypeError(f"must be in [0.01, 60] seconds, got {text}")
     return value

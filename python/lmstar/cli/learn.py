@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .._lmstar import InvalidInputError
-from .common import nonnegative_int
+from .common import number, nonnegative_int
 
 __all__ = ["register"]
 
@@ -96,10 +96,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _fraction_arg(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    value = number(text)
     if not 0.0 < value < 1.0:
         raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text}")
     return value
