@@ -66,6 +66,7 @@ class _SolveOutputBase(TypedDict):
     policy_time_s: float
     policy_queries: int
     policy_asked: int
+    policy_overrides: int
     subplanners: int
     memory_bytes: int
     planner: str
@@ -202,6 +203,8 @@ class NativeModel:
     def __new__(cls, path: _StrPath) -> "NativeModel": ...
     @property
     def path(self) -> str: ...
+    @property
+    def native(self) -> bool: ...
     def predict_logits(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
 
 def local_observations(

@@ -70,7 +70,8 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, 
     bound = math.inf
     improvements: List[Tuple[float, int, float]] = []
     work: Dict[str, float] = {"expanded": 0, "generated": 0, "policy_time_s": 0.0, "model_time_s": 0.0,
-                              "predictions": 0, "policy_queries": 0, "policy_asked": 0, "cache_hits": 0}
+                              "predictions": 0, "policy_queries": 0, "policy_asked": 0, "policy_overrides": 0,
+                              "cache_hits": 0}
     last: Optional[SolveResult] = None
     for eps in rounds:
         left_s = None if time_limit is None else time_limit - (time.perf_counter() - start)

@@ -74,6 +74,9 @@ class SolveResult:
     With an external policy (the model, a callable): ``policy_queries`` counts the agent moves
     asked of the policy, ``policy_asked`` those passed to the external policy (the rest were
     answered by the base policy: gated out, or a single shortest move in tie-break mode),
+    ``policy_overrides`` the answers the search could not take as given and replaced (a move
+    into a wall or off the map; in tie-break mode also a move off every shortest path; with
+    scores, whenever the top-scored action was not allowed),
     ``policy_time_s`` is the time spent in it (for LM*: building observations and running the
     model), ``model_time_s`` the part inside the model, and ``predictions`` the number of agents
     the model scored (cache misses), ``cache_hits`` the queries its observation cache answered;
@@ -113,6 +116,7 @@ class SolveResult:
     policy_time_s: float
     policy_queries: int
     policy_asked: int
+    policy_overrides: int
     subplanners: int
     memory_bytes: int
     planner: str
@@ -225,7 +229,8 @@ def solve(
 
     Raises:
         InvalidInputError: bad grid/starts/goals, an unknown planner, ``eps < 1``, ...
-        PolicyError: the callable policy returned the wrong shape, dtype or values.
+        PolicyError: the callable policy returned the wrong shape, dtype or values (an action
+            outside 0..4, a non-finite score: the message names the agent and the value).
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,

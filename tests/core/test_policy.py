@@ -61,12 +61,39 @@ def test_scores_pick_the_best_legal_action(grid):
 
     r = lmstar.solve(grid, STARTS, GOALS, policy=scores)
     assert_valid(grid, STARTS, GOALS, r)
+    # 'up' was the top score wherever it was asked; it is replaced where it is illegal.
+    assert 0 < r.policy_overrides < r.policy_asked
 
 
-def test_illegal_integer_actions_become_waits(grid):
+def test_illegal_integer_actions_are_replaced_and_counted(grid):
     # 'up' everywhere: off the map on row 0, blocked under the '@' cells.
     r = lmstar.solve(grid, STARTS, GOALS, policy=lambda a, p, n: np.full(len(n), 1))
     assert_valid(grid, STARTS, GOALS, r)
+    assert 0 < r.policy_overrides < r.policy_asked
+
+
+def test_a_legal_policy_has_no_overrides(grid):
+    r = lmstar.solve(grid, STARTS, GOALS, policy=lambda a, p, n: np.zeros(len(n), dtype=np.int64))
+    assert r.policy_asked > 0 and r.policy_overrides == 0
+    waits = lmstar.solve(grid, STARTS, GOALS, policy=lambda a, p, n: np.zeros(len(n), dtype=np.int64),
+                         policy_mode="tie-break")
+    assert_valid(grid, STARTS, GOALS, waits)
+    # In tie-break mode a wait of an agent with a choice leaves every shortest path.
+    assert waits.policy_overrides == waits.policy_asked > 0
+    assert lmstar.solve(grid, STARTS, GOALS).policy_overrides == 0
+
+
+@pytest.mark.parametrize("bad, words", [(np.nan, "agent [0-9]+ the score NaN for action 2"),
+                                        (np.inf, "agent [0-9]+ the score inf for action 2"),
+                                        (-np.inf, "agent [0-9]+ the score -inf for action 2")])
+def test_non_finite_scores_are_a_policy_error_naming_the_agent(grid, bad, words):
+    def scores(agents, positions, need):
+        s = np.zeros((len(need), 5))
+        s[:, 2] = bad
+        return s
+
+    with pytest.raises(lmstar.PolicyError, match=words):
+        lmstar.solve(grid, STARTS, GOALS, policy=scores)
 
 
 def test_a_greedy_policy_solves_and_is_never_better_than_optimal(grid):
@@ -170,7 +197,7 @@ def test_a_builtin_exception_keeps_its_type(grid):
         (lambda n: np.zeros((n, 3)), "shape"),
         (lambda n: np.zeros(n + 1, dtype=int), "shape"),
         (lambda n: np.zeros((n, 5), dtype=object), "dtype"),
-        (lambda n: np.full(n, 7), "action 7"),
+        (lambda n: np.full(n, 7), "action 7 for agent [0-9]+"),
         (lambda n: np.full(n, -1), "action -1"),
         (lambda n: np.full(n, 0.5), "action 0.5"),
         (lambda n: "up", "shape"),

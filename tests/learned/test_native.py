@@ -94,3 +94,58 @@ def test_a_paper_model_still_runs_through_onnx_runtime():
     assert_valid(grid, starts, goals, r)
     with pytest.raises(lmstar.InvalidInputError, match="32 x 32"):
         lmstar.solve(np.ones((40, 40), bool), [(0, 0)], [(39, 39)], policy="model", model=paper)
+
+
+def _random_observations(count: int) -> np.ndarray:
+    grid = lmstar.random_map(16, 16, 0.2, 11)
+    starts, goals = lmstar.random_instance(grid, count, 12)
+    return _lmstar.local_observations(grid, [tuple(s) for s in starts], [tuple(g) for g in goals])
+
+
+def test_the_shipped_mlp_runs_natively_and_agrees_with_onnxruntime():
+    ort = pytest.importorskip("onnxruntime")
+    model = load_policy_model(None)
+    assert isinstance(model, _lmstar.NativeModel) and model.native
+    obs = _random_observations(20)
+    want = ort.InferenceSession(str(default_model_path())).run(None, {"obs": obs})[0]
+    np.testing.assert_allclose(model.predict_logits(obs), want, rtol=1e-4, atol=1e-4)
+
+
+def _mlp_file(path, hidden_activation: str, trans_b: int, alpha: float, beta: float):
+    """A Flatten -> Gemm -> ACT -> Gemm graph over the agent-centred observation."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper, numpy_helper
+
+    rng = np.random.default_rng(5)
+    w1 = rng.normal(0, 0.05, (16, 968) if trans_b else (968, 16)).astype(np.float32)
+    w2 = rng.normal(0, 0.3, (5, 16) if trans_b else (16, 5)).astype(np.float32)
+    b1, b2 = rng.normal(0, 0.1, 16).astype(np.float32), rng.normal(0, 0.1, 5).astype(np.float32)
+    attrs = dict(alpha=alpha, beta=beta, transB=trans_b)
+    nodes = [helper.make_node("Flatten", ["obs"], ["x"], axis=1),
+             helper.make_node("Gemm", ["x", "w1", "b1"], ["h"], **attrs),
+             helper.make_node(hidden_activation, ["h"], ["a"]),
+             helper.make_node("Gemm", ["a", "w2", "b2"], ["logits"], **attrs)]
+    graph = helper.make_graph(
+        nodes, "mlp", [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", 8, 11, 11])],
+        [helper.make_tensor_value_info("logits", TensorProto.FLOAT, ["batch", 5])],
+        [numpy_helper.from_array(a, n) for a, n in ((w1, "w1"), (b1, "b1"), (w2, "w2"), (b2, "b2"))])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.save(model, str(path))
+    return path
+
+
+@pytest.mark.parametrize("activation, trans_b, alpha, beta, native", [
+    ("Relu", 1, 1.0, 1.0, True),
+    ("Relu", 0, 0.5, 2.0, True),
+    ("Sigmoid", 1, 1.0, 1.0, False),
+])
+def test_other_exported_graphs_run_natively_only_when_they_are_plain_mlps(tmp_path, activation, trans_b, alpha,
+                                                                          beta, native):
+    ort = pytest.importorskip("onnxruntime")
+    path = _mlp_file(tmp_path / "m.onnx", activation, trans_b, alpha, beta)
+    model = _lmstar.NativeModel(path)
+    assert model.native is native
+    obs = _random_observations(12)
+    want = ort.InferenceSession(str(path)).run(None, {"obs": obs})[0]
+    np.testing.assert_allclose(model.predict_logits(obs), want, rtol=1e-4, atol=1e-4)

@@ -60,7 +60,7 @@ impl IndividualPolicy for RandomMoves {
     }
 }
 
-/// Random scores for every action, NaN now and then (deterministic stream).
+/// Random scores for every action, very low now and then (deterministic stream).
 struct RandomScores(Lcg);
 impl IndividualPolicy for RandomScores {
     fn answer(&mut self, _: &[u32], _: &[Cell], _: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
@@ -68,7 +68,7 @@ impl IndividualPolicy for RandomScores {
             let mut s = [0f32; 5];
             for x in s.iter_mut() {
                 let r = self.0.below(1000);
-                *x = if r < 20 { f32::NAN } else { r as f32 };
+                *x = if r < 20 { -1e30 } else { r as f32 };
             }
             *o = Answer::Scores(s);
         }
@@ -313,4 +313,64 @@ fn bad_policy_options_are_errors() {
         (BasePolicy::from_name("avoid").unwrap(), PolicyMode::from_name("tie-break").unwrap()),
         (BasePolicy::Avoid, PolicyMode::TieBreak)
     );
+}
+
+/// Answers every query with the same fixed answer.
+struct Fixed(Answer);
+impl IndividualPolicy for Fixed {
+    fn answer(&mut self, _: &[u32], _: &[Cell], _: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
+        out.fill(self.0);
+        Ok(())
+    }
+}
+
+#[test]
+fn non_finite_scores_and_bad_actions_are_errors_naming_the_agent() {
+    let inst = benchmark_instance(10);
+    for (answer, want) in [
+        (Answer::Scores([0.0, f32::NAN, 1.0, 2.0, 3.0]), "the score NaN for action 1"),
+        (Answer::Scores([0.0, 1.0, f32::INFINITY, 2.0, 3.0]), "the score inf for action 2"),
+        (Answer::Scores([f32::NEG_INFINITY, 1.0, 2.0, 3.0, 0.0]), "the score -inf for action 0"),
+        (Answer::Action(5), "action 5; actions are 0..4"),
+    ] {
+        for mode in [PolicyMode::Free, PolicyMode::TieBreak] {
+            let o = opts(PlannerKind::ODRMStar, 1.1, PolicyOptions { mode, ..PolicyOptions::default() });
+            let err = solve(&inst, &o, Some(&mut Fixed(answer))).unwrap_err();
+            match &err {
+                CoreError::Policy(m) => {
+                    assert!(m.contains(want) && m.contains("agent "), "{answer:?} {mode:?}: {m}")
+                }
+                other => panic!("{answer:?} {mode:?}: {other}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn replaced_answers_are_counted_as_overrides() {
+    let inst = benchmark_instance(10);
+    let run = |mode: PolicyMode, answer: Answer| {
+        let o = opts(PlannerKind::ODRMStar, 1.1, PolicyOptions { mode, ..PolicyOptions::default() });
+        let out = solve(&inst, &o, Some(&mut Fixed(answer))).unwrap();
+        assert_eq!(out.status, Status::Solved, "{mode:?} {answer:?}");
+        assert!(validate(&inst, &out.paths).is_valid(), "{mode:?} {answer:?}");
+        (out.stats.policy_asked, out.stats.policy_overrides)
+    };
+    // Waiting is legal: never replaced in free mode, always in tie-break mode (an agent with a
+    // choice is never on its goal, so waiting leaves every shortest path).
+    let (asked, overrides) = run(PolicyMode::Free, Answer::Action(0));
+    assert!(asked > 0 && overrides == 0, "free wait: {asked} asked, {overrides} overrides");
+    let (asked, overrides) = run(PolicyMode::TieBreak, Answer::Action(0));
+    assert!(asked > 0 && overrides == asked, "tie-break wait: {asked} asked, {overrides} overrides");
+    // Scores that prefer waiting: the top action is replaced in tie-break mode only.
+    let prefer_wait = Answer::Scores([10.0, 1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(run(PolicyMode::Free, prefer_wait).1, 0);
+    let (asked, overrides) = run(PolicyMode::TieBreak, prefer_wait);
+    assert_eq!(overrides, asked);
+    // Always "up": replaced wherever up is blocked or off the map (free mode), or not shortest.
+    let (asked, overrides) = run(PolicyMode::Free, Answer::Action(1));
+    assert!(overrides > 0 && overrides < asked, "free up: {asked} asked, {overrides} overrides");
+    // No external policy, no overrides.
+    let out = solve(&inst, &opts(PlannerKind::ODRMStar, 1.1, PolicyOptions::default()), None).unwrap();
+    assert_eq!(out.stats.policy_overrides, 0);
 }

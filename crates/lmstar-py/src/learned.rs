@@ -31,6 +31,13 @@ impl NativeModel {
         self.inner.name().to_string()
     }
 
+    /// Whether the model runs on the core's native MLP evaluator (a plain exported MLP) rather
+    /// than on tract.
+    #[getter]
+    fn native(&self) -> bool {
+        self.inner.native()
+    }
+
     /// Logits `(B, 5)` float32 of observations `(B, 8, 11, 11)` float32.
     fn predict_logits<'py>(
         &self,

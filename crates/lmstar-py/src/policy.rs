@@ -8,8 +8,10 @@
 //! and returns either `(k,)` integer actions (`0 wait, 1 up, 2 down, 3 left, 4 right`) or
 //! `(k, 5)` scores, one column per action. The core's policy rules (lmstar-core's `policy`
 //! module) then apply: with scores the highest-scored allowed action is taken (ties go to the
-//! lower action index; NaN never wins); in tie-break mode only shortest moves are allowed. An
-//! integer action that is blocked or leaves the map becomes a wait.
+//! lower action index; every score must be finite); in tie-break mode only shortest moves are
+//! allowed. An integer action that is blocked, leaves the map or (in tie-break mode) leaves every
+//! shortest path is replaced by the base policy's move; every replacement is counted in
+//! `policy_overrides`.
 //!
 //! The GIL is held only for the call. An exception raised by the callable is stored and the
 //! search is stopped with [`CoreError::Policy`]; the binding then re-raises the original
@@ -17,7 +19,7 @@
 
 use std::sync::Arc;
 
-use lmstar_core::grid::{Cell, NO_CELL};
+use lmstar_core::grid::Cell;
 use lmstar_core::policy::{Answer, IndividualPolicy};
 use lmstar_core::{CoreError, Grid};
 use numpy::prelude::*;
@@ -105,7 +107,6 @@ impl PyPolicy {
         let expected =
             format!("expected ({k},) integer actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ({k}, 5) scores");
         let kind = arr.dtype().kind();
-        let current = |j: usize| config[need[j] as usize];
         match arr.shape() {
             [n] if *n == k && matches!(kind, b'i' | b'u' | b'f') => {
                 let values = arr.call_method1("astype", (numpy::dtype::<f64>(py),))?;
@@ -117,12 +118,11 @@ impl PyPolicy {
                 for (j, (&v, o)) in values.iter().zip(out.iter_mut()).enumerate() {
                     if !(v.fract() == 0.0 && (0.0..NUM_ACTIONS as f64).contains(&v)) {
                         return Err(Failure::Unusable(format!(
-                            "the policy returned action {v} for need[{j}]; actions are integers 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)"
+                            "the policy returned action {v} for agent {} (need[{j}]); actions are integers 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)",
+                            agents[need[j] as usize]
                         )));
                     }
-                    let here = current(j);
-                    let next = self.grid.step(here, v as usize);
-                    *o = Answer::Cell(if next == NO_CELL { here } else { next });
+                    *o = Answer::Action(v as u8);
                 }
                 Ok(())
             }

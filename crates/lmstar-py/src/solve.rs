@@ -91,6 +91,7 @@ fn output_to_py<'py>(
     d.set_item("policy_time_s", s.policy_time_s)?;
     d.set_item("policy_queries", s.policy_queries)?;
     d.set_item("policy_asked", s.policy_asked)?;
+    d.set_item("policy_overrides", s.policy_overrides)?;
     d.set_item("subplanners", s.subplanners)?;
     d.set_item("memory_bytes", s.memory_bytes)?;
     d.set_item("planner", opts.planner.name())?;

@@ -158,6 +158,10 @@ pub struct Stats {
     /// Of those, the agent moves passed to the external policy; the rest were answered by the
     /// base policy (gated out, or a single shortest move in tie-break mode).
     pub policy_asked: u64,
+    /// Of those, the answers of the external policy the search could not take as given (a move
+    /// into a wall, or off every shortest path in tie-break mode) and replaced (see
+    /// [`crate::policy::Answer`]).
+    pub policy_overrides: u64,
     /// Number of sub-planners created (rM*, ODrM*).
     pub subplanners: u64,
     /// Approximate memory held by the search graph at the end, in bytes.

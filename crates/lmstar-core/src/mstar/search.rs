@@ -503,6 +503,7 @@ pub(crate) fn run(
     stats.policy_time_s = ctx.policy.stats.time_s;
     stats.policy_queries = ctx.policy.stats.queries;
     stats.policy_asked = ctx.policy.stats.asked;
+    stats.policy_overrides = ctx.policy.stats.overrides;
     stats.conflict_cells =
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();

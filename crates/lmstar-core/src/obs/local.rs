@@ -60,9 +60,15 @@ impl<'a> LocalObs<'a> {
     #[inline]
     fn window_index(&self, center: Cell, cell: Cell) -> Option<usize> {
         let w = self.grid.width() as i64;
+        let r = LOCAL_RADIUS as i64;
+        // Most cells are far away: a cell inside the window is at most R rows and R columns
+        // away, so within R * (w + 1) of the centre in row-major order.
+        if (cell as i64 - center as i64).abs() > r * (w + 1) {
+            return None;
+        }
         let (cr, cc) = (center as i64 / w, center as i64 % w);
-        let (r, c) = (cell as i64 / w, cell as i64 % w);
-        let (dr, dc) = (r - cr + LOCAL_RADIUS as i64, c - cc + LOCAL_RADIUS as i64);
+        let (row, col) = (cell as i64 / w, cell as i64 % w);
+        let (dr, dc) = (row - cr + r, col - cc + r);
         let side = LOCAL_SIDE as i64;
         (dr >= 0 && dc >= 0 && dr < side && dc < side).then(|| (dr * side + dc) as usize)
     }
@@ -70,12 +76,24 @@ impl<'a> LocalObs<'a> {
     /// Writes the observation of local agent `who` into `out` (`LOCAL_LEN` values, overwritten).
     /// `agents` are the global ids of the configuration's members and `cells` their cells.
     pub fn fill(&self, agents: &[u32], cells: &[Cell], who: usize, out: &mut [f32]) {
+        self.fill_static(agents[who], cells[who], out);
+        self.others(agents, cells, who, |i, v| {
+            if i / LOCAL_PLANE == 4 {
+                out[i] += v;
+            } else {
+                out[i] = v;
+            }
+        });
+    }
+
+    /// The part of the observation that depends only on the agent (global id `agent`) and its
+    /// cell `center`: channels 0-2 written, every other value zeroed (`out.len() == LOCAL_LEN`).
+    pub fn fill_static(&self, agent: u32, center: Cell, out: &mut [f32]) {
         debug_assert_eq!(out.len(), LOCAL_LEN);
         out.fill(0.0);
         let grid = self.grid;
         let (h, w) = (grid.height() as i64, grid.width() as i64);
-        let center = cells[who];
-        let own = &self.tables[agents[who] as usize];
+        let own = &self.tables[agent as usize];
         let here = own.dist(center);
         let (cr, cc) = (center as i64 / w, center as i64 % w);
         let r = LOCAL_RADIUS as i64;
@@ -103,23 +121,37 @@ impl<'a> LocalObs<'a> {
         if let Some(i) = self.window_index(center, own.goal()) {
             out[plane(2) + i] = 1.0;
         }
+    }
+
+    /// The other members' part of the observation of local agent `who` (channels 3-7), as
+    /// `emit(index, value)` calls with `index` into the `LOCAL_LEN` values: channel 4 (counts)
+    /// adds one call per agent, the other channels set their value (at most one agent per cell
+    /// and per goal in a configuration). Nothing is emitted for agents whose cell, `phi`-next
+    /// cell and goal all lie outside the window.
+    #[inline]
+    pub fn others(&self, agents: &[u32], cells: &[Cell], who: usize, mut emit: impl FnMut(usize, f32)) {
+        let center = cells[who];
+        let plane = |ch: usize| ch * LOCAL_PLANE;
         for (j, (&a, &c)) in agents.iter().zip(cells).enumerate() {
             if j == who {
                 continue;
             }
             let table = &self.tables[a as usize];
             if let Some(i) = self.window_index(center, c) {
-                out[plane(3) + i] = 1.0;
+                emit(plane(3) + i, 1.0);
                 if table.dist(c) == 0 {
-                    out[plane(5) + i] = 1.0;
+                    emit(plane(5) + i, 1.0);
                 }
-                out[plane(7) + i] = shortest_move_count(grid, table, c) as f32 / 4.0;
+                let n = shortest_move_count(self.grid, table, c);
+                if n > 0 {
+                    emit(plane(7) + i, n as f32 / 4.0);
+                }
             }
             if let Some(i) = self.window_index(center, table.phi(c)) {
-                out[plane(4) + i] += 1.0;
+                emit(plane(4) + i, 1.0);
             }
             if let Some(i) = self.window_index(center, table.goal()) {
-                out[plane(6) + i] = 1.0;
+                emit(plane(6) + i, 1.0);
             }
         }
     }

@@ -14,6 +14,7 @@ use std::time::Instant;
 use hashbrown::HashMap;
 use tract_onnx::prelude::*;
 
+use super::mlp::Mlp;
 use super::{Answer, IndividualPolicy};
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
@@ -21,8 +22,13 @@ use crate::grid::{Cell, Grid};
 use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
+///
+/// A plain MLP graph (what `lmstar export` writes for the `local` preset) runs on the native
+/// sparse evaluator of [`super::mlp`] once its logits agree with tract's at load; any other
+/// graph runs on tract.
 pub struct PolicyModel {
     plan: Arc<TypedRunnableModel>,
+    mlp: Option<Mlp>,
     name: String,
 }
 
@@ -54,7 +60,10 @@ impl PolicyModel {
     /// # Errors
     /// As [`PolicyModel::load`].
     pub fn from_bytes(bytes: &[u8], name: &str) -> Result<PolicyModel> {
-        let model = tract_onnx::onnx().model_for_read(&mut &bytes[..]).map_err(|e| load_error(name, e))?;
+        let onnx = tract_onnx::onnx();
+        let proto = onnx.proto_model_for_read(&mut &bytes[..]).map_err(|e| load_error(name, e))?;
+        let mlp = Mlp::from_proto(&proto, LOCAL_LEN).filter(|m| m.n_out() == 5);
+        let model = onnx.model_for_proto_model(&proto).map_err(|e| load_error(name, e))?;
         if model.inputs.len() != 1 || model.outputs.is_empty() {
             return Err(load_error(
                 name,
@@ -62,13 +71,45 @@ impl PolicyModel {
             ));
         }
         let plan = model.into_optimized().and_then(|m| m.into_runnable()).map_err(|e| load_error(name, e))?;
-        let m = PolicyModel { plan, name: name.to_string() };
+        let mut m = PolicyModel { plan, mlp: None, name: name.to_string() };
         // One zero observation checks the input and output shapes.
         let logits = m.run(&vec![0.0; LOCAL_LEN], 1).map_err(|e| load_error(name, e))?;
         if logits.len() != 5 {
             return Err(load_error(name, format!("{} outputs for one observation, expected 5 logits", logits.len())));
         }
+        m.mlp = mlp.filter(|mlp| m.agrees(mlp));
         Ok(m)
+    }
+
+    /// Whether the native evaluator's logits match tract's (within `1e-4` relative) on a zero
+    /// observation and on a few sparse pseudo-random ones.
+    fn agrees(&self, mlp: &Mlp) -> bool {
+        const B: usize = 4;
+        let mut obs = vec![0f32; B * LOCAL_LEN];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for x in obs[LOCAL_LEN..].iter_mut() {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            if state % 5 == 0 {
+                *x = (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
+            }
+        }
+        let Ok(reference) = self.run_tract(&obs, B) else { return false };
+        let native = mlp.run(&obs, B);
+        native.len() == reference.len()
+            && native.iter().zip(&reference).all(|(a, b)| (a - b).abs() <= 1e-4 * (1.0 + b.abs()))
+    }
+
+    /// Whether the model runs on the native MLP evaluator (rather than on tract).
+    pub fn native(&self) -> bool {
+        self.mlp.is_some()
+    }
+
+    /// The same model run on tract only (for comparisons and benchmarks).
+    pub fn tract_only(mut self) -> PolicyModel {
+        self.mlp = None;
+        self
     }
 
     /// The name given at load (the file's path).
@@ -81,6 +122,22 @@ impl PolicyModel {
     /// # Errors
     /// [`CoreError::Policy`] if the model fails or returns another shape.
     pub fn run(&self, obs: &[f32], b: usize) -> Result<Vec<f32>> {
+        if obs.len() != b * LOCAL_LEN {
+            return Err(CoreError::Policy(format!(
+                "model {}: {} values for {b} observations, expected {}",
+                self.name,
+                obs.len(),
+                b * LOCAL_LEN
+            )));
+        }
+        match &self.mlp {
+            Some(mlp) => Ok(mlp.run(obs, b)),
+            None => self.run_tract(obs, b),
+        }
+    }
+
+    /// [`PolicyModel::run`] on tract.
+    fn run_tract(&self, obs: &[f32], b: usize) -> Result<Vec<f32>> {
         let fail = |e: String| CoreError::Policy(format!("model {}: {e}", self.name));
         let input =
             Tensor::from_shape(&[b, LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE], obs).map_err(|e| fail(e.to_string()))?;
@@ -111,6 +168,8 @@ pub struct LearnedPolicy<'m> {
     tables: Vec<DistTable>,
     phi_prior: f32,
     cache: HashMap<(u64, u64), [f32; 5]>,
+    /// `(global agent, cell)` -> the key of the observation's channels 0-2 there.
+    static_keys: HashMap<(u32, Cell), (u64, u64)>,
     cache_limit: usize,
     obs: Vec<f32>,
     scratch: Vec<f32>,
@@ -120,7 +179,7 @@ pub struct LearnedPolicy<'m> {
 }
 
 /// Two independently mixed 64-bit hashes of an observation's non-zero values and their
-/// positions (its cache key; the observation is mostly zeros, so this is a few hundred steps).
+/// positions (the cache key of its agent-and-cell part, channels 0-2).
 fn key_of(obs: &[f32]) -> (u64, u64) {
     let (mut h1, mut h2) = (0x243f_6a88_85a3_08d3u64, 0x1319_8a2e_0370_7344u64);
     for (i, &x) in obs.iter().enumerate() {
@@ -134,6 +193,15 @@ fn key_of(obs: &[f32]) -> (u64, u64) {
     (h1, h2)
 }
 
+/// A 64-bit finaliser (splitmix64's) of `x` under `seed`.
+#[inline]
+fn mix(x: u64, seed: u64) -> u64 {
+    let mut z = x.wrapping_add(seed).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 impl<'m> LearnedPolicy<'m> {
     /// The policy of an instance on `grid` with these goals (dense cells), using `model`, with
     /// `phi_prior >= 0` added to the optimal policy's action.
@@ -145,6 +213,7 @@ impl<'m> LearnedPolicy<'m> {
             tables,
             phi_prior,
             cache: HashMap::new(),
+            static_keys: HashMap::new(),
             cache_limit: 1 << 20,
             obs: Vec::new(),
             scratch: vec![0.0; LOCAL_LEN],
@@ -154,25 +223,52 @@ impl<'m> LearnedPolicy<'m> {
     }
 }
 
+impl LearnedPolicy<'_> {
+    /// The cache key of local agent `j`'s observation, built from its content without building
+    /// it: the agent-and-cell part (channels 0-2) is hashed once per agent and cell, the other
+    /// agents' entries (channels 3-7) are summed as a multiset of mixed (index, value) pairs.
+    /// Equal observations give equal keys.
+    fn key(&mut self, agents: &[u32], config: &[Cell], j: usize) -> (u64, u64) {
+        let builder = LocalObs::new(&self.grid, &self.tables);
+        let (global, here) = (agents[j], config[j]);
+        let scratch = &mut self.scratch;
+        let (mut h1, mut h2) = *self.static_keys.entry((global, here)).or_insert_with(|| {
+            builder.fill_static(global, here, scratch);
+            key_of(scratch)
+        });
+        builder.others(agents, config, j, |i, v| {
+            let x = ((i as u64) << 32) | u64::from(v.to_bits());
+            h1 = h1.wrapping_add(mix(x, 0x6a09_e667_f3bc_c908));
+            h2 = h2.wrapping_add(mix(x, 0xbb67_ae85_84ca_a73b));
+        });
+        (h1, h2)
+    }
+}
+
 impl IndividualPolicy for LearnedPolicy<'_> {
     fn answer(&mut self, agents: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> Result<()> {
-        let builder = LocalObs::new(&self.grid, &self.tables);
         self.pending.clear();
         self.obs.resize((ask.len() + 1) * LOCAL_LEN, 0.0);
-        let scratch = &mut self.scratch;
+        if self.static_keys.len() + ask.len() > self.cache_limit {
+            self.static_keys.clear();
+        }
         for (k, &j) in ask.iter().enumerate() {
             let j = j as usize;
-            builder.fill(agents, config, j, scratch);
-            let key = key_of(scratch);
+            let (global, here) = (agents[j], config[j]);
+            let key = self.key(agents, config, j);
             if let Some(&s) = self.cache.get(&key) {
                 self.stats.cache_hits += 1;
                 out[k] = Answer::Scores(s);
                 continue;
             }
             let slot = self.pending.len();
-            self.obs[slot * LOCAL_LEN..(slot + 1) * LOCAL_LEN].copy_from_slice(scratch);
-            let here = config[j];
-            let phi = self.tables[agents[j] as usize].phi(here);
+            LocalObs::new(&self.grid, &self.tables).fill(
+                agents,
+                config,
+                j,
+                &mut self.obs[slot * LOCAL_LEN..(slot + 1) * LOCAL_LEN],
+            );
+            let phi = self.tables[global as usize].phi(here);
             let phi_action = self.grid.action_between(here, phi).map_or(0, |a| a as u8);
             self.pending.push((k, key, phi_action));
         }
@@ -199,5 +295,94 @@ impl IndividualPolicy for LearnedPolicy<'_> {
             out[k] = Answer::Scores(s);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+    use std::collections::HashMap as StdMap;
+
+    fn shipped() -> PolicyModel {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/lmstar/models/lmstar-local.onnx");
+        PolicyModel::load(Path::new(path)).expect("the shipped model loads")
+    }
+
+    /// A 10 x 10 map with a few walls, `n` goals and random distinct cells for `n` agents.
+    fn setup(rng: &mut Rng, n: usize) -> (Arc<Grid>, Vec<Cell>) {
+        let free: Vec<bool> = (0..100).map(|c| !matches!(c, 23 | 24 | 25 | 56 | 66 | 76)).collect();
+        let grid = Arc::new(Grid::new(10, 10, free).unwrap());
+        let mut cells: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
+        rng.shuffle(&mut cells);
+        (grid, cells[..n].to_vec())
+    }
+
+    #[test]
+    fn cache_keys_are_equal_exactly_when_observations_are() {
+        let model = shipped();
+        let mut rng = Rng::new(7);
+        let (grid, goals) = setup(&mut rng, 4);
+        let mut policy = LearnedPolicy::new(&model, grid.clone(), &goals, 0.0);
+        let free: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
+        let agents: Vec<u32> = (0..4).collect();
+        let (mut by_key, mut by_obs) = (StdMap::new(), StdMap::new());
+        let mut obs = vec![0f32; LOCAL_LEN];
+        let mut repeated = 0;
+        for _ in 0..20_000 {
+            // Agents 0-3 on distinct cells of the top-left 5 x 5 corner (many repeated windows).
+            let mut corner: Vec<Cell> = free.iter().copied().filter(|&c| c % 10 < 5 && c / 10 < 5).collect();
+            rng.shuffle(&mut corner);
+            let config = &corner[..4];
+            for j in 0..4 {
+                let key = policy.key(&agents, config, j);
+                LocalObs::new(&grid, &policy.tables).fill(&agents, config, j, &mut obs);
+                let bits: Vec<u32> = obs.iter().map(|x| x.to_bits()).collect();
+                if let Some(seen) = by_key.insert(key, bits.clone()) {
+                    assert_eq!(seen, bits, "two different observations share a cache key");
+                    repeated += 1;
+                }
+                if let Some(seen) = by_obs.insert(bits, key) {
+                    assert_eq!(seen, key, "one observation has two cache keys");
+                }
+            }
+        }
+        assert!(repeated > 1000, "the test should see repeated observations ({repeated})");
+    }
+
+    #[test]
+    fn the_native_mlp_matches_tract_on_real_observations() {
+        let model = shipped();
+        assert!(model.native(), "the shipped MLP should run natively");
+        let mut rng = Rng::new(3);
+        let (grid, goals) = setup(&mut rng, 12);
+        let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
+        let agents: Vec<u32> = (0..12).collect();
+        let mut free: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
+        let mut obs = vec![0f32; 12 * LOCAL_LEN];
+        for _ in 0..20 {
+            rng.shuffle(&mut free);
+            for j in 0..12 {
+                LocalObs::new(&grid, &tables).fill(
+                    &agents,
+                    &free[..12],
+                    j,
+                    &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN],
+                );
+            }
+            for b in [1, 5, 12] {
+                let native = model.run(&obs[..b * LOCAL_LEN], b).unwrap();
+                let reference = model.run_tract(&obs[..b * LOCAL_LEN], b).unwrap();
+                for (a, r) in native.iter().zip(&reference) {
+                    assert!((a - r).abs() <= 1e-4 * (1.0 + r.abs()), "native {a} vs tract {r}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_wrong_number_of_values_is_an_error() {
+        let model = shipped();
+        assert!(model.run(&[0.0; 10], 1).is_err());
     }
 }

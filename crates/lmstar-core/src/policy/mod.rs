@@ -22,6 +22,8 @@
 pub mod avoid;
 #[cfg(feature = "onnx")]
 pub mod learned;
+#[cfg(feature = "onnx")]
+mod mlp;
 
 use std::time::Instant;
 
@@ -141,13 +143,24 @@ impl PolicyOptions {
 }
 
 /// One answer of an external policy for one agent.
+///
+/// A move the search cannot take as given (into a blocked or off-map cell, or, in
+/// [`PolicyMode::TieBreak`], off every shortest path) is replaced and counted in
+/// [`PolicyStats::overrides`]; a malformed answer (a cell that is not the agent's or a
+/// neighbour's, an action out of range, a non-finite score) is a [`CoreError::Policy`] naming the
+/// agent and the value.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Answer {
-    /// The next cell: the current one or a free 4-neighbour (anything else is an error).
+    /// The next cell: the current one or a free 4-neighbour. A move off every shortest path in
+    /// tie-break mode is replaced by the base policy's move.
     Cell(Cell),
-    /// A score per action (`0 wait, 1 up, 2 down, 3 left, 4 right`): the highest-scored
-    /// allowed action is taken (ties to the lower index; NaN never wins). Where no allowed
-    /// action has a score, the base policy's move is taken.
+    /// An action (`0 wait, 1 up, 2 down, 3 left, 4 right`). A move into a blocked or off-map
+    /// cell, or off every shortest path in tie-break mode, is replaced by the base policy's
+    /// move.
+    Action(u8),
+    /// A finite score per action (same order): the highest-scored allowed action is taken (ties
+    /// to the lower index). Where that is not the highest-scored action overall, the answer
+    /// counts as overridden. To forbid an action, give it a very low finite score.
     Scores([f32; 5]),
 }
 
@@ -171,6 +184,9 @@ pub struct PolicyStats {
     pub queries: u64,
     /// Agent moves passed to the external policy (the rest were answered natively).
     pub asked: u64,
+    /// Answers of the external policy the search could not take as given and replaced (see
+    /// [`Answer`]).
+    pub overrides: u64,
     /// Seconds inside the external policy.
     pub time_s: f64,
 }
@@ -338,36 +354,61 @@ impl<'a, 'p> Policy<'a, 'p> {
         self.stats.time_s += t0.elapsed().as_secs_f64();
         r?;
         let mut departs = false;
+        let tie_break = self.opts.mode == PolicyMode::TieBreak;
         for ((&j, &k), &answer) in self.ask.iter().zip(&self.ask_at).zip(&self.answers) {
             let (j, global) = (j as usize, agents[j as usize]);
             let from = cfg[j];
             let table = &self.tables[global as usize];
-            let tie_break = self.opts.mode == PolicyMode::TieBreak;
-            let chosen = match answer {
+            let allowed = |q: Cell| q != NO_CELL && (!tie_break || is_shortest(table, from, q));
+            let (chosen, overridden) = match answer {
                 Answer::Cell(to) => {
                     if to == NO_CELL || self.grid.action_between(from, to).is_none() {
                         return Err(CoreError::Policy(format!(
-                            "the individual policy moved agent {global} from cell {:?} to {:?}, which is not a legal move",
+                            "the individual policy moved agent {global} from cell {:?} to {}, which is not a legal move",
                             self.grid.row_col(from),
-                            if (to as usize) < self.grid.num_cells() { Some(self.grid.row_col(to)) } else { None }
+                            if (to as usize) < self.grid.num_cells() {
+                                format!("{:?}", self.grid.row_col(to))
+                            } else {
+                                format!("cell index {to}, outside the map")
+                            }
                         )));
                     }
-                    (!tie_break || is_shortest(table, from, to)).then_some(to)
+                    if allowed(to) {
+                        (Some(to), false)
+                    } else {
+                        (None, true)
+                    }
+                }
+                Answer::Action(a) => {
+                    if a as usize >= 5 {
+                        return Err(CoreError::Policy(format!(
+                            "the individual policy gave agent {global} action {a}; actions are 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)"
+                        )));
+                    }
+                    let q = self.grid.step(from, a as usize);
+                    if allowed(q) {
+                        (Some(q), false)
+                    } else {
+                        (None, true)
+                    }
                 }
                 Answer::Scores(scores) => {
-                    let mut best: Option<(Cell, f32)> = None;
+                    if let Some((a, s)) = scores.iter().enumerate().find(|(_, s)| !s.is_finite()) {
+                        return Err(CoreError::Policy(format!(
+                            "the individual policy gave agent {global} the score {s} for action {a}; scores must be finite"
+                        )));
+                    }
+                    let top = (1..5).fold(0, |b, a| if scores[a] > scores[b] { a } else { b });
+                    let mut best: Option<(usize, f32)> = None;
                     for (a, &s) in scores.iter().enumerate() {
-                        let q = self.grid.step(from, a);
-                        if q == NO_CELL || s.is_nan() || (tie_break && !is_shortest(table, from, q)) {
-                            continue;
-                        }
-                        if best.is_none_or(|(_, b)| s > b) {
-                            best = Some((q, s));
+                        if allowed(self.grid.step(from, a)) && best.is_none_or(|(_, b)| s > b) {
+                            best = Some((a, s));
                         }
                     }
-                    best.map(|(q, _)| q)
+                    best.map_or((None, true), |(a, _)| (Some(self.grid.step(from, a)), a != top))
                 }
             };
+            self.stats.overrides += u64::from(overridden);
             if let Some(q) = chosen {
                 out[k] = q;
                 departs |= !is_shortest(table, from, q);
