@@ -142,6 +142,62 @@ fn node_limit_gives_node_limit() {
 }
 
 #[test]
+fn expansion_limit_counts_every_expansion() {
+    // ODrM* expands nodes again (back-propagation, later sub-planner queries): the expansion
+    // limit bounds that work, where the node limit bounds only distinct nodes.
+    let inst = benchmark_instance(40);
+    // (Not M*: one full joint expansion of a large collision set can take longer than any limit.)
+    for planner in [PlannerKind::ODRMStar, PlannerKind::ODMStar] {
+        let o = SolveOptions { expansion_limit: Some(20_000), ..opts(planner, 1.0) };
+        let out = solve(&inst, &o, None).unwrap();
+        assert_eq!(out.status, Status::ExpansionLimit, "{planner:?}");
+        assert_eq!(out.stats.expanded, 20_000, "{planner:?}");
+        assert_eq!(out.status.as_str(), "expansion_limit");
+    }
+    // A limit the search does not reach changes nothing.
+    let small = benchmark_instance(8);
+    let free = solve(&small, &opts(PlannerKind::ODRMStar, 1.0), None).unwrap();
+    let o = SolveOptions { expansion_limit: Some(free.stats.expanded), ..opts(PlannerKind::ODRMStar, 1.0) };
+    let limited = solve(&small, &o, None).unwrap();
+    assert_eq!(
+        (limited.status, limited.paths, limited.stats.expanded),
+        (Status::Solved, free.paths, free.stats.expanded)
+    );
+}
+
+#[test]
+fn memory_limit_gives_memory_limit() {
+    let inst = benchmark_instance(40);
+    for (planner, limit) in
+        [(PlannerKind::MStar, 24u64 << 20), (PlannerKind::ODRMStar, 8 << 20), (PlannerKind::ODMStar, 3 << 20)]
+    {
+        let o = SolveOptions { memory_limit: Some(limit), ..opts(planner, 1.0) };
+        let out = solve(&inst, &o, None).unwrap();
+        assert_eq!(out.status, Status::MemoryLimit, "{planner:?}");
+        assert_eq!(out.status.as_str(), "memory_limit");
+        let used = out.stats.memory_bytes as f64;
+        // Checked before every growth: at most a little above the limit (collision sets grow
+        // between checks), at most one growth step (a chunk, a doubled index) below it.
+        assert!(used <= limit as f64 * 1.02, "{planner:?}: {used} bytes for a limit of {limit}");
+        assert!(used >= limit as f64 * 0.5, "{planner:?}: stopped at {used} bytes for a limit of {limit}");
+    }
+    // A limit the search does not reach changes nothing.
+    let small = benchmark_instance(8);
+    let free = solve(&small, &opts(PlannerKind::ODRMStar, 1.0), None).unwrap();
+    let o = SolveOptions { memory_limit: Some(free.stats.memory_bytes), ..opts(PlannerKind::ODRMStar, 1.0) };
+    let limited = solve(&small, &o, None).unwrap();
+    assert_eq!((limited.status, &limited.paths), (Status::Solved, &free.paths));
+    assert_eq!(limited.stats.memory_bytes, free.stats.memory_bytes);
+    // Zero is not a limit.
+    for o in [
+        SolveOptions { memory_limit: Some(0), ..opts(PlannerKind::MStar, 1.0) },
+        SolveOptions { expansion_limit: Some(0), ..opts(PlannerKind::MStar, 1.0) },
+    ] {
+        assert!(matches!(solve(&small, &o, None), Err(CoreError::InvalidArgument(_))));
+    }
+}
+
+#[test]
 fn bad_options_are_errors() {
     let inst = benchmark_instance(5);
     for eps in [0.5, f64::NAN, f64::INFINITY] {

@@ -38,22 +38,27 @@ pub fn time_limit_from(seconds: Option<f64>) -> Result<Option<Duration>> {
     }
 }
 
-/// The node limit (`None`: no limit).
-pub fn node_limit_from(limit: Option<&Bound<'_, PyAny>>) -> Result<Option<u64>> {
+/// A count limit such as `node_limit` (`None`: no limit); `name` is the argument's name.
+pub fn limit_from(limit: Option<&Bound<'_, PyAny>>, name: &str) -> Result<Option<u64>> {
     let Some(obj) = limit.filter(|o| !o.is_none()) else { return Ok(None) };
     if obj.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(invalid("node_limit must be a positive integer or None, got a bool"));
+        return Err(invalid(format!("{name} must be a positive integer or None, got a bool")));
     }
     let value: i128 = obj.extract().map_err(|_| {
         invalid(format!(
-            "node_limit must be a positive integer or None, got {}",
+            "{name} must be a positive integer or None, got {}",
             obj.repr().map(|r| r.to_string()).unwrap_or_default()
         ))
     })?;
     if value <= 0 || value > u64::MAX as i128 {
-        return Err(invalid(format!("node_limit must be a positive integer or None, got {value}")));
+        return Err(invalid(format!("{name} must be a positive integer or None, got {value}")));
     }
     Ok(Some(value as u64))
+}
+
+/// The node limit (`None`: no limit).
+pub fn node_limit_from(limit: Option<&Bound<'_, PyAny>>) -> Result<Option<u64>> {
+    limit_from(limit, "node_limit")
 }
 
 fn output_to_py<'py>(
@@ -113,16 +118,19 @@ fn output_to_py<'py>(
 /// default). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
 /// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
 /// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
-/// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time or
-/// nodes is a status, not an error.
+/// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time,
+/// nodes, expansions or memory is a status, not an error. `expansion_limit` and `memory_limit`
+/// (bytes of the search graph, as `memory_bytes` counts it) are lmstar-core's
+/// `SolveOptions::expansion_limit` / `memory_limit`; `None` is no limit here (`lmstar.solve`
+/// defaults the memory limit to half the physical memory).
 #[pyfunction]
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true),
+                 learn_heuristic=true, expansion_limit=None, memory_limit=None),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
-                      learn_heuristic=True)"
+                      learn_heuristic=True, expansion_limit=None, memory_limit=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -142,6 +150,8 @@ pub fn solve<'py>(
     model: Option<PyRef<'py, NativeModel>>,
     phi_prior: f64,
     learn_heuristic: bool,
+    expansion_limit: Option<&Bound<'py, PyAny>>,
+    memory_limit: Option<&Bound<'py, PyAny>>,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -162,6 +172,8 @@ pub fn solve<'py>(
         inflation,
         time_limit: time_limit_from(time_limit)?,
         node_limit: node_limit_from(node_limit)?,
+        expansion_limit: limit_from(expansion_limit, "expansion_limit")?,
+        memory_limit: limit_from(memory_limit, "memory_limit")?,
         cancel: Some(Arc::new(AtomicBool::new(false))),
         policy: policy_opts,
         learn_heuristic,

@@ -79,8 +79,28 @@ pub struct SolveOptions {
     pub inflation: f64,
     /// Wall-clock limit; `None` for none.
     pub time_limit: Option<Duration>,
-    /// Limit on the number of nodes generated (all sub-planners together); `None` for none.
+    /// Limit on the number of distinct nodes generated (all sub-planners together); `None` for
+    /// none. A node is generated once, however often it is expanded again, so this bounds the
+    /// graph's size, not the work: see [`SolveOptions::expansion_limit`].
     pub node_limit: Option<u64>,
+    /// Limit on the number of expansions (every one counted, re-expansions after
+    /// back-propagation and in later sub-planner queries included, all sub-planners together:
+    /// [`Stats::expanded`]); `None` for none. The search stops with
+    /// [`Status::ExpansionLimit`] before an expansion that would pass the limit, so
+    /// `expanded <= expansion_limit`, except that the completeness fallback's immediate
+    /// base-policy re-expansion of a node (external policies in free mode only) may add one.
+    pub expansion_limit: Option<u64>,
+    /// Limit on the memory of the search graph in bytes, as [`Stats::memory_bytes`] counts it
+    /// (node arenas, hash indexes, back-propagation edges, open lists and collision-set tables
+    /// of all planners together); `None` for none. The search checks it before each growth of
+    /// a node store or an open list (a new chunk of nodes, a larger hash index or heap) and
+    /// stops with [`Status::MemoryLimit`] when the growth would pass the limit, so
+    /// `memory_bytes` ends at most a little above the limit (the collision-set tables, which are
+    /// small, grow between checks) and at most one growth step below it. The growth itself is
+    /// reserved fallibly (`try_reserve`): an allocation the system refuses also ends the search
+    /// with [`Status::MemoryLimit`] instead of aborting the process (other, small allocations
+    /// are not covered).
+    pub memory_limit: Option<u64>,
     /// Set to `true` (from another thread) to stop the search; it then returns
     /// [`CoreError::Cancelled`]. Checked as often as the time limit.
     pub cancel: Option<Arc<AtomicBool>>,
@@ -104,6 +124,8 @@ impl Default for SolveOptions {
             inflation: 1.0,
             time_limit: Some(Duration::from_secs(60)),
             node_limit: None,
+            expansion_limit: None,
+            memory_limit: None,
             cancel: None,
             policy: PolicyOptions::default(),
             learn_heuristic: true,
@@ -120,17 +142,23 @@ pub enum Status {
     Timeout,
     /// The node limit ran out.
     NodeLimit,
+    /// The expansion limit ran out.
+    ExpansionLimit,
+    /// The memory limit was reached (or an allocation of the search graph failed).
+    MemoryLimit,
     /// Proven infeasible: the open list was exhausted.
     Infeasible,
 }
 
 impl Status {
-    /// `solved`, `timeout`, `node_limit` or `infeasible`.
+    /// `solved`, `timeout`, `node_limit`, `expansion_limit`, `memory_limit` or `infeasible`.
     pub fn as_str(self) -> &'static str {
         match self {
             Status::Solved => "solved",
             Status::Timeout => "timeout",
             Status::NodeLimit => "node_limit",
+            Status::ExpansionLimit => "expansion_limit",
+            Status::MemoryLimit => "memory_limit",
             Status::Infeasible => "infeasible",
         }
     }
@@ -160,7 +188,9 @@ pub struct Stats {
     pub policy_asked: u64,
     /// Number of sub-planners created (rM*, ODrM*).
     pub subplanners: u64,
-    /// Approximate memory held by the search graph at the end, in bytes.
+    /// Approximate memory held by the search graph at the end, in bytes: the capacity of the
+    /// node arenas, hash indexes, back-propagation edges, open lists and collision-set tables
+    /// of all planners (what [`SolveOptions::memory_limit`] bounds).
     pub memory_bytes: u64,
 }
 
@@ -191,7 +221,8 @@ pub struct SolveOutput {
 /// asked about the uncoupled agents under the rules of `opts.policy`; `None` means the base
 /// policy alone (`phi_i` by default).
 ///
-/// Running out of time or nodes, and proven infeasibility, are statuses of the output; errors
+/// Running out of time, nodes, expansions or memory, and proven infeasibility, are statuses of
+/// the output; errors
 /// are reserved for bad options and for a failing policy.
 pub fn solve(
     instance: &Instance,
@@ -203,6 +234,9 @@ pub fn solve(
             "inflation must be a finite number >= 1, got {}",
             opts.inflation
         )));
+    }
+    if opts.memory_limit == Some(0) || opts.expansion_limit == Some(0) {
+        return Err(CoreError::InvalidArgument("memory and expansion limits must be positive".into()));
     }
     if let Some(t) = opts.time_limit {
         if t.is_zero() {

@@ -52,6 +52,8 @@ pub(super) enum Abort {
     Timeout,
     Cancelled,
     NodeLimit,
+    ExpansionLimit,
+    MemoryLimit,
     Error(CoreError),
 }
 
@@ -132,6 +134,8 @@ pub(super) struct Planner {
     /// The buffers of its expansions (boxed, so that taking them out for an expansion moves
     /// a pointer; `None` until the first expansion, and while one runs).
     pub scratch: Option<Box<Scratch>>,
+    /// Its [`Planner::bytes`] when last counted into [`Ctx`]'s memory total.
+    accounted: u64,
 }
 
 impl Planner {
@@ -150,6 +154,7 @@ impl Planner {
             fallback: BinaryHeap::new(),
             expanded_log: Vec::new(),
             scratch: None,
+            accounted: 0,
         }
     }
 
@@ -158,7 +163,9 @@ impl Planner {
     }
 
     fn bytes(&self) -> u64 {
-        self.store.bytes() + self.csets.bytes() + (self.heap.capacity() * std::mem::size_of::<HeapEntry>()) as u64
+        self.store.bytes()
+            + self.csets.bytes()
+            + ((self.heap.capacity() + self.fallback.capacity()) * std::mem::size_of::<HeapEntry>()) as u64
     }
 }
 
@@ -183,6 +190,11 @@ pub(super) struct Ctx<'a, 'p> {
     pub learn: bool,
     deadline: Option<Instant>,
     node_limit: u64,
+    expansion_limit: u64,
+    /// [`SolveOptions::memory_limit`] (`u64::MAX` for none) and the memory counted so far: the
+    /// sum of every planner's `accounted` bytes.
+    memory_limit: u64,
+    memory_used: u64,
     cancel: Option<&'a AtomicBool>,
     pub stats: Stats,
     conflict_counts: Vec<u32>,
@@ -226,12 +238,72 @@ impl Ctx<'_, '_> {
         }
     }
 
-    fn push(&self, p: &mut Planner, id: u32) {
+    fn push(&mut self, p: &mut Planner, id: u32) -> SResult<()> {
+        if p.heap.len() == p.heap.capacity() {
+            self.grow_heap(p)?;
+        }
         let node = &mut p.store.nodes[id];
         node.flags |= IN_OPEN;
         let node = *node;
         p.seq += 1;
         p.heap.push(HeapEntry::new(self.f_of(&node), node.h, id, p.seq));
+        Ok(())
+    }
+
+    /// Brings planner `p`'s share of the memory total up to date.
+    fn count_memory(&mut self, p: &mut Planner) {
+        let bytes = p.bytes();
+        self.memory_used = self.memory_used - p.accounted + bytes;
+        p.accounted = bytes;
+    }
+
+    /// Makes room for one more node and edge in `p`'s store (cheap unless a chunk or the index
+    /// is full): checks the memory limit before the allocation and makes it fallibly.
+    #[inline]
+    fn reserve_node(&mut self, p: &mut Planner) -> SResult<()> {
+        if p.store.growth() != 0 {
+            self.grow_store(p)?;
+        }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn grow_store(&mut self, p: &mut Planner) -> SResult<()> {
+        self.count_memory(p);
+        if self.memory_used.saturating_add(p.store.growth()) > self.memory_limit {
+            return Err(Abort::MemoryLimit);
+        }
+        p.store.try_grow().map_err(|()| Abort::MemoryLimit)?;
+        self.count_memory(p);
+        Ok(())
+    }
+
+    /// Grows `p`'s open list like a `Vec` (doubling, at least 4 entries) or, near the memory
+    /// limit, by what still fits.
+    #[cold]
+    #[inline(never)]
+    fn grow_heap(&mut self, p: &mut Planner) -> SResult<()> {
+        self.count_memory(p);
+        let entry = std::mem::size_of::<HeapEntry>() as u64;
+        let room = self.memory_limit.saturating_sub(self.memory_used) / entry;
+        let extra = (p.heap.capacity().max(4) as u64).min(room) as usize;
+        if extra == 0 {
+            return Err(Abort::MemoryLimit);
+        }
+        p.heap.try_reserve_exact(extra).map_err(|_| Abort::MemoryLimit)?;
+        self.count_memory(p);
+        Ok(())
+    }
+
+    /// Counts one expansion, or stops at the expansion limit.
+    #[inline]
+    fn count_expansion(&mut self) -> SResult<()> {
+        if self.stats.expanded >= self.expansion_limit {
+            return Err(Abort::ExpansionLimit);
+        }
+        self.stats.expanded += 1;
+        Ok(())
     }
 
     /// Queues node `v` for an expansion with the base policy (see [`Ctx::search`]).
@@ -306,6 +378,7 @@ impl Ctx<'_, '_> {
         pending: &mut CsetId,
     ) -> SResult<()> {
         self.tick()?;
+        self.reserve_node(p)?;
         let h = self.heuristic(&p.agents, cfg);
         let (u, created) =
             p.store.find_or_insert(cfg, || Node::new(h, if intermediate { inherit } else { EMPTY }, intermediate));
@@ -332,7 +405,7 @@ impl Ctx<'_, '_> {
         if g_new < node.g {
             node.g = g_new;
             node.parent = v;
-            self.push(p, u);
+            self.push(p, u)?;
         }
         Ok(())
     }
@@ -365,7 +438,7 @@ impl Ctx<'_, '_> {
             let node = &mut p.store.nodes[x];
             node.cset = nc;
             if node.epoch == p.epoch && node.g != INF && !node.has(IN_OPEN) {
-                self.push(p, x);
+                self.push(p, x)?;
             }
             preds.clear();
             p.store.preds_into(x, preds);
@@ -376,10 +449,18 @@ impl Ctx<'_, '_> {
 
     /// Runs one query of planner `p` from `root`.
     pub(super) fn search(&mut self, p: &mut Planner, root: &[Cell]) -> SResult<QueryEnd> {
+        let end = self.query(p, root);
+        // What the query allocated between growth checks (collision sets) is counted here.
+        self.count_memory(p);
+        end
+    }
+
+    fn query(&mut self, p: &mut Planner, root: &[Cell]) -> SResult<QueryEnd> {
         p.epoch += 1;
         p.heap.clear();
         p.fallback.clear();
         p.expanded_log.clear();
+        self.reserve_node(p)?;
         let h = self.heuristic(&p.agents, root);
         let (r, created) = p.store.find_or_insert(root, || Node::new(h, EMPTY, false));
         if created {
@@ -395,7 +476,7 @@ impl Ctx<'_, '_> {
         if p.top {
             self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(p.store.nodes[r].cset));
         }
-        self.push(p, r);
+        self.push(p, r)?;
         loop {
             // A node where the policy left a shortest path waits in the fallback heap for its
             // base-policy expansion, keyed by its f plus the policy's slack: it comes first once that
@@ -414,7 +495,7 @@ impl Ctx<'_, '_> {
                 if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
                     continue;
                 }
-                self.stats.expanded += 1;
+                self.count_expansion()?;
                 self.tick()?;
                 if !p.top {
                     p.expanded_log.push(id);
@@ -436,7 +517,7 @@ impl Ctx<'_, '_> {
                     return Ok(QueryEnd::Cached(id));
                 }
             }
-            self.stats.expanded += 1;
+            self.count_expansion()?;
             self.tick()?;
             if !p.top {
                 p.expanded_log.push(id);
@@ -469,6 +550,9 @@ pub(crate) fn run(
         learn: opts.learn_heuristic && opts.inflation == 1.0,
         deadline: opts.time_limit.map(|d| t0 + d),
         node_limit: opts.node_limit.unwrap_or(u64::MAX),
+        expansion_limit: opts.expansion_limit.unwrap_or(u64::MAX),
+        memory_limit: opts.memory_limit.unwrap_or(u64::MAX),
+        memory_used: 0,
         cancel: opts.cancel.as_deref(),
         stats: Stats::default(),
         conflict_counts: vec![0; grid.num_cells()],
@@ -496,6 +580,8 @@ pub(crate) fn run(
         Ok(QueryEnd::Exhausted) => (Status::Infeasible, None, None),
         Err(Abort::Timeout) => (Status::Timeout, None, None),
         Err(Abort::NodeLimit) => (Status::NodeLimit, None, None),
+        Err(Abort::ExpansionLimit) => (Status::ExpansionLimit, None, None),
+        Err(Abort::MemoryLimit) => (Status::MemoryLimit, None, None),
         Err(Abort::Cancelled) => return Err(CoreError::Cancelled),
         Err(Abort::Error(e)) => return Err(e),
     };

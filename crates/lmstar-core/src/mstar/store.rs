@@ -6,6 +6,8 @@
 //! [`MOVED`] and the action taken (bits 28..31) above the cell index, so the key also says
 //! where the moved agents came from.
 
+use std::collections::TryReserveError;
+
 use hashbrown::HashTable;
 use rustc_hash::FxHasher;
 use std::hash::Hasher;
@@ -104,12 +106,44 @@ impl<T: Copy> Chunked<T> {
     }
     pub(crate) fn push(&mut self, items: &[T]) {
         debug_assert_eq!(items.len(), self.stride);
-        if self.len % CHUNK == 0 {
+        let c = self.len / CHUNK;
+        if c == self.chunks.len() {
             let slots = if self.chunks.is_empty() { 64 } else { CHUNK };
             self.chunks.push(Vec::with_capacity(slots * self.stride));
         }
-        self.chunks.last_mut().expect("a chunk was just ensured").extend_from_slice(items);
+        self.chunks[c].extend_from_slice(items);
         self.len += 1;
+    }
+    /// The bytes the next [`Chunked::push`] allocates (a new chunk, or the first chunk
+    /// doubling); 0 when it fits.
+    #[inline]
+    pub(crate) fn growth(&self) -> u64 {
+        let c = self.len / CHUNK;
+        let slots = match self.chunks.get(c) {
+            None if self.chunks.is_empty() => 64 * self.stride,
+            None => CHUNK * self.stride,
+            Some(v) if v.len() == v.capacity() => v.capacity(),
+            Some(_) => 0,
+        };
+        (slots * std::mem::size_of::<T>()) as u64
+    }
+    /// Makes the allocation of [`Chunked::growth`] fallibly, so the next push allocates nothing.
+    pub(crate) fn try_grow(&mut self) -> Result<(), TryReserveError> {
+        let c = self.len / CHUNK;
+        if c == self.chunks.len() {
+            let slots = if self.chunks.is_empty() { 64 } else { CHUNK };
+            self.chunks.try_reserve(1)?;
+            let mut v = Vec::new();
+            v.try_reserve_exact(slots * self.stride)?;
+            self.chunks.push(v);
+        } else {
+            let v = &mut self.chunks[c];
+            if v.len() == v.capacity() {
+                let extra = v.capacity().min(CHUNK * self.stride - v.capacity());
+                v.try_reserve_exact(extra)?;
+            }
+        }
+        Ok(())
     }
     pub(crate) fn len(&self) -> usize {
         self.len
@@ -227,6 +261,26 @@ impl Store {
             out.push(p);
             e = next;
         }
+    }
+
+    /// The bytes that inserting one node and one back-propagation edge may allocate (new
+    /// chunks, a larger hash index: estimated as doubling); 0 when both fit.
+    #[inline]
+    pub(crate) fn growth(&self) -> u64 {
+        let index = if self.index.len() == self.index.capacity() { self.index.capacity().max(3) as u64 * 5 } else { 0 };
+        self.configs.growth() + self.nodes.0.growth() + self.edges.growth() + index
+    }
+
+    /// Makes the allocations of [`Store::growth`] fallibly.
+    pub(crate) fn try_grow(&mut self) -> Result<(), ()> {
+        self.configs.try_grow().map_err(|_| ())?;
+        self.nodes.0.try_grow().map_err(|_| ())?;
+        self.edges.try_grow().map_err(|_| ())?;
+        if self.index.len() == self.index.capacity() {
+            let nodes = &self.nodes;
+            self.index.try_reserve(1, |&i| spread(nodes[i].hash)).map_err(|_| ())?;
+        }
+        Ok(())
     }
 
     /// Approximate bytes held.
