@@ -11,8 +11,10 @@ use crate::grid::Cell;
 /// Everything that can go wrong in `lmstar-core`.
 #[derive(Debug, thiserror::Error)]
 pub enum CoreError {
-    /// A file (map, scenario, result) could not be parsed. `line` is 1-based.
-    #[error("{path}:{line}: {msg}")]
+    /// A file (map, scenario, result) could not be parsed. `line` is 1-based; shown as
+    /// `path:line: msg`, or `path: msg` when `line` is 0 (a problem of the whole file, such as a
+    /// missing key).
+    #[error("{}{}: {}", .path.display(), line_suffix(*.line), .msg)]
     Parse {
         /// The file, or `<string>` when parsing from memory.
         path: PathBuf,
@@ -25,10 +27,10 @@ pub enum CoreError {
     #[error("invalid instance: {0}")]
     InvalidInstance(#[from] InstanceError),
     /// An argument (inflation, limits, sizes, ...) is out of range.
-    #[error("invalid argument: {0}")]
+    #[error("{0}")]
     InvalidArgument(String),
     /// An individual policy (for instance a learned model) failed or returned an illegal move.
-    #[error("policy error: {0}")]
+    #[error("{0}")]
     Policy(String),
     /// The search was stopped through [`crate::mstar::SolveOptions::cancel`].
     #[error("the search was cancelled")]
@@ -41,6 +43,15 @@ pub enum CoreError {
         /// The underlying error.
         source: std::io::Error,
     },
+}
+
+/// `:line` of a parse error, nothing for line 0 (the whole file).
+fn line_suffix(line: usize) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!(":{line}")
+    }
 }
 
 impl CoreError {

@@ -366,6 +366,20 @@ pub fn write_scen_file(entries: &[ScenEntry], path: impl AsRef<Path>) -> Result<
     write_atomic(path.as_ref(), &write_scen(entries))
 }
 
+/// The file name of a path written in a scenario (after the last `/` or `\\`).
+fn base_name(name: &str) -> &str {
+    name.rsplit(['/', '\\']).next().unwrap_or(name)
+}
+
+/// The first of the first `k` entries whose map (its file name, compared case-sensitively) is
+/// not `map_path`'s file name: `(entry index, the entry's map as written)`; `None` when they
+/// all match. MovingAI scenarios name their map in the second field; a scenario made for
+/// another map of the same size would otherwise load without complaint.
+pub fn scen_map_mismatch(entries: &[ScenEntry], k: usize, map_path: &Path) -> Option<(usize, String)> {
+    let file = map_path.file_name()?.to_string_lossy();
+    entries.iter().take(k).enumerate().find(|(_, e)| base_name(&e.map) != file).map(|(i, e)| (i, e.map.clone()))
+}
+
 /// The instance made of the first `k` entries of a scenario on `grid` (agent `i` is entry `i`,
 /// with start `(row, col) = (start_y, start_x)` and goal `(goal_y, goal_x)`).
 ///
@@ -445,29 +459,34 @@ pub fn scen_instance(grid: Arc<Grid>, entries: &[ScenEntry], k: usize, scen_path
 
 /// A LaCAM-style `result.txt` (the format mapf-visualizer reads). All cells are `(row, col)`;
 /// the file writes them as `(x,y)` = `(col,row)`.
+///
+/// Only `agents` and the solution are required of a file that is read: the other solvers that
+/// write this format do not all write every key, and the costs are recomputed from the paths
+/// by the validator anyway. `None` is a key the file does not have (and is not written).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ResultFile {
     /// The map file (as the caller wants it written, usually the file name).
-    pub map_file: String,
+    pub map_file: Option<String>,
     /// Number of agents.
     pub agents: usize,
     /// The solver's name.
-    pub solver: String,
-    /// Whether a solution was found.
+    pub solver: Option<String>,
+    /// Whether a solution was found (read: the file's `solved=`, or whether it has solution
+    /// lines when it has no `solved=`).
     pub solved: bool,
     /// Sum of costs.
-    pub soc: u64,
+    pub soc: Option<u64>,
     /// Sum of individual shortest-path lengths.
-    pub soc_lb: u64,
+    pub soc_lb: Option<u64>,
     /// Makespan.
-    pub makespan: u64,
+    pub makespan: Option<u64>,
     /// Sum of loss.
-    pub sum_of_loss: u64,
+    pub sum_of_loss: Option<u64>,
     /// Computation time in milliseconds.
-    pub comp_time_ms: f64,
-    /// Starts, `(row, col)`.
+    pub comp_time_ms: Option<f64>,
+    /// Starts, `(row, col)` (read: the file's `starts=`, or the first solution line).
     pub starts: Vec<(usize, usize)>,
-    /// Goals, `(row, col)`.
+    /// Goals, `(row, col)` (read: the file's `goals=`, or the last solution line).
     pub goals: Vec<(usize, usize)>,
     /// `solution[t][agent]`: the agent's `(row, col)` at time `t` (empty when unsolved).
     pub solution: Vec<Vec<(usize, usize)>>,
@@ -501,15 +520,15 @@ impl ResultFile {
         let horizon = paths.iter().map(Vec::len).max().unwrap_or(0);
         let solution = (0..horizon).map(|t| paths.iter().map(|p| rc(p[t.min(p.len() - 1)])).collect()).collect();
         ResultFile {
-            map_file: map_file.into(),
+            map_file: Some(map_file.into()),
             agents: instance.num_agents(),
-            solver: solver.into(),
+            solver: Some(solver.into()),
             solved,
-            soc: costs.soc,
-            soc_lb: costs.soc_lb,
-            makespan: costs.makespan,
-            sum_of_loss: costs.sum_of_loss,
-            comp_time_ms,
+            soc: Some(costs.soc),
+            soc_lb: Some(costs.soc_lb),
+            makespan: Some(costs.makespan),
+            sum_of_loss: Some(costs.sum_of_loss),
+            comp_time_ms: Some(comp_time_ms),
             starts: instance.starts().iter().map(|&c| rc(c)).collect(),
             goals: instance.goals().iter().map(|&c| rc(c)).collect(),
             solution,
@@ -527,18 +546,27 @@ fn push_xy_list(s: &mut String, cells: &[(usize, usize)]) {
 /// The text of a result file: `agents=`, `map_file=`, `solver=`, `solved=` (1/0), `soc=`,
 /// `soc_lb=`, `makespan=`, `sum_of_loss=`, `comp_time=` (milliseconds), `starts=`, `goals=`,
 /// `solution=`, then one line `t:(x,y),(x,y),...,` per time step. Every `(row, col)` is written
-/// `(x,y)` = `(col,row)`, each pair followed by a comma, as LaCAM writes it.
+/// `(x,y)` = `(col,row)`, each pair followed by a comma, as LaCAM writes it. Keys whose value is
+/// `None` are left out.
 pub fn write_result(r: &ResultFile) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "agents={}", r.agents);
-    let _ = writeln!(s, "map_file={}", r.map_file);
-    let _ = writeln!(s, "solver={}", r.solver);
+    if let Some(m) = &r.map_file {
+        let _ = writeln!(s, "map_file={m}");
+    }
+    if let Some(solver) = &r.solver {
+        let _ = writeln!(s, "solver={solver}");
+    }
     let _ = writeln!(s, "solved={}", u8::from(r.solved));
-    let _ = writeln!(s, "soc={}", r.soc);
-    let _ = writeln!(s, "soc_lb={}", r.soc_lb);
-    let _ = writeln!(s, "makespan={}", r.makespan);
-    let _ = writeln!(s, "sum_of_loss={}", r.sum_of_loss);
-    let _ = writeln!(s, "comp_time={:.3}", r.comp_time_ms);
+    for (key, value) in [("soc", r.soc), ("soc_lb", r.soc_lb), ("makespan", r.makespan), ("sum_of_loss", r.sum_of_loss)]
+    {
+        if let Some(v) = value {
+            let _ = writeln!(s, "{key}={v}");
+        }
+    }
+    if let Some(t) = r.comp_time_ms {
+        let _ = writeln!(s, "comp_time={t:.3}");
+    }
     s.push_str("starts=");
     push_xy_list(&mut s, &r.starts);
     s.push_str("\ngoals=");
@@ -585,12 +613,15 @@ fn parse_xy_list(s: &str) -> std::result::Result<Vec<(usize, usize)>, String> {
 /// Parses a result file (see [`write_result`]; `(x,y)` is read as `(row, col) = (y, x)`).
 ///
 /// Unknown keys (LaCAM writes more, e.g. `makespan_lb`, `seed`) are ignored. `path` is only used
-/// in error messages.
+/// in error messages. Required: `agents=` and `solution=` (with its lines, none when unsolved);
+/// `starts=` / `goals=` default to the first / last solution line (required when there is no
+/// solution), `solved=` to whether there are solution lines, and every other key is optional
+/// (`None` when absent).
 ///
 /// # Errors
-/// [`CoreError::Parse`] naming the line of a malformed line or value, a `starts`/`goals`/
+/// [`CoreError::Parse`] naming the (1-based) line of a malformed line or value, a `starts`/`goals`/
 /// solution line whose number of agents differs from `agents`, or solution lines out of order;
-/// line 0 for a missing key.
+/// line 0 (shown as `path: msg`) for a missing key.
 pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
     let err = |line: usize, msg: String| CoreError::parse(path, line, msg);
     let mut agents: Option<usize> = None;
@@ -667,26 +698,35 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
         }
         Ok(())
     };
-    let (starts, sl) = starts.ok_or_else(|| missing("starts"))?;
-    check("starts", &starts, sl)?;
-    let (goals, gl) = goals.ok_or_else(|| missing("goals"))?;
-    check("goals", &goals, gl)?;
     if !in_solution {
         return Err(missing("solution"));
     }
     for (t, (config, no)) in solution.iter().enumerate() {
         check(&format!("the solution line for t = {t}"), config, *no)?;
     }
+    let ends = |what: &str, given: Option<Listed>, from_solution: Option<&Listed>| -> Result<Vec<(usize, usize)>> {
+        match given {
+            Some((list, no)) => {
+                check(what, &list, no)?;
+                Ok(list)
+            }
+            None => from_solution
+                .map(|(c, _)| c.clone())
+                .ok_or_else(|| err(0, format!("missing '{what}=' line (needed when there is no solution)"))),
+        }
+    };
+    let starts = ends("starts", starts, solution.first())?;
+    let goals = ends("goals", goals, solution.last())?;
     Ok(ResultFile {
-        map_file: map_file.ok_or_else(|| missing("map_file"))?,
+        map_file,
         agents,
-        solver: solver.ok_or_else(|| missing("solver"))?,
-        solved: solved.ok_or_else(|| missing("solved"))?,
-        soc: soc.ok_or_else(|| missing("soc"))?,
-        soc_lb: soc_lb.ok_or_else(|| missing("soc_lb"))?,
-        makespan: makespan.ok_or_else(|| missing("makespan"))?,
-        sum_of_loss: sum_of_loss.ok_or_else(|| missing("sum_of_loss"))?,
-        comp_time_ms: comp_time_ms.ok_or_else(|| missing("comp_time"))?,
+        solver,
+        solved: solved.unwrap_or(!solution.is_empty()),
+        soc,
+        soc_lb,
+        makespan,
+        sum_of_loss,
+        comp_time_ms,
         starts,
         goals,
         solution: solution.into_iter().map(|(c, _)| c).collect(),

@@ -26,7 +26,12 @@ fn parse_err<T: std::fmt::Debug>(r: lmstar_core::Result<T>, line: usize, needle:
             assert_eq!(l, line, "wrong line for '{msg}'");
             assert!(msg.contains(needle), "message '{msg}' does not contain '{needle}'");
             let full = CoreError::Parse { path, line: l, msg: msg.clone() }.to_string();
-            assert!(full.contains(&format!(":{line}: ")), "{full}");
+            if line == 0 {
+                // A problem of the whole file: "path: msg", no line number.
+                assert!(full.starts_with(&format!("{}: ", p().display())) || !full.contains(":0:"), "{full}");
+            } else {
+                assert!(full.contains(&format!(":{line}: ")), "{full}");
+            }
             msg
         }
         other => panic!("expected a parse error, got {other:?}"),
@@ -330,15 +335,15 @@ fn shipped_maps_and_scenarios() {
 
 fn sample_result() -> ResultFile {
     ResultFile {
-        map_file: "small.map".into(),
+        map_file: Some("small.map".into()),
         agents: 2,
-        solver: "odrmstar".into(),
+        solver: Some("odrmstar".into()),
         solved: true,
-        soc: 3,
-        soc_lb: 3,
-        makespan: 2,
-        sum_of_loss: 3,
-        comp_time_ms: 1.5,
+        soc: Some(3),
+        soc_lb: Some(3),
+        makespan: Some(2),
+        sum_of_loss: Some(3),
+        comp_time_ms: Some(1.5),
         starts: vec![(1, 4), (0, 0)],
         goals: vec![(0, 4), (0, 2)],
         solution: vec![vec![(1, 4), (0, 0)], vec![(0, 4), (0, 1)], vec![(0, 4), (0, 2)]],
@@ -372,7 +377,7 @@ fn result_lacam_style_input() {
 makespan_lb=1\r\nsum_of_loss=1\r\nsum_of_loss_lb=1\r\ncomp_time=12\r\nseed=0\r\nstarts=(3,2)\r\ngoals=(4,2)\r\n\
 solution=\r\n0:(3,2)\r\n1:(4,2),\r\n";
     let r = parse_result(text, p()).unwrap();
-    assert_eq!(r.comp_time_ms, 12.0);
+    assert_eq!(r.comp_time_ms, Some(12.0));
     assert_eq!(r.starts, vec![(2, 3)]);
     assert_eq!(r.solution, vec![vec![(2, 3)], vec![(2, 4)]]);
 }
@@ -399,10 +404,45 @@ fn result_errors() {
     parse_err(parse_result(&replace("1:(4,0)", "5:(4,0)"), p()), 14, "solution line for t = 5, expected t = 1");
     parse_err(parse_result(&replace("1:(4,0),(1,0),", "(4,0),(1,0),"), p()), 14, "malformed solution line");
     parse_err(parse_result(&replace("solution=", "solution=x"), p()), 12, "unexpected text after 'solution='");
-    parse_err(parse_result(&replace("soc_lb=3\n", ""), p()), 0, "missing 'soc_lb=' line");
     parse_err(parse_result(&replace("agents=2\n", ""), p()), 0, "missing 'agents=' line");
+    parse_err(parse_result(&SAMPLE_TEXT[..SAMPLE_TEXT.find("solution=").unwrap()], p()), 0, "missing 'solution='");
+    // Without a solution, starts and goals must be given.
+    parse_err(parse_result("agents=1\nsolution=\n", p()), 0, "missing 'starts=' line");
+    // A missing key is a problem of the whole file: no ":0" in the message.
+    let e = parse_result("solution=\n", p()).unwrap_err().to_string();
+    assert!(!e.contains(":0"), "{e}");
+    assert!(e.ends_with(": missing 'agents=' line"), "{e}");
     let e = read_result("/nonexistent/result.txt").unwrap_err();
     assert!(matches!(e, CoreError::Io { .. }), "{e}");
+}
+
+#[test]
+fn result_minimal_lacam_file() {
+    // Only agents and the solution: every other key is optional, starts and goals come from
+    // the first and last solution lines, and a file with solution lines counts as solved.
+    let r = parse_result("agents=2\nsolution=\n0:(4,1),(0,0),\n1:(4,0),(1,0),\n2:(4,0),(2,0),\n", p()).unwrap();
+    let want = ResultFile {
+        map_file: None,
+        solver: None,
+        soc: None,
+        soc_lb: None,
+        makespan: None,
+        sum_of_loss: None,
+        comp_time_ms: None,
+        ..sample_result()
+    };
+    assert_eq!(r, want);
+    // A None key is not written, and the text reads back the same.
+    let text = write_result(&want);
+    assert!(!text.contains("soc=") && !text.contains("map_file=") && !text.contains("comp_time="), "{text}");
+    assert_eq!(parse_result(&text, p()).unwrap(), want);
+    // What LaCAM3 writes: every key, some ignored.
+    let lacam = "agents=2\nmap_file=small.map\nsolver=LaCAM\nsolved=1\nsoc=3\nsoc_lb=3\nmakespan=2\n\
+makespan_lb=2\nsum_of_loss=3\nsum_of_loss_lb=3\ncomp_time=0\nseed=0\nstarts=(4,1),(0,0),\ngoals=(4,0),(2,0),\n\
+solution=\n0:(4,1),(0,0),\n1:(4,0),(1,0),\n2:(4,0),(2,0),\n";
+    let r = parse_result(lacam, p()).unwrap();
+    assert_eq!((r.solver.as_deref(), r.soc, r.comp_time_ms), (Some("LaCAM"), Some(3), Some(0.0)));
+    assert_eq!(r.solution, sample_result().solution);
 }
 
 #[test]
@@ -419,5 +459,25 @@ fn result_from_paths() {
     assert_eq!(ResultFile::from_paths(&inst, "small.map", "odrmstar", &short, 1.5), sample_result());
     let unsolved = ResultFile::from_paths(&inst, "small.map", "odrmstar", &[], 2.0);
     assert!(!unsolved.solved);
-    assert_eq!((unsolved.soc, unsolved.soc_lb, unsolved.solution.len()), (0, 3, 0));
+    assert_eq!((unsolved.soc, unsolved.soc_lb, unsolved.solution.len()), (Some(0), Some(3), 0));
+}
+
+#[test]
+fn scen_map_names_are_compared_by_file_name() {
+    use lmstar_core::io::scen_map_mismatch;
+    let entry = |map: &str| ScenEntry {
+        bucket: 0,
+        map: map.into(),
+        width: 5,
+        height: 3,
+        start: (0, 0),
+        goal: (0, 1),
+        optimal_length: 1.0,
+    };
+    let map = Path::new("/data/maps/small.map");
+    let ok = [entry("small.map"), entry("maps/small.map"), entry("C:\\maps\\small.map")];
+    assert_eq!(scen_map_mismatch(&ok, 3, map), None);
+    let bad = [entry("small.map"), entry("Small.map"), entry("other.map")];
+    assert_eq!(scen_map_mismatch(&bad, 1, map), None); // only the first k entries count
+    assert_eq!(scen_map_mismatch(&bad, 3, map), Some((1, "Small.map".to_string())));
 }

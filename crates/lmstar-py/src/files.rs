@@ -70,17 +70,36 @@ pub fn parse_scen<'py>(py: Python<'py>, text: &str) -> Result<Bound<'py, PyList>
 
 /// Loads the instance made of the first `n` entries of a scenario on a map: returns
 /// `(grid, starts, goals)` with `starts`/`goals` `(n, 2)` int64 `(row, col)`. Errors name
-/// the scenario line of the offending agent.
+/// the scenario line of the offending agent. With `check_map` (the default), the map named in
+/// the scenario's entries (their file name) must be the map file's name.
 #[pyfunction]
+#[pyo3(signature = (map_path, scen_path, n, check_map=true))]
 pub fn load_instance<'py>(
     py: Python<'py>,
     map_path: PathBuf,
     scen_path: PathBuf,
     n: &Bound<'py, PyAny>,
+    check_map: bool,
 ) -> Result<(Bound<'py, PyArray2<bool>>, Pairs<'py>, Pairs<'py>)> {
-    let n = int_arg(n, "n (the number of agents)", 1, i64::MAX as i128)? as usize;
+    let name = "n (the number of agents)";
+    if !n.is_instance_of::<pyo3::types::PyBool>() && n.extract::<i128>().is_ok_and(|v| v == 0) {
+        return Err(invalid(format!("{name} is 0: an instance needs at least one agent")));
+    }
+    let n = int_arg(n, name, 1, i64::MAX as i128)? as usize;
     let grid = Arc::new(io::read_map(&map_path)?);
     let entries = io::read_scen(&scen_path)?;
+    if check_map {
+        if let Some((i, scen_map)) = io::scen_map_mismatch(&entries, n, &map_path) {
+            let file = |p: &Path| p.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+            return Err(invalid(format!(
+                "scenario {} is for map '{scen_map}', not '{}' (line {}; check_map=False, or lmstar solve \
+                 --no-map-check, loads it anyway)",
+                file(&scen_path),
+                file(&map_path),
+                i + 2
+            )));
+        }
+    }
     let inst = io::scen_instance(grid, &entries, n, &scen_path)?;
     let g = inst.grid();
     Ok((
@@ -189,15 +208,17 @@ fn usize_pairs(v: &[(usize, usize)]) -> Vec<(i64, i64)> {
 }
 
 /// Reads a LaCAM-style `result.txt`: a dict with `map_file, agents, solver, solved, soc,
-/// soc_lb, makespan, sum_of_loss, comp_time_ms`, `starts`/`goals` `(N, 2)` int64 `(row, col)`
-/// and `paths` (one list of `(row, col)` tuples per agent; empty when unsolved).
+/// soc_lb, makespan, sum_of_loss, comp_time_ms` (each `None` where the file has no such key;
+/// only `agents=` and `solution=` are required), `starts`/`goals` `(N, 2)` int64 `(row, col)`
+/// (the first / last solution line where the file has no `starts=` / `goals=`) and `paths`
+/// (one list of `(row, col)` tuples per agent; empty when unsolved).
 #[pyfunction]
 pub fn read_result<'py>(py: Python<'py>, path: PathBuf) -> Result<Bound<'py, PyDict>> {
     let r = io::read_result(&path)?;
     let d = PyDict::new(py);
-    d.set_item("map_file", &r.map_file)?;
+    d.set_item("map_file", r.map_file.as_deref())?;
     d.set_item("agents", r.agents)?;
-    d.set_item("solver", &r.solver)?;
+    d.set_item("solver", r.solver.as_deref())?;
     d.set_item("solved", r.solved)?;
     d.set_item("soc", r.soc)?;
     d.set_item("soc_lb", r.soc_lb)?;
