@@ -107,6 +107,8 @@ def solve(
     model: Optional["NativeModel"] = None,
     phi_prior: float = 0.0,
     learn_heuristic: bool = True,
+    expansion_limit: Optional[int] = None,
+    memory_limit: Optional[int] = None,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -127,7 +129,11 @@ def parse_map(text: str) -> _Grid: ...
 def write_map(path: _StrPath, grid: _Grid) -> None: ...
 def read_scen(path: _StrPath) -> List[Dict[str, Any]]: ...
 def parse_scen(text: str) -> List[Dict[str, Any]]: ...
-def load_instance(map_path: _StrPath, scen_path: _StrPath, n: int) -> Tuple[_Grid, _Pairs, _Pairs]: ...
+def load_instance(
+    map_path: _StrPath, scen_path: _StrPath, n: int, check_map: bool = True
+) -> Tuple[_Grid, _Pairs, _Pairs]:
+    """The first ``n`` agents of a scenario on a map; with ``check_map``, the scenario's map
+    (its file name) must be the map file's name."""
 def write_scen(path: _StrPath, map_name: str, grid: _Grid, starts: _CellsLike, goals: _CellsLike) -> None: ...
 def write_result(
     path: _StrPath,
@@ -139,7 +145,24 @@ def write_result(
     solver: str = "lmstar",
     comp_time_ms: float = 0.0,
 ) -> None: ...
-def read_result(path: _StrPath) -> Dict[str, Any]: ...
+class _ResultFile(TypedDict):
+    """What :func:`read_result` returns: only ``agents`` and the solution are required of the
+    file; the keys it lacks are ``None`` (``starts`` / ``goals``: its first / last solution line)."""
+
+    map_file: Optional[str]
+    agents: int
+    solver: Optional[str]
+    solved: bool
+    soc: Optional[int]
+    soc_lb: Optional[int]
+    makespan: Optional[int]
+    sum_of_loss: Optional[int]
+    comp_time_ms: Optional[float]
+    starts: _Pairs
+    goals: _Pairs
+    paths: List[List[Tuple[int, int]]]
+
+def read_result(path: _StrPath) -> _ResultFile: ...
 
 _Obs = npt.NDArray[np.float32]
 _Indices = Union[Sequence[int], npt.NDArray[np.integer[Any]]]

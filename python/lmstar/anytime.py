@@ -2,7 +2,8 @@
 
 ``lmstar.solve(..., anytime=True, time_limit=T)`` runs one search per inflation of a decreasing
 schedule (:data:`DEFAULT_SCHEDULE`: 10, 3, 2, 1.5, 1.2, 1.1, 1.05, 1, cut at the ``inflation``
-asked for), each with the time and nodes that remain, and returns the best solution found.
+asked for), each with the time, nodes and expansions that remain (and the same memory limit:
+a round frees its search graph when it ends), and returns the best solution found.
 
 What is proven. A search at inflation ``eps`` that completes (with the optimal or ``avoid``
 policy, or an external policy in ``tie-break`` mode) proves its solution within ``eps`` of the
@@ -10,7 +11,7 @@ optimum, so the best solution so far is too; every solution is also within
 ``sum_of_loss / soc_lb`` (``soc_lb``, the sum of the agents' shortest paths, bounds the optimum
 from below). :attr:`lmstar.SolveResult.proven_bound` is the smaller of the two, and ``1.0``
 (optimal) once an ``eps = 1`` round completes or the cost meets ``soc_lb``. A round that runs
-out of time or nodes proves nothing and ends the run; one that proves the instance infeasible
+out of time, nodes, expansions or memory proves nothing and ends the run; one that proves the instance infeasible
 ends it with that status. In ``free`` mode the eps bound does not hold and only
 ``sum_of_loss / soc_lb`` is claimed.
 
@@ -57,8 +58,8 @@ def _keeps_bound(result: SolveResult) -> bool:
 
 
 def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,
-                 node_limit: Optional[int] = None, schedule: Optional[Sequence[float]] = None,
-                 **solve_kwargs: Any) -> Iterator[SolveResult]:
+                 node_limit: Optional[int] = None, expansion_limit: Optional[int] = None,
+                 schedule: Optional[Sequence[float]] = None, **solve_kwargs: Any) -> Iterator[SolveResult]:
     """Runs the anytime schedule and yields the best result after every round that improved the
     cost or the proven bound (the last one yielded is what :func:`solve_anytime` returns, unless
     no round solved the instance). ``solve_kwargs`` are :func:`lmstar.solve`'s policy arguments."""
@@ -75,14 +76,16 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, 
     for eps in rounds:
         left_s = None if time_limit is None else time_limit - (time.perf_counter() - start)
         left_nodes = None if node_limit is None else node_limit - int(work["generated"])
-        if last is not None and ((left_s is not None and left_s <= 0) or (left_nodes is not None and left_nodes <= 0)):
+        left_expansions = None if expansion_limit is None else expansion_limit - int(work["expanded"])
+        if last is not None and any(left is not None and left <= 0 for left in (left_s, left_nodes, left_expansions)):
             break  # (the first round always runs, and checks the limits)
-        r = solve_once(grid, starts, goals, inflation=eps, time_limit=left_s, node_limit=left_nodes, **solve_kwargs)
+        r = solve_once(grid, starts, goals, inflation=eps, time_limit=left_s, node_limit=left_nodes,
+                       expansion_limit=left_expansions, **solve_kwargs)
         last = r
         for k in work:
             work[k] += getattr(r, k)
         if r.status != "solved":
-            break  # out of time or nodes (nothing proven), or infeasible (proven)
+            break  # out of time, nodes, expansions or memory (nothing proven), or infeasible (proven)
         assert r.sum_of_loss is not None
         improved = best is None or r.sum_of_loss < (best.sum_of_loss or 0)
         if improved:
@@ -112,15 +115,16 @@ def _combined(best: SolveResult, last: SolveResult, bound: Optional[float],
 
 
 def solve_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,
-                  node_limit: Optional[int] = None, schedule: Optional[Sequence[float]] = None,
-                  on_improvement: Optional[Callable[[float, int, float], Any]] = None,
+                  node_limit: Optional[int] = None, expansion_limit: Optional[int] = None,
+                  schedule: Optional[Sequence[float]] = None, on_improvement: Optional[Callable[[float, int, float], Any]] = None,
                   **solve_kwargs: Any) -> SolveResult:
     """The best result of :func:`iter_anytime`; ``on_improvement(seconds, sum_of_loss, bound)``
     is called after every improving round, and returning ``False`` stops the run there."""
     result: Optional[SolveResult] = None
     reported = 0
     for result in iter_anytime(grid, starts, goals, inflation=inflation, time_limit=time_limit,
-                               node_limit=node_limit, schedule=schedule, **solve_kwargs):
+                               node_limit=node_limit, expansion_limit=expansion_limit, schedule=schedule,
+                               **solve_kwargs):
         if on_improvement is not None and len(result.improvements) > reported:
             reported = len(result.improvements)
             if on_improvement(*result.improvements[-1]) is False:

@@ -17,7 +17,7 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
+__all__ = ["DEFAULT_MEMORY_LIMIT", "LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
@@ -56,6 +56,35 @@ POLICY_MODES: Tuple[str, ...] = ("tie-break", "free")
 #: actions (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores.
 PolicyCallable = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]], Any]
 
+def physical_memory() -> Optional[int]:
+    """The machine's physical memory in bytes (``None`` where the system does not say)."""
+    try:
+        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+    return pages * size if pages > 0 and size > 0 else None
+
+
+_PHYSICAL = physical_memory()
+
+#: The default ``memory_limit`` of :func:`solve`: half the physical memory (``None``, no limit,
+#: where the system does not say how much there is).
+DEFAULT_MEMORY_LIMIT: Optional[int] = None if _PHYSICAL is None else _PHYSICAL // 2
+
+MemoryLimit = Union[int, float, None]
+
+
+def memory_limit_bytes(limit: MemoryLimit) -> Optional[int]:
+    """A ``memory_limit`` argument as bytes for the core: ``None`` or ``inf`` is no limit, else a
+    positive whole number of bytes (raises :class:`lmstar.InvalidInputError` otherwise)."""
+    if limit is None or (isinstance(limit, float) and limit == float("inf")):
+        return None
+    if isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating)) \
+            or not float(limit).is_integer() or limit <= 0:
+        raise InvalidInputError(f"memory_limit must be a positive number of bytes, None or inf, got {limit!r}")
+    return int(limit)
+
+
 Cell = Tuple[int, int]
 CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
 
@@ -64,8 +93,8 @@ CellsLike = Union[npt.ArrayLike, Sequence[Tuple[int, int]]]
 class SolveResult:
     """The result of :func:`solve`.
 
-    ``status`` is ``"solved"``, ``"timeout"``, ``"node_limit"`` or ``"infeasible"`` (proven:
-    the open list was exhausted). ``paths[i]`` is agent ``i``'s list of ``(row, col)`` cells
+    ``status`` is ``"solved"``, ``"timeout"``, ``"node_limit"``, ``"expansion_limit"``,
+    ``"memory_limit"`` or ``"infeasible"`` (proven: the open list was exhausted). ``paths[i]`` is agent ``i``'s list of ``(row, col)`` cells
     from ``t = 0`` to the makespan (empty unless solved). The costs ``soc`` (MovingAI sum of
     costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
     are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always
@@ -164,6 +193,8 @@ def solve(
     inflation: float = 1.0,
     time_limit: Optional[float] = 60.0,
     node_limit: Optional[int] = None,
+    expansion_limit: Optional[int] = None,
+    memory_limit: MemoryLimit = DEFAULT_MEMORY_LIMIT,
     policy: Union[str, PolicyCallable] = "optimal",
     model: Any = None,
     phi_prior: Optional[float] = None,
@@ -185,7 +216,20 @@ def solve(
         inflation: heuristic inflation ``eps >= 1``; ``1`` is optimal in sum of loss, ``eps > 1``
             bounds the cost by ``eps`` times the optimum.
         time_limit: wall-clock limit in seconds (``None`` or ``inf``: none). Running out is a status.
-        node_limit: limit on generated nodes (``None``: none). Running out is a status.
+        node_limit: limit on generated nodes, each counted once however often it is expanded
+            (``None``: none). Running out is a status.
+        expansion_limit: limit on expansions, every one counted (re-expansions after
+            back-propagation and in later sub-planner queries included, all sub-planners
+            together: ``expanded``), so it bounds the work where ``node_limit`` bounds the graph
+            (``None``: none). Running out is the status ``"expansion_limit"``; ``expanded``
+            ends at the limit (one more at most with an external policy in ``free`` mode).
+        memory_limit: limit in bytes on the search graph's memory as ``memory_bytes`` counts it
+            (all sub-planners together); the default, :data:`DEFAULT_MEMORY_LIMIT`, is half the
+            machine's physical memory; ``None`` or ``math.inf``: no limit. The search stops with
+            the status ``"memory_limit"`` before a growth that would pass it (``memory_bytes``
+            then ends within a few percent above the limit at most), and also where the system
+            refuses the graph an allocation. The process needs some memory besides (distance
+            tables, the model).
         policy: the individual policy of the uncoupled agents (see docs/architecture.md,
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
             whose target no other agent occupies or heads for, where there is a choice; keeps
@@ -216,8 +260,10 @@ def solve(
             admissible); it changes the expanded and generated counts, never the cost (see
             docs/deviations.md). ``False`` turns it off.
         anytime: return the best of a schedule of searches with decreasing inflation, run until
-            ``time_limit`` / ``node_limit`` or until one proves its solution optimal (see
-            :mod:`lmstar.anytime`); ``inflation`` is then the last (smallest) eps tried.
+            ``time_limit`` / ``node_limit`` / ``expansion_limit`` or until one proves its solution
+            optimal (see :mod:`lmstar.anytime`); ``inflation`` is then the last (smallest) eps
+            tried. ``memory_limit`` applies to each round (a round frees its graph when it ends);
+            a round that hits it ends the run like a time limit.
         schedule: for ``anytime``: the inflations to run, decreasing (``None``:
             :data:`lmstar.anytime.DEFAULT_SCHEDULE` down to ``inflation``).
         on_improvement: for ``anytime``: called as ``on_improvement(seconds, sum_of_loss,
@@ -234,11 +280,12 @@ def solve(
         from .anytime import solve_anytime
 
         return solve_anytime(grid, starts, goals, inflation=inflation, time_limit=time_limit, node_limit=node_limit,
-                             schedule=schedule, on_improvement=on_improvement, **kwargs)
+                             expansion_limit=expansion_limit, memory_limit=memory_limit, schedule=schedule,
+                             on_improvement=on_improvement, **kwargs)
     if schedule is not None or on_improvement is not None:
         raise InvalidInputError("schedule= and on_improvement= are used with anytime=True")
     return solve_once(grid, starts, goals, inflation=inflation, time_limit=time_limit, node_limit=node_limit,
-                      **kwargs)
+                      expansion_limit=expansion_limit, memory_limit=memory_limit, **kwargs)
 
 
 def solve_once(
@@ -250,6 +297,8 @@ def solve_once(
     inflation: float = 1.0,
     time_limit: Optional[float] = 60.0,
     node_limit: Optional[int] = None,
+    expansion_limit: Optional[int] = None,
+    memory_limit: MemoryLimit = DEFAULT_MEMORY_LIMIT,
     policy: Union[str, PolicyCallable] = "optimal",
     model: Any = None,
     phi_prior: Optional[float] = None,
@@ -322,6 +371,8 @@ def solve_once(
         inflation=inflation,
         time_limit=time_limit,
         node_limit=node_limit,
+        expansion_limit=expansion_limit,
+        memory_limit=memory_limit_bytes(memory_limit),
         policy=callable_policy,
         base=base,
         policy_mode=policy_mode or "free",

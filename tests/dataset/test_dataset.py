@@ -129,3 +129,19 @@ def test_data_testsets(tmp_path: Path, lmstar_cli) -> None:
     assert (tmp_path / "ts" / "seen" / "seen-001.scen").read_text() == \
         (tmp_path / "ts2" / "seen" / "seen-001.scen").read_text()
     lmstar_cli("data", "testsets", "--out", tmp_path / "x", "--sets", "seen,bogus").assert_bad_input("bogus")
+
+
+def test_generate_takes_an_expansion_and_a_memory_limit(tmp_path, lmstar_cli):
+    from lmstar.dataset.generate import GenerateConfig, solve_map
+
+    GenerateConfig(time_limit=None, expansion_limit=1000).validate()  # a limit of its own
+    with pytest.raises(lmstar.InvalidInputError, match="expansion_limit"):
+        GenerateConfig(time_limit=None).validate()
+    with pytest.raises(lmstar.InvalidInputError, match="memory_limit"):
+        GenerateConfig(memory_limit=-1).validate()
+    cfg = GenerateConfig(maps=1, agents_min=30, agents_max=31, time_limit=None, expansion_limit=300, memory_limit=0,
+                         planner="odmstar", inflation=1.0)
+    rows = solve_map(cfg, 0)
+    assert rows[0]["status"] == "expansion_limit" and rows[0]["expanded"] == 300 and rows[1]["status"] == "skipped"
+    help_text = " ".join(lmstar_cli("data", "generate", "--help").out.split())
+    assert "--expansion-limit" in help_text and "--memory-limit SIZE" in help_text

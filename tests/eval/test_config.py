@@ -164,3 +164,23 @@ def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):
     shutil.copy(lmstar.data_path("random-32-32-20.map"), root / "copy")
     with pytest.raises(lmstar.InvalidInputError, match="ambiguous"):
         resolve_test_set(c.test_sets[0])
+
+
+def test_expansion_and_search_memory_limits():
+    from lmstar.eval.aggregate import category
+
+    c = tiny_config()
+    assert c.expansion_limit is None and c.search_memory_gb is None
+    assert c.search_memory_limit_bytes == (1 << 30) * 3 // 4  # 3/4 of the worker cap
+    assert tiny_config(memory_limit_gb=0).search_memory_limit_bytes is None  # lmstar.solve's default
+    c = tiny_config(expansion_limit=1000, search_memory_gb=0.5)
+    assert c.expansion_limit == 1000 and c.search_memory_limit_bytes == 1 << 29
+    assert tiny_config(search_memory_gb=0).search_memory_limit_bytes == 0  # none
+    # unset, the new keys leave the hash of an existing config as it was
+    assert "expansion_limit" not in tiny_config().effective()
+    assert tiny_config(expansion_limit=1000).digest() != tiny_config().digest()
+    for bad in ({"expansion_limit": 0}, {"search_memory_gb": -1.0}):
+        with pytest.raises(lmstar.InvalidInputError, match=next(iter(bad))):
+            tiny_config(**bad)
+    # their statuses are counted with the other limit rows and with the out-of-memory rows
+    assert category("expansion_limit") == "limit" and category("memory_limit") == "memory"

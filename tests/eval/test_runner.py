@@ -297,3 +297,15 @@ def test_a_sweep_on_ray_gives_the_rows_of_a_local_one(tmp_path, lmstar_cli):
     local, ray = read_rows(tmp_path / "local" / "results.jsonl"), read_rows(tmp_path / "ray" / "results.jsonl")
     assert len(local) == len(ray) == 16
     assert strip(local) == strip(ray)
+
+
+def test_the_worker_passes_the_expansion_and_memory_limits():
+    from lmstar.eval.worker import measure
+
+    task = {"map_path": str(lmstar.data_path("random-32-32-20.map")),
+            "scen_path": str(lmstar.data_path("random-32-32-20-random-1.scen")), "agents": 40, "eps": 1.0,
+            "time_limit": 30.0, "node_limit": None, "solve_kwargs": {"planner": "mstar"}}
+    row = measure({**task, "memory_limit": 2 << 20})
+    assert row["status"] == "memory_limit" and row["memory_bytes"] <= (2 << 20) * 1.02
+    row = measure({**task, "expansion_limit": 700, "memory_limit": 0, "solve_kwargs": {"planner": "odrmstar"}})
+    assert row["status"] == "expansion_limit" and row["expanded"] == 700

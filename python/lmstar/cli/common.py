@@ -6,13 +6,14 @@ Bad input exits with status 2 and one ``lmstar: error: ...`` line on stderr, nev
 from __future__ import annotations
 
 import argparse
+import re
 import sys
-from typing import Any, Dict, NoReturn, Optional
+from typing import Any, Mapping, NoReturn, Optional
 
 from ..shipped import find_map
 
 __all__ = ["UsageError", "Parser", "fail", "number", "positive_float", "inflation", "int_at_least", "positive_int",
-           "nonnegative_int", "probability", "seed", "result_map"]
+           "nonnegative_int", "probability", "seed", "result_map", "memory_size", "format_bytes", "MEMORY_LIMIT_HELP"]
 
 
 class UsageError(Exception):
@@ -72,6 +73,45 @@ def nonnegative_int(text: str) -> int:
     return int_at_least(text, 0, "an integer >= 0")
 
 
+_SUFFIXES = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+_SIZE = re.compile(r"^\s*(\d+(?:\.\d*)?|\.\d+)\s*([KMGT])?(?:i?B)?\s*$", re.IGNORECASE)
+
+
+def memory_size(text: str) -> Optional[int]:
+    """A memory size: bytes, or a number with a K, M, G or T suffix (base 1024; a trailing B or
+    iB is allowed: ``8G``, ``512MiB``, ``1.5g``); ``none`` or ``inf`` is no limit (``None``)."""
+    if text.strip().lower() in ("none", "inf", "unlimited"):
+        return None
+    m = _SIZE.match(text)
+    value = float(m.group(1)) * _SUFFIXES[(m.group(2) or "").upper()] if m else 0.0
+    if not (m and value >= 1 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"not a memory size: {text!r} (give bytes, or a number with K, M, G or T, "
+                                         "base 1024, such as 8G; or none)")
+    return int(value)
+
+
+def format_bytes(n: Optional[int]) -> str:
+    """Bytes as people read them (``8 GiB``, ``512 MiB``); ``none`` for ``None``."""
+    if n is None:
+        return "none"
+    for unit, size in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n} B"
+
+
+def _memory_limit_help() -> str:
+    from ..planner import DEFAULT_MEMORY_LIMIT
+
+    here = f" ({format_bytes(DEFAULT_MEMORY_LIMIT)} here)" if DEFAULT_MEMORY_LIMIT is not None else ""
+    return ("limit on the search graph's memory: bytes or K/M/G/T (base 1024), e.g. 8G, or none; reaching it "
+            f"is a 'memory_limit' result (default: half the physical memory{here})")
+
+
+#: The --memory-limit help text (states the default).
+MEMORY_LIMIT_HELP = _memory_limit_help()
+
+
 def probability(text: str) -> float:
     value = number(text)
     if not 0.0 <= value <= 1.0:
@@ -89,7 +129,7 @@ def seed(text: str) -> int:
     return value
 
 
-def result_map(result_path: str, result: Dict[str, Any], explicit: Optional[str]) -> str:
+def result_map(result_path: str, result: Mapping[str, Any], explicit: Optional[str]) -> str:
     """The map of a ``result.txt``: ``explicit`` (``-m``) when given, else the file's
     ``map_file`` resolved by :func:`lmstar.shipped.find_map`."""
     if explicit is not None:

@@ -27,6 +27,14 @@ def _agents_range(text: str) -> Tuple[int, int]:
     return pair
 
 
+def _memory_or_zero(text: str) -> int:
+    """A --memory-limit SIZE in bytes, 0 for none."""
+    from .common import memory_size
+
+    value = memory_size(text)
+    return 0 if value is None else value
+
+
 def load_generate_config(path: Path) -> Tuple[Any, Dict[str, Any]]:
     """``(GenerateConfig, extras)`` from a TOML file: keys of ``GenerateConfig`` plus ``out``,
     ``workers`` and ``ray``, at the top level or under ``[generate]``; ``agents = "LO:HI"``
@@ -64,7 +72,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     cfg, extras = load_generate_config(Path(args.config)) if args.config else (GenerateConfig(), {})
     overrides: Dict[str, Any] = {}
-    for key in ("maps", "seed", "time_limit", "node_limit", "planner", "inflation", "maps_per_shard"):
+    for key in ("maps", "seed", "time_limit", "node_limit", "expansion_limit", "memory_limit", "planner", "inflation",
+                "maps_per_shard"):
         value = getattr(args, key)
         if value is not None:
             overrides[key] = value
@@ -148,9 +157,16 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=seed, default=None, metavar="S", help="data-set seed (default: 0)")
     p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=None, metavar="SECONDS",
                    help="expert time limit per instance (default: 300)")
-    p.add_argument("--no-time-limit", action="store_true", help="no time limit (needs --node-limit)")
+    p.add_argument("--no-time-limit", action="store_true",
+                   help="no time limit (needs --node-limit or --expansion-limit)")
     p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
                    help="expert node limit per instance; with no time limit the data set is reproducible bit for bit")
+    p.add_argument("--expansion-limit", type=positive_int, default=None, metavar="N",
+                   help="expert expansion limit per instance (re-expansions included; reproducible like "
+                        "--node-limit)")
+    p.add_argument("--memory-limit", type=_memory_or_zero, default=None, metavar="SIZE",
+                   help="expert memory limit per search: bytes or K/M/G/T (base 1024), e.g. 8G, or none "
+                        "(default: lmstar.solve's, half the physical memory)")
     p.add_argument("--planner", default=None, choices=("mstar", "rmstar", "odmstar", "odrmstar"),
                    help="expert planner (default: odrmstar)")
     p.add_argument("-e", "--eps", dest="inflation", type=inflation, default=None, metavar="EPS",

@@ -1,6 +1,6 @@
 """``lmstar solve``, ``gen``, ``validate`` and ``demo``: planning on one instance.
 
-Running out of time or nodes is a result (exit 0, status reported). ``validate`` exits 1 on an
+Running out of time, nodes, expansions or memory is a result (exit 0, status reported). ``validate`` exits 1 on an
 invalid solution. MovingAI files use ``x = col, y = row``; everything printed here is ``(row, col)``
 except the ``result.txt`` file, which keeps the LaCAM ``(x,y)`` convention that mapf-visualizer reads.
 """
@@ -17,8 +17,9 @@ from typing import Any, Dict, List, Optional, Tuple
 from .. import _lmstar
 from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
 from ..shipped import data_path
-from .common import (UsageError, inflation, nonnegative_int, positive_float, positive_int, probability,
-                     result_map, seed)
+from ..planner import DEFAULT_MEMORY_LIMIT
+from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_int, positive_float,
+                     positive_int, probability, result_map, seed)
 
 __all__ = ["register"]
 
@@ -36,11 +37,13 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=60.0, metavar="SECONDS",
                    help="wall-clock limit; running out is a 'timeout' result (default: 60)")
     p.add_argument("--node-limit", type=positive_int, default=None, metavar="N",
-                   help="limit on generated nodes; running out is a 'node_limit' result (default: none)")
+                   help="limit on generated nodes, each counted once; running out is a 'node_limit' result "
+                        "(default: none)")
+    _add_work_limits(p)
     p.add_argument("--anytime", action="store_true",
                    help="anytime: searches at decreasing eps (10, 3, 2, 1.5, 1.2, 1.1, 1.05, down to -e) until "
-                        "-t / --node-limit or a proven optimum; prints the best solution, every improvement "
-                        "and the proven bound")
+                        "-t / --node-limit / --expansion-limit or a proven optimum; prints the best solution, "
+                        "every improvement and the proven bound")
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
                         "shortest move that no other agent occupies or heads for; keeps every "
@@ -55,6 +58,15 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "within R steps; 0 asks about every agent (default: 2)")
 
 
+def _add_work_limits(p: argparse.ArgumentParser) -> None:
+    """--expansion-limit and --memory-limit (``solve``, ``demo``)."""
+    p.add_argument("--expansion-limit", type=positive_int, default=None, metavar="N",
+                   help="limit on expansions, re-expansions included (the work; --node-limit bounds distinct "
+                        "nodes); running out is an 'expansion_limit' result (default: none)")
+    p.add_argument("--memory-limit", type=memory_size, default=DEFAULT_MEMORY_LIMIT, metavar="SIZE",
+                   help=MEMORY_LIMIT_HELP)
+
+
 def register(sub: Any) -> None:
     """Adds ``solve``, ``gen``, ``validate`` and ``demo`` to the ``lmstar`` parser."""
     p = sub.add_parser("solve", help="solve the first K agents of a MovingAI scenario",
@@ -63,6 +75,8 @@ def register(sub: Any) -> None:
     p.add_argument("-i", "--scen", required=True, metavar="SCEN.scen", help="MovingAI scenario file")
     p.add_argument("-N", "--agents", required=True, type=positive_int, metavar="K",
                    help="number of agents: the first K lines of the scenario")
+    p.add_argument("--no-map-check", dest="check_map", action="store_false",
+                   help="load the scenario even if the map it names is not -m's file name (same size needed)")
     _add_search_options(p)
     p.add_argument("-o", "--output", default=None, metavar="result.txt",
                    help="write the LaCAM-style result.txt that mapf-visualizer reads")
@@ -110,6 +124,7 @@ def register(sub: Any) -> None:
     p.add_argument("-t", "--time-limit", dest="time_limit", type=positive_float, default=60.0, metavar="SECONDS",
                    help="wall-clock limit per planner (default: 60)")
     p.add_argument("--node-limit", type=positive_int, default=None, metavar="N", help="limit on generated nodes")
+    _add_work_limits(p)
     p.add_argument("--lm-planner", default="odrmstar", choices=PLANNERS,
                    help="the M* variant LM* runs in (default: odrmstar)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
@@ -129,12 +144,14 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
 
 def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple[SolveResult, Any, Any, Any]:
     planner, policy = _check_policy(args)
-    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents)
+    grid, starts, goals = _lmstar.load_instance(map_path, scen_path, args.agents,
+                                                check_map=args.check_map)
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
-                   node_limit=args.node_limit, policy=policy, anytime=args.anytime, **extra)
+                   node_limit=args.node_limit, expansion_limit=args.expansion_limit,
+                   memory_limit=args.memory_limit, policy=policy, anytime=args.anytime, **extra)
     return result, grid, starts, goals
 
 
@@ -169,6 +186,7 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         ("generated", str(result.generated)),
         ("max collision set", str(result.max_collision_set)),
         ("conflicts", str(result.conflicts)),
+        ("memory", format_bytes(result.memory_bytes)),
     ]
     if result.policy == "model":
         rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
@@ -182,8 +200,11 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
     if result.expanded > result.generated:
         print("  (expanded > generated: nodes are expanded again when their collision set grows and in later "
               "sub-planner queries; generated counts each node once)")
-    if result.status in ("timeout", "node_limit"):
+    if result.status in ("timeout", "node_limit", "expansion_limit"):
         print("  (not solved within the limit: try a larger inflation such as -e 1.1, fewer agents, or a larger -t)")
+    elif result.status == "memory_limit":
+        print("  (the search graph reached --memory-limit: try a larger inflation such as -e 1.1, fewer agents, "
+              "or a larger --memory-limit)")
 
 
 def _bound(bound: Optional[float]) -> str:
@@ -238,7 +259,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     for i, (_, kw) in enumerate(runs):
         start = time.perf_counter()
         results.append(solve(grid, starts, goals, inflation=args.eps, time_limit=args.time_limit,
-                             node_limit=args.node_limit, **kw))
+                             node_limit=args.node_limit, expansion_limit=args.expansion_limit,
+                             memory_limit=args.memory_limit, **kw))
         t0[i] = time.perf_counter() - start
 
     def fmt(v: Any) -> str:
@@ -323,8 +345,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     problems.extend(report["violations"])
     costs = report["costs"]
     if costs is not None:
-        for key in ("soc", "sum_of_loss", "makespan", "soc_lb"):
-            recorded = res.get(key)
+        # The file's own costs are optional (not every solver writes them); where given they must agree.
+        recorded_costs = {"soc": res["soc"], "sum_of_loss": res["sum_of_loss"], "makespan": res["makespan"],
+                          "soc_lb": res["soc_lb"]}
+        for key, recorded in recorded_costs.items():
             if recorded is not None and recorded != costs[key]:
                 problems.append(f"the file records {key}={recorded} but the paths give {costs[key]}")
     if problems:

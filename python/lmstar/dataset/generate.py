@@ -14,8 +14,10 @@ the map's blocked fraction.
 Maps are grouped into shards of ``maps_per_shard`` maps, written atomically once all their
 maps are done. A rerun in the same folder keeps the finished shards and redoes only the
 others, so a killed run resumes with no duplicate and no lost instance. With a time limit the
-expert's result can depend on the machine's speed; ``node_limit`` (and no time limit) makes a
-data set bit-for-bit reproducible.
+expert's result can depend on the machine's speed; ``node_limit`` or ``expansion_limit`` (and no
+time limit) makes a data set bit-for-bit reproducible. ``memory_limit`` is the expert's
+:func:`lmstar.solve` memory limit in bytes (``None``: solve's default, half the physical
+memory; ``0``: none); an instance that reaches it is unsolved like one that runs out of time.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ class GenerateConfig:
     seed: int = 0
     time_limit: Optional[float] = 300.0
     node_limit: Optional[int] = None
+    expansion_limit: Optional[int] = None
+    memory_limit: Optional[int] = None
     planner: str = "odrmstar"
     inflation: float = 1.1
     maps_per_shard: int = 10
@@ -66,10 +70,14 @@ class GenerateConfig:
             raise InvalidInputError(f"agents must be LO:HI with 1 <= LO <= HI, got {self.agents_min}:{self.agents_max}")
         if self.time_limit is not None and not self.time_limit > 0:
             raise InvalidInputError(f"time_limit must be positive, got {self.time_limit}")
-        if self.time_limit is None and self.node_limit is None:
-            raise InvalidInputError("set a time_limit or a node_limit: the expert needs a limit")
+        if self.time_limit is None and self.node_limit is None and self.expansion_limit is None:
+            raise InvalidInputError("set a time_limit, node_limit or expansion_limit: the expert needs a limit")
         if self.node_limit is not None and self.node_limit < 1:
             raise InvalidInputError(f"node_limit must be >= 1, got {self.node_limit}")
+        if self.expansion_limit is not None and self.expansion_limit < 1:
+            raise InvalidInputError(f"expansion_limit must be >= 1, got {self.expansion_limit}")
+        if self.memory_limit is not None and self.memory_limit < 0:
+            raise InvalidInputError(f"memory_limit must be >= 0 bytes (0: none), got {self.memory_limit}")
         if self.maps_per_shard < 1:
             raise InvalidInputError(f"maps_per_shard must be >= 1, got {self.maps_per_shard}")
         if not 0 <= self.seed < 2**64:
@@ -123,7 +131,7 @@ def solve_map(cfg: GenerateConfig, map_index: int) -> List[Dict[str, Any]]:
     """The rows of one map: one per ``N`` in ``agents_min..agents_max``."""
     import numpy as np
 
-    from ..planner import solve
+    from ..planner import DEFAULT_MEMORY_LIMIT, solve
 
     p, grid = _map_of(cfg, map_index)
     h, w = grid.shape
@@ -142,7 +150,8 @@ def solve_map(cfg: GenerateConfig, map_index: int) -> List[Dict[str, Any]]:
             failed = True
             continue
         res = solve(grid, starts, goals, planner=cfg.planner, inflation=cfg.inflation,
-                    time_limit=cfg.time_limit, node_limit=cfg.node_limit)
+                    time_limit=cfg.time_limit, node_limit=cfg.node_limit, expansion_limit=cfg.expansion_limit,
+                    memory_limit=DEFAULT_MEMORY_LIMIT if cfg.memory_limit is None else (cfg.memory_limit or None))
         row.update(status=res.status, starts=_pairs(starts), goals=_pairs(goals), runtime_s=res.runtime_s,
                    soc=res.soc, sum_of_loss=res.sum_of_loss, makespan=res.makespan, soc_lb=res.soc_lb,
                    expanded=res.expanded, generated=res.generated,

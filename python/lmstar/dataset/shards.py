@@ -5,7 +5,8 @@ statistics. Observations are not stored; :mod:`lmstar.dataset.samples` rebuilds 
 Cells are ``(row, col)``. Columns:
 
 - ``map_index`` (int64), ``p`` (float64, the map's obstacle probability), ``n`` (int32 agents);
-- ``status``: ``solved``, ``timeout``, ``node_limit``, ``infeasible`` (the expert's result),
+- ``status``: ``solved``, ``timeout``, ``node_limit``, ``expansion_limit``, ``memory_limit``,
+  ``infeasible`` (the expert's result),
   ``no_instance`` (the generator found no valid instance with ``n`` agents on this map) or
   ``skipped`` (a smaller ``n`` of this map failed, so larger ones were not attempted);
 - ``height``, ``width`` (int32) and ``map`` (binary, ``height * width`` bytes, 1 = free,

@@ -2,8 +2,9 @@
 
 Definitions (they are also printed in the report):
 
-- *row categories*: ``solved``; ``limit`` (timeout or node limit: not solved within the limits);
-  ``infeasible`` (proven); ``memory`` (the worker's memory cap); ``skipped`` (an earlier N of the
+- *row categories*: ``solved``; ``limit`` (timeout, node or expansion limit: not solved within
+  the limits); ``infeasible`` (proven); ``memory`` (out of memory: the search's own
+  ``memory_limit`` status, or a worker that died at its memory cap); ``skipped`` (an earlier N of the
   chain failed); ``error`` (error, crashed or invalid: the run failed, which is not a result);
 - *success rate* of (test set, planner, eps, N): solved / the instances that ran, i.e. every row
   but ``error`` ones (skipped and memory rows count as not solved, as the protocol says);
@@ -60,8 +61,8 @@ def problem(row: Dict[str, Any]) -> Problem:
 
 #: The row categories of the tables (module docstring), in display order.
 CATEGORIES = ("solved", "limit", "infeasible", "memory", "skipped", "error")
-_CATEGORY = {"solved": "solved", "timeout": "limit", "node_limit": "limit", "infeasible": "infeasible",
-             "memory": "memory", "skipped": "skipped", "error": "error", "crashed": "error", "invalid": "error"}
+_CATEGORY = {"solved": "solved", "timeout": "limit", "node_limit": "limit", "expansion_limit": "limit",
+             "infeasible": "infeasible", "memory": "memory", "memory_limit": "memory", "skipped": "skipped", "error": "error", "crashed": "error", "invalid": "error"}
 
 
 def category(status: str) -> str:

@@ -13,6 +13,13 @@ A config names the test sets, planners, inflations and agent counts of a sweep::
     pairs = [["odrmstar", "lm-odrmstar"]]  # optional: the report's Tables I-III (default: each
                                            # avoid / LM* row against its own base planner)
     memory_limit_gb = 8.0                  # RLIMIT_AS of every worker process (0: none)
+    node_limit = 1000000                   # optional: generated nodes per search (default: none)
+    expansion_limit = 5000000              # optional: expansions per search, re-expansions
+                                           # included (default: none)
+    search_memory_gb = 6.0                 # optional: lmstar.solve's memory_limit per search
+                                           # (default: 3/4 of memory_limit_gb, or solve's own
+                                           # default, half the physical memory, without a cap;
+                                           # 0: none); reaching it is a memory_limit row
 
     [[test_sets]]
     name = "movingai"
@@ -111,6 +118,8 @@ class EvalConfig:
     agents: Tuple[int, ...]
     time_limit: float = setting(60.0, above=0.0)
     node_limit: Optional[int] = setting(None, minimum=1)
+    expansion_limit: Optional[int] = setting(None, minimum=1)
+    search_memory_gb: Optional[float] = setting(None, minimum=0.0)
     stop_after_failure: bool = True
     memory_limit_gb: float = setting(8.0, minimum=0.0)
     grace_s: float = setting(30.0, minimum=0.0)
@@ -128,6 +137,9 @@ class EvalConfig:
         d = dataclasses.asdict(self)
         for k in ("name", "path", "description", "workers", "grace_s"):
             d.pop(k)
+        for k in ("expansion_limit", "search_memory_gb"):  # newer keys: unset, the hash stays as it was
+            if d[k] is None:
+                d.pop(k)
         out: Dict[str, Any] = json.loads(json.dumps(d))
         return out
 
@@ -140,6 +152,16 @@ class EvalConfig:
     def memory_limit_bytes(self) -> Optional[int]:
         """The per-worker address-space cap in bytes (``None``: no cap)."""
         return None if self.memory_limit_gb <= 0 else int(self.memory_limit_gb * (1 << 30))
+
+    @property
+    def search_memory_limit_bytes(self) -> Optional[int]:
+        """``lmstar.solve``'s ``memory_limit`` of every search in bytes: ``search_memory_gb``, or
+        3/4 of the worker cap when only that is set; ``0`` for none; ``None`` for solve's own
+        default (half the physical memory of the machine the worker runs on)."""
+        if self.search_memory_gb is not None:
+            return int(self.search_memory_gb * (1 << 30))
+        cap = self.memory_limit_bytes
+        return None if cap is None else cap * 3 // 4
 
 
 def _fail(path: str, key: str, what: str) -> InvalidInputError:

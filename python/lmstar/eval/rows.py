@@ -17,7 +17,8 @@ from typing import Any, Dict, List, Optional, Tuple
 __all__ = ["EvalRow", "KEY_FIELDS", "MEASURES", "REQUIRED_FIELDS", "STATUSES", "row_key"]
 
 #: Row statuses: the planner's four, plus the harness's own.
-STATUSES = ("solved", "timeout", "node_limit", "infeasible", "invalid", "error", "memory", "crashed", "skipped")
+STATUSES = ("solved", "timeout", "node_limit", "expansion_limit", "memory_limit", "infeasible", "invalid", "error",
+            "memory", "crashed", "skipped")
 
 
 def _f(role: str, default: Any = None) -> Any:
@@ -71,7 +72,9 @@ class EvalRow:
     wall_s: Optional[float] = _f("run")
     time_limit: Optional[float] = _f("run")
     node_limit: Optional[int] = _f("run")
+    expansion_limit: Optional[int] = _f("run")
     memory_limit_bytes: Optional[int] = _f("run")
+    search_memory_limit_bytes: Optional[int] = _f("run")
     config: str = _f("run", "")
     config_file: str = _f("run", "")
     config_hash: str = _f("run", "")

@@ -89,7 +89,8 @@ class _Chain:
 
 def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) -> Dict[str, Any]:
     return {"time_limit": config.time_limit, "node_limit": config.node_limit,
-            "memory_limit_bytes": config.memory_limit_bytes, "config": config.name, "config_file": config.path,
+            "expansion_limit": config.expansion_limit, "memory_limit_bytes": config.memory_limit_bytes,
+            "search_memory_limit_bytes": config.search_memory_limit_bytes, "config": config.name, "config_file": config.path,
             "config_hash": config.digest(),
             "seed": config.seed, "workers": workers, "lmstar_version": __version__, "machine": machine}
 
@@ -313,6 +314,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     def task_of(inst: Instance) -> Dict[str, Any]:
         return {"map_path": inst.scenario.map_path, "scen_path": inst.scenario.scen_path, "agents": inst.agents,
                 "eps": float(inst.eps), "time_limit": config.time_limit, "node_limit": config.node_limit,
+                "expansion_limit": config.expansion_limit, "memory_limit": config.search_memory_limit_bytes,
                 "seed": config.seed, "solve_kwargs": inst.spec.solve_kwargs()}
 
     def finish(inst: Instance, chain: _Chain, measured: Dict[str, Any], wall: float) -> None:

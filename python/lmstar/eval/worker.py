@@ -45,7 +45,9 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
     """Loads, solves and validates one instance; returns the status and measurement fields.
 
     ``task`` holds ``map_path``, ``scen_path``, ``agents``, ``eps``, ``time_limit``,
-    ``node_limit`` and ``solve_kwargs`` (planner, policy and, when set, model). A solution the
+    ``node_limit``, optionally ``expansion_limit`` and ``memory_limit`` (bytes, ``0`` for none,
+    ``None`` or absent for :func:`lmstar.solve`'s default), and ``solve_kwargs`` (planner,
+    policy and, when set, model). A solution the
     validator rejects, or whose costs disagree with the planner's, or whose sum of loss is not
     the one the search accumulated (``search_cost``, the goal node's ``g``), gets status
     ``invalid``.
@@ -61,8 +63,13 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
         return row
     fn = solve_fn if solve_fn is not None else lmstar.solve
     grid, starts, goals = lmstar.load_instance(task["map_path"], task["scen_path"], task["agents"])
+    limits: Dict[str, Any] = {}
+    if task.get("expansion_limit") is not None:
+        limits["expansion_limit"] = task["expansion_limit"]
+    if task.get("memory_limit") is not None:
+        limits["memory_limit"] = task["memory_limit"] or None  # 0: no limit
     result = fn(grid, starts, goals, inflation=task["eps"], time_limit=task["time_limit"],
-                node_limit=task["node_limit"], **task["solve_kwargs"])
+                node_limit=task["node_limit"], **limits, **task["solve_kwargs"])
     d = result.to_dict()
     row = _empty()
     row.update({k: d.get(k) for k in MEASURES})
