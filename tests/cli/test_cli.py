@@ -203,3 +203,68 @@ def test_gen_scenarios_for_a_map(lmstar_cli, tmp_path):
     first = lmstar.read_scen(tmp_path / "a" / files[0])
     second = lmstar.read_scen(tmp_path / "a" / files[1])
     assert [e["start"] for e in first] != [e["start"] for e in second]
+
+
+def test_memory_sizes_parse_with_base_1024_suffixes():
+    import argparse
+
+    from lmstar.cli.common import format_bytes, memory_size
+
+    assert memory_size("123") == 123 and memory_size("8G") == 8 << 30 and memory_size("8g") == 8 << 30
+    assert memory_size("512M") == 512 << 20 and memory_size("512MiB") == 512 << 20 and memory_size("2K") == 2048
+    assert memory_size("1T") == 1 << 40 and memory_size("1.5G") == 3 << 29 and memory_size("100B") == 100
+    assert memory_size("none") is None and memory_size("inf") is None
+    for bad in ("", "G", "-1G", "0", "8X", "eight", "1e3G", "nan"):
+        with pytest.raises(argparse.ArgumentTypeError, match="not a memory size"):
+            memory_size(bad)
+    assert format_bytes(8 << 30) == "8 GiB" and format_bytes(None) == "none"
+
+
+def test_solve_memory_and_expansion_limits(lmstar_cli):
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 40, "--planner", "mstar", "--memory-limit",
+                     "2M", "--json")
+    assert run.code == 0, run.err
+    d = json.loads(run.out)
+    assert d["status"] == "memory_limit" and d["memory_bytes"] <= (2 << 20) * 1.02 and d["paths"] == []
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 40, "--expansion-limit", 500,
+                     "--memory-limit", "none")
+    assert run.code == 0, run.err
+    assert "expansion_limit" in run.out and "not solved within the limit" in run.out
+    lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, "--memory-limit", "lots").assert_bad_input(
+        "--memory-limit", "not a memory size: 'lots'")
+    lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, "--expansion-limit", 0).assert_bad_input(
+        "--expansion-limit")
+    help_text = " ".join(lmstar_cli("solve", "--help").out.split())
+    assert "half the physical memory" in help_text and "--expansion-limit" in help_text
+
+
+def _lacam_minimal(path, grid_paths, map_file=None):
+    """A result.txt as a minimal LaCAM-style writer makes it: agents, solution (and map_file)."""
+    steps = max(len(p) for p in grid_paths)
+    lines = [f"agents={len(grid_paths)}"] + ([f"map_file={map_file}"] if map_file else []) + ["solution="]
+    for t in range(steps):
+        cells = [p[min(t, len(p) - 1)] for p in grid_paths]
+        lines.append(f"{t}:" + "".join(f"({c},{r})," for r, c in cells))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_validate_and_viz_a_minimal_lacam_result(lmstar_cli, tmp_path):
+    grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 4)
+    r = lmstar.solve(grid, starts, goals)
+    bare = tmp_path / "bare.txt"
+    _lacam_minimal(bare, r.paths)
+    run = lmstar_cli("validate", bare, "-m", RANDOM_MAP, "-i", RANDOM_SCEN)
+    assert run.code == 0, run.out + run.err
+    assert "valid (4 agents)" in run.out and f"{'soc':<12} {r.soc}" in run.out
+    lmstar_cli("validate", bare).assert_bad_input("no map_file", "-m")
+    named = tmp_path / "named.txt"
+    _lacam_minimal(named, r.paths, map_file="random-32-32-20.map")
+    assert lmstar_cli("validate", named).code == 0
+    run = lmstar_cli("viz", named, "-o", tmp_path / "named.svg")
+    assert run.code == 0, run.err
+    assert (tmp_path / "named.svg").is_file() and "4 agents" in run.out
+    # a path that breaks the rules is still caught
+    broken = [list(p) for p in r.paths]
+    broken[0] = [broken[0][0], broken[0][-1]]  # a jump (starts and goals unchanged)
+    _lacam_minimal(bare, broken)
+    assert lmstar_cli("validate", bare, "-m", RANDOM_MAP).code == 1

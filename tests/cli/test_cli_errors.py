@@ -110,7 +110,10 @@ def test_validate_without_the_map(lmstar_cli, tmp_path):
     own = tmp_path / "maps" / "own.map"
     own.write_bytes(Path(RANDOM_MAP).read_bytes())
     out = tmp_path / "results" / "result.txt"
-    assert lmstar_cli(*solve_args(own, RANDOM_SCEN, 2, "-o", out)).code == 0
+    # (the scenario names random-32-32-20.map: the map check is refused, then skipped)
+    lmstar_cli(*solve_args(own, RANDOM_SCEN, 2)).assert_bad_input(
+        "is for map 'random-32-32-20.map', not 'own.map'", "--no-map-check")
+    assert lmstar_cli(*solve_args(own, RANDOM_SCEN, 2, "-o", out, "--no-map-check")).code == 0
     lmstar_cli("validate", out).assert_bad_input("own.map")  # not next to the result
 
 

@@ -235,3 +235,65 @@ def test_repr_of_a_result_is_one_short_line(shipped_random):
 
 def test_an_infinite_time_limit_is_no_limit(open_grid):
     assert lmstar.solve(open_grid, [(0, 0)], [(4, 4)], time_limit=float("inf")).status == "solved"
+
+
+def test_load_instance_checks_the_scenarios_map(tmp_path, small_map):
+    grid, map_path = small_map
+    scen = tmp_path / "other.scen"
+    lmstar.write_scen(scen, "b.map", grid, [(0, 0)], [(2, 1)])
+    with pytest.raises(lmstar.InvalidInputError, match=r"scenario other.scen is for map 'b.map', not 'small.map'"):
+        lmstar.load_instance(map_path, scen, 1)
+    _, starts, _ = lmstar.load_instance(map_path, scen, 1, check_map=False)
+    assert starts.tolist() == [[0, 0]]
+    # a map named with a folder in the scenario: its file name counts
+    lmstar.write_scen(scen, "maps/small.map", grid, [(0, 0)], [(2, 1)])
+    assert lmstar.load_instance(map_path, scen, 1)[1].tolist() == [[0, 0]]
+    # case-sensitive
+    lmstar.write_scen(scen, "Small.map", grid, [(0, 0)], [(2, 1)])
+    with pytest.raises(lmstar.InvalidInputError, match="'Small.map'"):
+        lmstar.load_instance(map_path, scen, 1)
+
+
+def test_every_shipped_scenario_names_its_map():
+    folder = lmstar.data_path("random-32-32-20.map").parent
+    scens = sorted(folder.glob("*.scen"))
+    assert scens
+    for scen in scens:
+        name = lmstar.read_scen(scen)[0]["map"]
+        lmstar.load_instance(folder / name, scen, 1)
+
+
+def test_zero_agents_is_a_clear_error(open_grid):
+    with pytest.raises(lmstar.InvalidInputError, match="at least one agent") as info:
+        lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                             lmstar.data_path("random-32-32-20-random-1.scen"), 0)
+    assert "9223372036854775807" not in str(info.value)
+    for empty in ([], np.zeros((0, 2), dtype=np.int64)):
+        with pytest.raises(lmstar.InvalidInputError, match="at least one agent") as info:
+            lmstar.solve(open_grid, empty, empty)
+        assert "9223372036854775807" not in str(info.value)
+
+
+def test_a_minimal_lacam_result_reads(tmp_path):
+    path = tmp_path / "result.txt"
+    path.write_text("agents=2\nsolution=\n0:(0,0),(1,1),\n1:(1,0),(1,1),\n")
+    back = lmstar.read_result(path)
+    assert back["agents"] == 2 and back["solved"] is True
+    for key in ("map_file", "solver", "soc", "soc_lb", "makespan", "sum_of_loss", "comp_time_ms"):
+        assert back[key] is None, key
+    assert back["starts"].tolist() == [[0, 0], [1, 1]] and back["goals"].tolist() == [[0, 1], [1, 1]]
+    assert back["paths"] == [[(0, 0), (0, 1)], [(1, 1), (1, 1)]]
+
+
+def test_a_result_without_agents_names_the_file_without_line_zero(tmp_path):
+    path = tmp_path / "result.txt"
+    path.write_text("solution=\n")
+    with pytest.raises(lmstar.InvalidInputError, match="missing 'agents='") as info:
+        lmstar.read_result(path)
+    assert str(info.value) == f"{path}: missing 'agents=' line"
+
+
+def test_error_messages_have_no_redundant_prefix(open_grid):
+    with pytest.raises(lmstar.InvalidInputError) as info:
+        lmstar.solve(open_grid, [(0, 0)], [(1, 1)], planner="astar")
+    assert not str(info.value).startswith("invalid argument")

@@ -127,11 +127,13 @@ def _cmd_viz(args: argparse.Namespace) -> int:
     if not res["paths"]:
         raise InvalidInputError(f"{args.result} holds no solution to animate")
     title = f"{Path(args.result).name} on {Path(map_path).name}"
-    frames = write_svg(args.out, grid, res["starts"], res["goals"], res["paths"], step_time=args.step_time,
+    starts = [(int(r), int(c)) for r, c in res["starts"]]
+    goals = [(int(r), int(c)) for r, c in res["goals"]]
+    frames = write_svg(args.out, grid, starts, goals, res["paths"], step_time=args.step_time,
                        title=title, trails=args.trails)
     print(f"wrote {args.out} ({len(res['paths'])} agents, {frames} frames)")
     if args.gif is not None:
-        write_gif(args.gif, grid, res["goals"], res["paths"], step_time=args.step_time, title=Path(map_path).stem,
+        write_gif(args.gif, grid, goals, res["paths"], step_time=args.step_time, title=Path(map_path).stem,
                   trails=args.trails)
         print(f"wrote {args.gif}")
     return 0

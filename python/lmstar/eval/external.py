@@ -81,7 +81,8 @@ def run_external(task: Dict[str, Any]) -> Dict[str, Any]:
             res = lmstar.read_result(str(out))
         except lmstar.LmstarError as e:
             return {"status": "error", "message": f"unreadable result: {e}", "runtime_s": wall}
-    runtime = float(res["comp_time_ms"]) / 1000.0 if res.get("comp_time_ms") else wall
+    comp_time_ms = res["comp_time_ms"]  # optional in the file: the wall time where it is missing (or 0)
+    runtime = float(comp_time_ms) / 1000.0 if comp_time_ms else wall
     row: Dict[str, Any] = {"runtime_s": runtime, "soc_lb": None}
     if not res.get("paths"):
         return {**row, "status": "timeout", "message": "the solver reports no solution (solved=0)"}
