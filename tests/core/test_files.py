@@ -268,6 +268,8 @@ def test_zero_agents_is_a_clear_error(open_grid):
         lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                              lmstar.data_path("random-32-32-20-random-1.scen"), 0)
     assert "9223372036854775807" not in str(info.value)
+    with pytest.raises(lmstar.InvalidInputError, match=r"n \(the number of agents\) is 0: an instance needs"):
+        lmstar.random_instance(open_grid, 0, 1)
     for empty in ([], np.zeros((0, 2), dtype=np.int64)):
         with pytest.raises(lmstar.InvalidInputError, match="at least one agent") as info:
             lmstar.solve(open_grid, empty, empty)

@@ -11,7 +11,9 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::convert::{cells_to_pairs, grid_from_py, grid_to_py, int_arg, pairs_to_py, paths_from_py, Pairs};
+use crate::convert::{
+    agents_arg, cells_to_pairs, grid_from_py, grid_to_py, int_arg, pairs_to_py, paths_from_py, Pairs,
+};
 use crate::errors::{invalid, Result};
 use crate::solve::instance_from_py;
 
@@ -125,10 +127,10 @@ pub fn random_instance<'py>(
     seed: &Bound<'py, PyAny>,
 ) -> Result<(Pairs<'py>, Pairs<'py>)> {
     let grid = Arc::new(grid_from_py(grid, "grid")?);
-    let n = int_arg(n, "n (the number of agents)", 1, MAX_CELLS as i128)?;
+    let n = agents_arg(n, MAX_CELLS as i128)?;
     let seed = int_arg(seed, "seed", 0, u64::MAX as i128)? as u64;
     let mut rng = Rng::new(seed);
-    let inst = gen::random_instance(grid, n as usize, &mut rng)?;
+    let inst = gen::random_instance(grid, n, &mut rng)?;
     let g = inst.grid();
     Ok((pairs_to_py(py, &cells_to_pairs(g, inst.starts()))?, pairs_to_py(py, &cells_to_pairs(g, inst.goals()))?))
 }

@@ -153,6 +153,16 @@ pub fn ints_to_py<'py>(py: Python<'py>, values: Vec<i64>) -> Bound<'py, PyArray1
     PyArray1::from_vec(py, values)
 }
 
+/// The number of agents `n` of an instance to load or generate, in `[1, max]`; 0 gets its own
+/// message (an instance needs at least one agent).
+pub fn agents_arg(obj: &Bound<'_, PyAny>, max: i128) -> Result<usize> {
+    let name = "n (the number of agents)";
+    if !obj.is_instance_of::<pyo3::types::PyBool>() && obj.extract::<i128>().is_ok_and(|v| v == 0) {
+        return Err(invalid(format!("{name} is 0: an instance needs at least one agent")));
+    }
+    Ok(int_arg(obj, name, 1, max)? as usize)
+}
+
 /// An integer argument in `[min, max]` (bools and non-integers are rejected), with an error
 /// naming the argument instead of Python's bare `OverflowError`/`TypeError`.
 pub fn int_arg(obj: &Bound<'_, PyAny>, name: &str, min: i128, max: i128) -> Result<i128> {

@@ -13,7 +13,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
-use crate::convert::{cells_to_pairs, grid_from_py, grid_to_py, int_arg, pairs_to_py, paths_from_py, Pairs};
+use crate::convert::{agents_arg, cells_to_pairs, grid_from_py, grid_to_py, pairs_to_py, paths_from_py, Pairs};
 use crate::errors::{invalid, Result};
 
 /// Reads a MovingAI `.map` file: an `(H, W)` bool array indexed `[row, col]` (file `y`, `x`),
@@ -81,11 +81,7 @@ pub fn load_instance<'py>(
     n: &Bound<'py, PyAny>,
     check_map: bool,
 ) -> Result<(Bound<'py, PyArray2<bool>>, Pairs<'py>, Pairs<'py>)> {
-    let name = "n (the number of agents)";
-    if !n.is_instance_of::<pyo3::types::PyBool>() && n.extract::<i128>().is_ok_and(|v| v == 0) {
-        return Err(invalid(format!("{name} is 0: an instance needs at least one agent")));
-    }
-    let n = int_arg(n, name, 1, i64::MAX as i128)? as usize;
+    let n = agents_arg(n, i64::MAX as i128)?;
     let grid = Arc::new(io::read_map(&map_path)?);
     let entries = io::read_scen(&scen_path)?;
     if check_map {

@@ -15,7 +15,9 @@ use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray3};
 use pyo3::prelude::*;
 
-use crate::convert::{cells_to_pairs, grid_from_py, grid_to_py, int_arg, pairs_from_py, pairs_to_py, Pairs};
+use crate::convert::{
+    agents_arg, cells_to_pairs, grid_from_py, grid_to_py, int_arg, pairs_from_py, pairs_to_py, Pairs,
+};
 use crate::errors::{invalid, Result};
 
 type Obs<'py> = Bound<'py, PyArray4<f32>>;
@@ -387,7 +389,7 @@ pub fn dataset_instance<'py>(
 ) -> Result<(Pairs<'py>, Pairs<'py>)> {
     let (seed, index) = (u64_arg(seed, "seed")?, u64_arg(index, "index")?);
     let grid = Arc::new(grid_from_py(grid, "grid")?);
-    let n = int_arg(n, "n (the number of agents)", 1, u32::MAX as i128)? as usize;
+    let n = agents_arg(n, u32::MAX as i128)?;
     let inst = match kind {
         "training" => gen::training_instance(seed, index, grid, n)?,
         "seen" => gen::seen_instance(seed, index, grid, n)?,
