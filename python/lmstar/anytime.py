@@ -116,7 +116,8 @@ def _combined(best: SolveResult, last: SolveResult, bound: Optional[float],
 
 def solve_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,
                   node_limit: Optional[int] = None, expansion_limit: Optional[int] = None,
-                  schedule: Optional[Sequence[float]] = None, on_improvement: Optional[Callable[[float, int, float], Any]] = None,
+                  schedule: Optional[Sequence[float]] = None,
+                  on_improvement: Optional[Callable[[float, int, float], Any]] = None,
                   **solve_kwargs: Any) -> SolveResult:
     """The best result of :func:`iter_anytime`; ``on_improvement(seconds, sum_of_loss, bound)``
     is called after every improving round, and returning ``False`` stops the run there."""

@@ -94,7 +94,8 @@ class SolveResult:
     """The result of :func:`solve`.
 
     ``status`` is ``"solved"``, ``"timeout"``, ``"node_limit"``, ``"expansion_limit"``,
-    ``"memory_limit"`` or ``"infeasible"`` (proven: the open list was exhausted). ``paths[i]`` is agent ``i``'s list of ``(row, col)`` cells
+    ``"memory_limit"`` or ``"infeasible"`` (proven: the open list was exhausted).
+    ``paths[i]`` is agent ``i``'s list of ``(row, col)`` cells
     from ``t = 0`` to the makespan (empty unless solved). The costs ``soc`` (MovingAI sum of
     costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
     are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always

@@ -18,8 +18,8 @@ from .. import _lmstar
 from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
-from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_int, positive_float,
-                     positive_int, probability, result_map, seed)
+from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_int,
+                     positive_float, positive_int, probability, result_map, seed)
 
 __all__ = ["register"]
 

@@ -62,7 +62,8 @@ def problem(row: Dict[str, Any]) -> Problem:
 #: The row categories of the tables (module docstring), in display order.
 CATEGORIES = ("solved", "limit", "infeasible", "memory", "skipped", "error")
 _CATEGORY = {"solved": "solved", "timeout": "limit", "node_limit": "limit", "expansion_limit": "limit",
-             "infeasible": "infeasible", "memory": "memory", "memory_limit": "memory", "skipped": "skipped", "error": "error", "crashed": "error", "invalid": "error"}
+             "infeasible": "infeasible", "memory": "memory", "memory_limit": "memory", "skipped": "skipped",
+             "error": "error", "crashed": "error", "invalid": "error"}
 
 
 def category(status: str) -> str:

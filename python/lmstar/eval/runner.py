@@ -90,7 +90,8 @@ class _Chain:
 def _common_fields(config: EvalConfig, workers: int, machine: Dict[str, Any]) -> Dict[str, Any]:
     return {"time_limit": config.time_limit, "node_limit": config.node_limit,
             "expansion_limit": config.expansion_limit, "memory_limit_bytes": config.memory_limit_bytes,
-            "search_memory_limit_bytes": config.search_memory_limit_bytes, "config": config.name, "config_file": config.path,
+            "search_memory_limit_bytes": config.search_memory_limit_bytes, "config": config.name,
+            "config_file": config.path,
             "config_hash": config.digest(),
             "seed": config.seed, "workers": workers, "lmstar_version": __version__, "machine": machine}
 
