@@ -57,6 +57,7 @@ class _SolveOutputBase(TypedDict):
     makespan: Optional[int]
     soc_lb: int
     search_cost: Optional[int]
+    coupled: List[List[int]]
     runtime_s: float
     expanded: int
     generated: int

@@ -8,7 +8,7 @@ convert at the file boundary.)
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -113,6 +113,10 @@ class SolveResult:
     ``policy_mode`` and ``gate_radius`` are the rules it ran
     under.
 
+    ``coupled`` (solved results only) lists, per time step of ``paths``, the agents in the
+    collision set of the search node the step came from: the agents M* had coupled there
+    (``lmstar.viz`` draws them).
+
     ``search_cost`` is the sum of loss the search itself accumulated (its goal node's ``g``),
     not recomputed from the paths: it equals ``sum_of_loss`` for a correct search, an
     independent check that the evaluation harness and the tests make.
@@ -153,6 +157,7 @@ class SolveResult:
     inflation: float
     policy: str = "optimal"
     search_cost: Optional[int] = None
+    coupled: List[List[int]] = field(default_factory=list)
     model_time_s: float = 0.0
     predictions: int = 0
     cache_hits: int = 0

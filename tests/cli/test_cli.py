@@ -268,3 +268,13 @@ def test_validate_and_viz_a_minimal_lacam_result(lmstar_cli, tmp_path):
     broken[0] = [broken[0][0], broken[0][-1]]  # a jump (starts and goals unchanged)
     _lacam_minimal(bare, broken)
     assert lmstar_cli("validate", bare, "-m", RANDOM_MAP).code == 1
+
+
+def test_solve_with_the_model_reports_its_policy_counters(lmstar_cli):
+    run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 12, "--policy", "model")
+    assert run.code == 0, run.err
+    line = next(line for line in run.out.splitlines() if "policy overrides" in line)
+    assert int(line.split()[2]) >= 0 and "replaced" in line
+    js = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 12, "--policy", "model", "--json")
+    data = json.loads(js.out)
+    assert data["policy_overrides"] >= 0 and data["policy_asked"] <= data["policy_queries"]

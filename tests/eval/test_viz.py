@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
 import lmstar
@@ -106,3 +107,43 @@ def test_the_viewer_shows_time_ids_and_trails(tmp_path):
     assert write_gif(gif, grid, goals, res.paths, title="room", trails=True) == steps
     with Image.open(gif) as im:
         assert im.n_frames == steps and im.size[0] >= 32 * 14 - 20
+
+
+def test_the_mstar_layer_rings_the_coupled_agents_and_marks_conflicts(tmp_path, lmstar_cli):
+    from lmstar.viz import write_gif
+
+    grid, starts, goals = lmstar.load_instance(ROOM_MAP, ROOM_SCEN, 20)
+    res = lmstar.solve(grid, starts, goals, planner="mstar", inflation=1.1)
+    steps = max(len(p) for p in res.paths)
+    # One collision set per time step, the agents coupled in the node the step came from.
+    assert len(res.coupled) == steps and any(res.coupled)
+    assert all(c == sorted(set(c)) and all(0 <= a < 20 for a in c) for c in res.coupled)
+    assert max(len(c) for c in res.coupled) <= res.max_collision_set
+    svg = ET.fromstring(svg_animation(grid, starts, goals, res.paths, coupled=res.coupled,
+                                      conflicts=res.conflict_cells))
+    rings = svg.findall(".//svg:circle[@class='coupled']", NS)
+    ever = sorted({a for c in res.coupled for a in c})
+    assert len(rings) == len(ever) > 0
+    for ring, agent in zip(rings, ever):
+        shown = ring.find("svg:animate", NS).get("values").split(";")
+        assert shown == ["1" if agent in c else "0" for c in res.coupled]
+    crosses = svg.findall(".//svg:g[@class='conflicts']/svg:path", NS)
+    assert [int(x.get("data-count")) for x in crosses] == [n for _, _, n in res.conflict_cells]
+    clock = [t.text.strip() for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
+    assert clock == [f"t = {t} / {steps - 1}, {len(res.coupled[t])} coupled" for t in range(steps)]
+    assert write_gif(tmp_path / "m.gif", grid, goals, res.paths, coupled=res.coupled,
+                     conflicts=res.conflict_cells) == steps
+    with pytest.raises(ValueError, match="coupled"):
+        svg_animation(grid, starts, goals, res.paths, coupled=[[99]])
+    # From the CLI: lmstar solve --svg / --gif.
+    run = lmstar_cli("solve", "-m", ROOM_MAP, "-i", ROOM_SCEN, "-N", 20, "--planner", "mstar", "-e", 1.1,
+                     "--svg", tmp_path / "s.svg", "--gif", tmp_path / "s.gif")
+    assert run.code == 0, run.err
+    assert ET.parse(tmp_path / "s.svg").getroot().findall(".//svg:circle[@class='coupled']", NS)
+    assert (tmp_path / "s.gif").stat().st_size > 0 and "wrote" in run.out
+
+
+def test_an_agent_alone_is_never_coupled():
+    grid = np.ones((3, 5), bool)
+    res = lmstar.solve(grid, [(0, 0)], [(2, 4)], planner="mstar")
+    assert res.coupled == [[]] * len(res.paths[0])

@@ -78,6 +78,7 @@ fn output_to_py<'py>(
     d.set_item("makespan", costs.map(|c| c.makespan))?;
     d.set_item("soc_lb", out.soc_lb)?;
     d.set_item("search_cost", out.search_cost)?;
+    d.set_item("coupled", &out.coupled)?;
     let s = &out.stats;
     d.set_item("runtime_s", s.runtime_s)?;
     d.set_item("expanded", s.expanded)?;

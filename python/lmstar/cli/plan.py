@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
@@ -81,6 +82,10 @@ def register(sub: Any) -> None:
     p.add_argument("-o", "--output", default=None, metavar="result.txt",
                    help="write the LaCAM-style result.txt that mapf-visualizer reads")
     p.add_argument("--json", action="store_true", help="print one JSON object (paths as [row, col] pairs)")
+    p.add_argument("--svg", default=None, metavar="OUT.svg",
+                   help="animate the solution with the M* layer: the agents M* coupled at each step ringed in red, "
+                        "the cells where it found conflicts crossed (see also 'lmstar viz')")
+    p.add_argument("--gif", default=None, metavar="OUT.gif", help="the same animation as a GIF")
     p.set_defaults(run=_cmd_solve)
 
     p = sub.add_parser("gen", help="generate random maps and scenarios, or scenarios for a map",
@@ -192,6 +197,8 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
         rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
         rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
+        rows.append(("policy overrides", f"{result.policy_overrides} (answers the search replaced: a move into a wall, "
+                                         "or off every shortest path in tie-break mode)"))
     for i, (t, cost, bound) in enumerate(result.improvements):
         rows.append(("improvements" if i == 0 else "", f"{_seconds(t)}: sum of loss {cost}, bound {bound:.4g}"))
     width = max(len(k) for k, _ in rows)
@@ -232,6 +239,18 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     result, grid, starts, goals = _run_solve(args, args.map, args.scen)
     if args.output is not None:
         write_result(args.output, os.path.basename(args.map), grid, starts, goals, result)
+    drawn: List[str] = []
+    if (args.svg is not None or args.gif is not None) and result.solved:
+        from ..viz import write_gif, write_svg
+
+        layer: Dict[str, Any] = dict(title=os.path.basename(args.map), coupled=result.coupled,
+                                     conflicts=result.conflict_cells)
+        if args.svg is not None:
+            write_svg(args.svg, grid, starts, goals, result.paths, **layer)
+            drawn.append(args.svg)
+        if args.gif is not None:
+            write_gif(args.gif, grid, goals, result.paths, **layer)
+            drawn.append(args.gif)
     if args.json:
         d: Dict[str, Any] = {"map_file": os.path.basename(args.map), "scen_file": os.path.basename(args.scen),
                              "agents": args.agents}
@@ -239,8 +258,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         print(json.dumps(d))
     else:
         _print_table(result, args.map, args.scen, args.agents)
-        if args.output is not None:
-            print(f"  wrote {args.output}")
+        for path in ([args.output] if args.output is not None else []) + drawn:
+            print(f"  wrote {path}")
+    if (args.svg is not None or args.gif is not None) and not result.solved:
+        print(f"lmstar: no solution ({result.status}), so nothing to animate", file=sys.stderr)
     return 0
 
 

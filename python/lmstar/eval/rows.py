@@ -64,6 +64,7 @@ class EvalRow:
     cache_hits: Optional[int] = _f("measure")
     policy_queries: Optional[int] = _f("measure")
     policy_asked: Optional[int] = _f("measure")
+    policy_overrides: Optional[int] = _f("measure")
     subplanners: Optional[int] = _f("measure")
     memory_bytes: Optional[int] = _f("measure")
     proven_bound: Optional[float] = _f("measure")

@@ -217,6 +217,10 @@ pub struct SolveOutput {
     /// known but not yet propagated to the goal, and the returned path follows the improved
     /// parents.
     pub search_cost: Option<u64>,
+    /// Per time step of the solution (`paths[i][t]`), the agents in the collision set of the
+    /// search node it came from: the agents M* had coupled there (empty unless solved; for the
+    /// recursive variants the union of the node's groups).
+    pub coupled: Vec<Vec<u32>>,
     /// Search statistics.
     pub stats: Stats,
 }
@@ -261,5 +265,13 @@ pub fn solve(
         }
         None => (Vec::new(), None),
     };
-    Ok(SolveOutput { status: raw.status, paths, costs, soc_lb, search_cost: raw.search_cost, stats: raw.stats })
+    Ok(SolveOutput {
+        status: raw.status,
+        paths,
+        costs,
+        soc_lb,
+        search_cost: raw.search_cost,
+        coupled: raw.coupled,
+        stats: raw.stats,
+    })
 }

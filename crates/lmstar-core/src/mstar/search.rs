@@ -44,6 +44,8 @@ pub(crate) struct RawOutput {
     pub joint_path: Option<Vec<Vec<Cell>>>,
     /// The top-level goal node's `g`: the sum of loss the search accumulated (solved runs only).
     pub search_cost: Option<u64>,
+    /// Per time step of the solution, the agents in the collision set of its node.
+    pub coupled: Vec<Vec<u32>>,
     pub stats: Stats,
 }
 
@@ -568,10 +570,18 @@ pub(crate) fn run(
     let all: Vec<u32> = (0..n as u32).collect();
     let mut top = Planner::new(all, instance.goals(), !opts.planner.recursive(), true);
     let outcome = ctx.search(&mut top, instance.starts());
+    let mut coupled = Vec::new();
     let (status, joint_path, search_cost) = match outcome {
         Ok(QueryEnd::Goal(end)) | Ok(QueryEnd::Cached(end)) => {
             let mut path = Vec::new();
             Ctx::path_to(&top, end, &mut path);
+            coupled = path
+                .iter()
+                .map(|&x| {
+                    let cs = top.store.nodes[x].cset;
+                    (0..n as u32).filter(|&j| top.csets.contains(cs, j as usize)).collect()
+                })
+                .collect();
             let node = &top.store.nodes[end];
             // The top level caches nothing, so `cache_cost` is 0 there.
             let cost = u64::from(node.g) + if node.has(CACHED) { u64::from(node.cache_cost) } else { 0 };
@@ -594,5 +604,5 @@ pub(crate) fn run(
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();
     stats.runtime_s = t0.elapsed().as_secs_f64();
-    Ok(RawOutput { status, joint_path, search_cost, stats })
+    Ok(RawOutput { status, joint_path, search_cost, coupled, stats })
 }
