@@ -5,6 +5,14 @@ schedule (:data:`DEFAULT_SCHEDULE`: 10, 3, 2, 1.5, 1.2, 1.1, 1.05, 1, cut at the
 asked for), each with the time, nodes and expansions that remain (and the same memory limit:
 a round frees its search graph when it ends), and returns the best solution found.
 
+Until the first solution exists, the rounds are time-sliced: round ``k`` (from 0) gets at most
+``FIRST_SLICE * time_limit * 2**k`` (:data:`FIRST_SLICE` = 0.1), and one that runs out of its
+slice hands over to the next inflation instead of ending the run (the last round gets all the
+time left). M*'s time to a first solution is heavy-tailed and not monotone in the inflation:
+over the ODrM* policy sweep (docs/results.md) every eps-10 run that solved did so within 0.1 s
+of a 10 s limit, and on maze-32-32-4 random-2, N = 40, eps 10 and 3 time out at 5 s while eps 2
+solves in 1.5 s. Once a solution exists, every round gets all the time left.
+
 What is proven. A search at inflation ``eps`` that completes (with the optimal or ``avoid``
 policy, or an external policy in ``tie-break`` mode) proves its solution within ``eps`` of the
 optimum, so the best solution so far is too; every solution is also within
@@ -31,10 +39,13 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 from ._lmstar import InvalidInputError
 from .planner import SolveResult, proven_bound, solve_once
 
-__all__ = ["DEFAULT_SCHEDULE", "iter_anytime", "schedule_for", "solve_anytime"]
+__all__ = ["DEFAULT_SCHEDULE", "FIRST_SLICE", "iter_anytime", "schedule_for", "solve_anytime"]
 
 #: The inflations of an anytime run, in order (cut at the ``inflation`` asked for).
 DEFAULT_SCHEDULE: Tuple[float, ...] = (10.0, 3.0, 2.0, 1.5, 1.2, 1.1, 1.05, 1.0)
+
+#: Before the first solution, round ``k`` may use ``FIRST_SLICE * time_limit * 2**k`` seconds.
+FIRST_SLICE = 0.1
 
 
 def schedule_for(inflation: float, schedule: Optional[Sequence[float]] = None) -> Tuple[float, ...]:
@@ -74,17 +85,22 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, 
                               "predictions": 0, "policy_queries": 0, "policy_asked": 0, "policy_overrides": 0,
                               "cache_hits": 0}
     last: Optional[SolveResult] = None
-    for eps in rounds:
+    for index, eps in enumerate(rounds):
         left_s = None if time_limit is None else time_limit - (time.perf_counter() - start)
         left_nodes = None if node_limit is None else node_limit - int(work["generated"])
         left_expansions = None if expansion_limit is None else expansion_limit - int(work["expanded"])
         if last is not None and any(left is not None and left <= 0 for left in (left_s, left_nodes, left_expansions)):
             break  # (the first round always runs, and checks the limits)
-        r = solve_once(grid, starts, goals, inflation=eps, time_limit=left_s, node_limit=left_nodes,
+        round_s = left_s
+        if best is None and time_limit is not None and left_s is not None and index < len(rounds) - 1:
+            round_s = min(left_s, FIRST_SLICE * time_limit * 2 ** index)  # time-sliced until a first solution
+        r = solve_once(grid, starts, goals, inflation=eps, time_limit=round_s, node_limit=left_nodes,
                        expansion_limit=left_expansions, **solve_kwargs)
         last = r
         for k in work:
             work[k] += getattr(r, k)
+        if r.status == "timeout" and best is None and round_s is not None and left_s is not None and round_s < left_s:
+            continue  # its slice ran out: the next inflation gets a longer one
         if r.status != "solved":
             break  # out of time, nodes, expansions or memory (nothing proven), or infeasible (proven)
         assert r.sum_of_loss is not None

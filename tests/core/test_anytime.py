@@ -3,6 +3,7 @@ improvement recorded, and a proven bound that the brute-force optimum never cont
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import random
@@ -124,3 +125,35 @@ def test_the_command_line(lmstar_cli, shipped_random, tmp_path):
     assert d["proven_bound"] == min(b for _, _, b in d["improvements"])
     run = lmstar_cli("solve", "-m", map_path, "-i", scen_path, "-N", "10", "--anytime", "-t", "5")
     assert run.code == 0 and "proven bound" in run.out and "improvements" in run.out and "anytime" in run.out
+
+
+def test_rounds_are_time_sliced_until_a_first_solution(monkeypatch, shipped_random):
+    """A round that runs out of its slice before any solution exists hands over to the next
+    inflation with a doubled slice; once solved, rounds get all the time left."""
+    import lmstar.anytime as anytime
+
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 10)
+    calls = []
+    real = anytime.solve_once
+
+    def fake(*args, inflation, time_limit, **kwargs):
+        calls.append((inflation, time_limit))
+        if inflation > 2.5:  # eps 10 and 3 "time out" within their slices
+            r = real(*args, inflation=inflation, time_limit=time_limit, **kwargs)
+            return dataclasses.replace(r, status="timeout", paths=[], soc=None, sum_of_loss=None, makespan=None)
+        return real(*args, inflation=inflation, time_limit=time_limit, **kwargs)
+
+    monkeypatch.setattr(anytime, "solve_once", fake)
+    r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=20.0, inflation=1.5)
+    assert_valid(grid, starts, goals, r)
+    assert [e for e, _ in calls] == [10.0, 3.0, 2.0, 1.5]
+    # Slices 2 s and 4 s for the first two rounds, at most 8 s for the third, all that is left after.
+    assert calls[0][1] == pytest.approx(2.0) and calls[1][1] == pytest.approx(4.0)
+    assert calls[2][1] == pytest.approx(8.0) and 8.0 < calls[3][1] <= 20.0
+    # Nothing is claimed from the sliced-out rounds: the first bound is eps 2 or the cost ratio.
+    assert r.improvements[0][2] == pytest.approx(min(2.0, r.improvements[0][1] / r.soc_lb))
+    # Without a time limit there is nothing to slice: the first timeout-free round runs to the end.
+    calls.clear()
+    r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, inflation=1.5)
+    assert calls[0] == (10.0, None) and r.status == "timeout"  # the fake's eps-10 "timeout" ends it
+
