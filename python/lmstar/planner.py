@@ -8,6 +8,7 @@ convert at the file boundary.)
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
@@ -420,6 +421,7 @@ def write_result(path: Union[str, "os.PathLike[str]"], map_file: str, grid: npt.
     in the file). ``paths`` is a :class:`SolveResult` or the paths themselves; with a result,
     ``solver`` defaults to ``lmstar-<planner>`` and ``comp_time_ms`` to its runtime (an unsolved
     result writes a file with no paths, which ``lmstar validate`` reports as such)."""
+    result: Optional[SolveResult] = None
     if isinstance(paths, SolveResult):
         result = paths
         solver = f"lmstar-{result.planner}" if solver is None else solver
@@ -427,3 +429,18 @@ def write_result(path: Union[str, "os.PathLike[str]"], map_file: str, grid: npt.
         paths = result.paths
     _lmstar.write_result(path, map_file, grid, starts, goals, paths, solver=solver or "lmstar",
                          comp_time_ms=0.0 if comp_time_ms is None else comp_time_ms)
+    if result is not None and (result.proven_bound is not None or result.improvements):
+        # lmstar's own keys, before the solution (readers of the format ignore unknown keys):
+        # the proven bound and, for anytime runs, every improvement as seconds:sum_of_loss:bound.
+        extra = []
+        if result.proven_bound is not None:
+            extra.append(f"proven_bound={result.proven_bound:.6g}")
+        if result.improvements:
+            extra.append("improvements=" + ",".join(f"{t:.6g}:{c}:{b:.6g}" for t, c, b in result.improvements))
+        target = Path(os.fspath(path))
+        lines = target.read_text(encoding="utf-8").splitlines(keepends=True)
+        at = next((i for i, line in enumerate(lines) if line.startswith("solution=")), len(lines))
+        lines[at:at] = [line + "\n" for line in extra]
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text("".join(lines), encoding="utf-8")
+        tmp.replace(target)

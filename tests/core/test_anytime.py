@@ -125,6 +125,21 @@ def test_the_command_line(lmstar_cli, shipped_random, tmp_path):
     assert d["proven_bound"] == min(b for _, _, b in d["improvements"])
     run = lmstar_cli("solve", "-m", map_path, "-i", scen_path, "-N", "10", "--anytime", "-t", "5")
     assert run.code == 0 and "proven bound" in run.out and "improvements" in run.out and "anytime" in run.out
+    # result.txt carries the proven bound and every improvement, and stays a valid result file.
+    out = tmp_path / "r.txt"
+    run = lmstar_cli("solve", "-m", map_path, "-i", scen_path, "-N", "30", "--anytime", "--node-limit", "30000",
+                     "-o", out, "--json")
+    d = json.loads(run.out)
+    lines = out.read_text().splitlines()
+    written = next(line for line in lines if line.startswith("improvements=")).split("=", 1)[1].split(",")
+    assert [(int(c), float(b)) for _, c, b in (w.split(":") for w in written)] == \
+        [(c, pytest.approx(b, rel=1e-5)) for _, c, b in d["improvements"]]
+    assert float(next(line for line in lines if line.startswith("proven_bound="))[13:]) == \
+        pytest.approx(d["proven_bound"], rel=1e-5)
+    assert lines.index(next(line for line in lines if line.startswith("improvements="))) < \
+        lines.index(next(line for line in lines if line.startswith("solution=")))
+    check = lmstar_cli("validate", out, "-m", map_path)
+    assert check.code == 0, check.err
 
 
 def test_rounds_are_time_sliced_until_a_first_solution(monkeypatch, shipped_random):
