@@ -167,6 +167,32 @@ def test_anytime_rows_and_their_report_section(tmp_path, lmstar_cli):
     assert line.endswith("| 1/1 |"), line
 
 
+def test_a_peer_solver_appears_in_the_anytime_section(tmp_path, lmstar_cli):
+    import sys
+
+    from tests.eval.conftest import tiny_config
+    from lmstar.eval import read_rows, run_sweep
+
+    standin = Path(__file__).with_name("standin_solver.py")
+    command = (f"{Path(sys.executable).as_posix()} {standin.as_posix()} --mode valid -m {{map}} -i {{scen}} -N {{n}} "
+               "-t {time_limit} -o {out}")
+    config = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "anytime": True, "eps": [1.0]},
+                                   {"name": "standin", "command": command}],
+                         eps=[10.0], agents={"start": 3, "stop": 4}, time_limit=5.0)
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    assert {r["label"] for r in rows if r["status"] == "solved"} == {"odrmstar", "odrmstar[anytime]", "standin"}
+    run = lmstar_cli("report", tmp_path / "results.jsonl", "-o", tmp_path / "report")
+    assert run.code == 0, run.err
+    text = (tmp_path / "report" / "report.md").read_text()
+    section = text[text.index("## Anytime: cost against time"):]
+    head = next(ln for ln in section.splitlines() if ln.startswith("| test set | N |"))
+    assert "standin: solved, ratio, time (ms)" in head
+    line = next(ln for ln in section.splitlines() if ln.startswith("| movingai | 4 |"))
+    peer = line.split("|")[-3].strip()  # the peer's column: solved 1 of 1, its comp_time 12.5 ms
+    assert peer.startswith("1/1, ") and peer.endswith(", 12.5"), line
+
+
 def test_pairs_from_the_config_and_runtime_columns(tmp_path, lmstar_cli):
     from tests.eval.conftest import tiny_config
     from lmstar.eval import run_sweep

@@ -11,6 +11,9 @@ planner and policy, per test set and N, over the (map, scenario) instances both 
 - **at least as good**: the instances where the anytime solution's sum of loss is at most the
   best one-shot eps's (over the eps that solved the instance).
 
+Peer solvers (external rows, ``planner = "external"``) on the same instances get their own
+columns (solved, ratio, time) and appear in the figure as squares.
+
 The figure draws, per test set and N, the mean best ratio of the anytime rows against time
 (solved instances only) with the one-shot eps as points at (mean runtime, mean ratio).
 """
@@ -60,12 +63,34 @@ def _groups(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, List[Dict[str, An
     return out
 
 
-def _table(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[str, Any]]]) -> List[str]:
+def _externals(rows: Sequence[Dict[str, Any]]) -> Dict[str, List[Dict[str, Any]]]:
+    """``{label: rows}`` of the peer solvers (skipped rows left out)."""
+    out: Dict[str, List[Dict[str, Any]]] = {}
+    for r in rows:
+        if r["planner"] == "external" and r["status"] != "skipped":
+            out.setdefault(r["label"], []).append(r)
+    return out
+
+
+def _summary(peer: Sequence[Dict[str, Any]]) -> str:
+    """``solved/run, mean ratio, mean time (ms)`` of rows (a timeout counts the time limit)."""
+    ok = [p for p in peer if p["status"] == "solved"]
+    times = [float(p["runtime_s"]) if p["status"] == "solved" else float(p.get("time_limit") or math.nan)
+             for p in peer if p.get("runtime_s") is not None or p.get("time_limit") is not None]
+    return (f"{len(ok)}/{len(peer)}, {_f(_mean([x for x in map(_ratio, ok) if x is not None]), '.3f')}, "
+            f"{_f(_mean([1000.0 * t for t in times]), '.1f')}")
+
+
+def _table(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[str, Any]]],
+           externals: Dict[str, List[Dict[str, Any]]]) -> List[str]:
     eps_values = sorted(peers, reverse=True)
+    names = sorted(externals)
     head = ("| test set | N | instances | anytime first (ms) | anytime ratio | proven bound | optimal | "
-            + " | ".join(f"eps {e:g}: solved, ratio, time (ms)" for e in eps_values)
+            + " | ".join([f"eps {e:g}: solved, ratio, time (ms)" for e in eps_values]
+                         + [f"{name}: solved, ratio, time (ms)" for name in names])
             + " | anytime <= best one-shot |")
-    lines = [f"#### {label}", "", head, "|" + "---|" * (8 + len(eps_values))]
+    lines = [f"#### {label}", "", head, "|" + "---|" * (8 + len(eps_values) + len(names))]
+    by_name = {name: {_key(r): r for r in rs} for name, rs in externals.items()}
     cells = sorted({(k[0], k[3]) for k in map(_key, mine)})
     by_eps = {e: {_key(r): r for r in rs} for e, rs in peers.items()}
     for ts, n in cells:
@@ -79,12 +104,9 @@ def _table(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[
                  f"{optimal}/{len(rows)}"]
         better = compared = 0
         for e in eps_values:
-            peer = [by_eps[e][_key(r)] for r in rows if _key(r) in by_eps[e]]
-            ok = [p for p in peer if p["status"] == "solved"]
-            times = [float(p["runtime_s"]) if p["status"] == "solved" else float(p.get("time_limit") or math.nan)
-                     for p in peer if p.get("runtime_s") is not None or p.get("time_limit") is not None]
-            parts.append(f"{len(ok)}/{len(peer)}, {_f(_mean([x for x in map(_ratio, ok) if x is not None]), '.3f')}, "
-                         f"{_f(_mean([1000.0 * t for t in times]), '.1f')}")
+            parts.append(_summary([by_eps[e][_key(r)] for r in rows if _key(r) in by_eps[e]]))
+        for name in names:
+            parts.append(_summary([by_name[name][_key(r)] for r in rows if _key(r) in by_name[name]]))
         for r in rows:
             costs = [by_eps[e][_key(r)]["sum_of_loss"] for e in eps_values
                      if _key(r) in by_eps[e] and by_eps[e][_key(r)]["status"] == "solved"]
@@ -96,7 +118,8 @@ def _table(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[
     return lines + [""]
 
 
-def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[str, Any]]], out: Path) -> str:
+def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[str, Any]]],
+          externals: Dict[str, List[Dict[str, Any]]], out: Path) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -122,6 +145,12 @@ def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[s
             if ok:
                 ax.plot([_mean([float(p["runtime_s"]) for p in ok])], [_mean([_ratio(p) or 0.0 for p in ok])],
                         marker="o", linestyle="none", label=f"one-shot eps {e:g} ({len(ok)} solved)")
+        for name in sorted(externals):
+            keys = {_key(r) for r in rows}
+            ok = [p for p in externals[name] if _key(p) in keys and p["status"] == "solved"]
+            if ok:
+                ax.plot([_mean([float(p["runtime_s"]) for p in ok])], [_mean([_ratio(p) or 0.0 for p in ok])],
+                        marker="s", linestyle="none", label=f"{name} ({len(ok)} solved)")
         ax.set(title=f"{ts}, N = {n}", xlabel="seconds", ylabel="sum of loss / soc_lb", xscale="log")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="x-small")
@@ -140,8 +169,10 @@ def anytime_section(rows: Sequence[Dict[str, Any]], out: Path) -> List[str]:
           "Anytime rows against the one-shot rows of the same planner and policy over the same instances "
           "(ratio: sum of loss / soc_lb, mean over solved; one-shot time: runtime, the time limit where "
           "unsolved; *anytime <= best one-shot*: instances where the anytime sum of loss is at most the best "
-          "one-shot eps's, over the instances some eps solved).", ""]
+          "one-shot eps's, over the instances some eps solved). Peer solvers of the sweep are listed "
+          "beside them and drawn as squares.", ""]
+    externals = _externals(rows)
     for label, mine, peers in groups:
-        md += _table(label, mine, peers)
-        md += [f"![{label}]({_plot(label, mine, peers, out)})", ""]
+        md += _table(label, mine, peers, externals)
+        md += [f"![{label}]({_plot(label, mine, peers, externals, out)})", ""]
     return md
