@@ -74,6 +74,12 @@ def _coupled_sets(coupled: Optional[Sequence[Sequence[int]]], steps: int, agents
     return sets + [set() for _ in range(steps - len(sets))]
 
 
+def _conflict_opacity(conflicts: Sequence[Tuple[int, int, int]]) -> List[float]:
+    """Per conflict cell ``(row, col, count)``: its marker's opacity, 0.25 to 1 with the count."""
+    most = max(n for _, _, n in conflicts)
+    return [0.25 + 0.75 * n / most for _, _, n in conflicts]
+
+
 def svg_animation(grid: npt.NDArray[np.bool_], starts: Sequence[Cell], goals: Sequence[Cell],
                   paths: Sequence[Sequence[Cell]], *, step_time: float = 0.4, title: str = "",
                   trails: bool = False, coupled: Optional[Sequence[Sequence[int]]] = None,
@@ -115,11 +121,10 @@ def svg_animation(grid: npt.NDArray[np.bool_], starts: Sequence[Cell], goals: Se
         out.append(f'<text x="{gc * _CELL + _CELL / 2:g}" y="{gr * _CELL + _CELL / 2 + 2.5:g}">{i}</text>')
     out.append("</g>")
     if conflicts:
-        most = max(n for _, _, n in conflicts)
         out.append('<g class="conflicts" stroke="#d02020" stroke-width="1.5">')
-        for r, c, n in conflicts:
+        for (r, c, n), opacity in zip(conflicts, _conflict_opacity(conflicts)):
             x, y, d = c * _CELL, r * _CELL, _CELL
-            out.append(f'<path class="conflict" data-count="{n}" stroke-opacity="{0.25 + 0.75 * n / most:.3g}" '
+            out.append(f'<path class="conflict" data-count="{n}" stroke-opacity="{opacity:.3g}" '
                        f'd="M{x + 3} {y + 3}L{x + d - 3} {y + d - 3}M{x + d - 3} {y + 3}L{x + 3} {y + d - 3}"/>')
         out.append("</g>")
     if trails:
@@ -210,9 +215,8 @@ def write_gif(path: Union[str, Path], grid: npt.NDArray[np.bool_], goals: Sequen
     for i, (r, c) in enumerate(goals):
         ax.text(c, r, str(i), ha="center", va="center", fontsize=small * 0.8, color="#606060")
     if conflicts:
-        most = max(n for _, _, n in conflicts)
         ax.scatter([c for _, c, _ in conflicts], [r for r, _, _ in conflicts], marker="x", s=40, linewidths=1.2,
-                   color=[(0.82, 0.13, 0.13, 0.25 + 0.75 * n / most) for _, _, n in conflicts], zorder=2)
+                   color=[(0.82, 0.13, 0.13, a) for a in _conflict_opacity(conflicts)], zorder=2)
     if trails:
         for i, p in enumerate(padded):
             ax.plot([c for _, c in p], [r for r, _ in p], color=colours[i], alpha=0.35, linewidth=2)

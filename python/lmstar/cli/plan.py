@@ -240,7 +240,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.output is not None:
         write_result(args.output, os.path.basename(args.map), grid, starts, goals, result)
     drawn: List[str] = []
-    if (args.svg is not None or args.gif is not None) and result.solved:
+    animate = args.svg is not None or args.gif is not None
+    if animate and result.solved:
         from ..viz import write_gif, write_svg
 
         layer: Dict[str, Any] = dict(title=os.path.basename(args.map), coupled=result.coupled,
@@ -260,7 +261,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         _print_table(result, args.map, args.scen, args.agents)
         for path in ([args.output] if args.output is not None else []) + drawn:
             print(f"  wrote {path}")
-    if (args.svg is not None or args.gif is not None) and not result.solved:
+    if animate and not result.solved:
         print(f"lmstar: no solution ({result.status}), so nothing to animate", file=sys.stderr)
     return 0
 

@@ -139,18 +139,14 @@ def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[s
                 reached = [b for b in best if not math.isnan(b)]
                 curve.append(sum(reached) / len(reached) if len(reached) == len(rows) else math.nan)
             ax.step(grid, curve, where="post", label=f"{label} (mean of {len(rows)})")
-        for e in sorted(peers, reverse=True):
-            keys = {_key(r) for r in rows}
-            ok = [p for p in peers[e] if _key(p) in keys and p["status"] == "solved"]
+        keys = {_key(r) for r in rows}
+        points = [(f"one-shot eps {e:g}", "o", peers[e]) for e in sorted(peers, reverse=True)]
+        points += [(name, "s", externals[name]) for name in sorted(externals)]
+        for what, marker, others in points:
+            ok = [p for p in others if _key(p) in keys and p["status"] == "solved"]
             if ok:
                 ax.plot([_mean([float(p["runtime_s"]) for p in ok])], [_mean([_ratio(p) or 0.0 for p in ok])],
-                        marker="o", linestyle="none", label=f"one-shot eps {e:g} ({len(ok)} solved)")
-        for name in sorted(externals):
-            keys = {_key(r) for r in rows}
-            ok = [p for p in externals[name] if _key(p) in keys and p["status"] == "solved"]
-            if ok:
-                ax.plot([_mean([float(p["runtime_s"]) for p in ok])], [_mean([_ratio(p) or 0.0 for p in ok])],
-                        marker="s", linestyle="none", label=f"{name} ({len(ok)} solved)")
+                        marker=marker, linestyle="none", label=f"{what} ({len(ok)} solved)")
         ax.set(title=f"{ts}, N = {n}", xlabel="seconds", ylabel="sum of loss / soc_lb", xscale="log")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="x-small")
