@@ -217,3 +217,62 @@ def test_maps_from_a_users_files_of_any_size(tmp_path: Path, lmstar_cli) -> None
     lmstar_cli("data", "generate", "--out", out, "--maps", "2", *LIMITS).assert_bad_input("maps_from")
     lmstar_cli("data", "generate", "--out", tmp_path / "e", "--maps-from", tmp_path / "nothing").assert_bad_input(
         "no such file or folder")
+
+
+def test_room_and_maze_maps_of_any_size(tmp_path: Path, lmstar_cli) -> None:
+    for kind, size in (("room", "40x48"), ("maze", "33")):
+        out = tmp_path / kind
+        r = lmstar_cli("data", "generate", "--out", out, "--maps", "2", "--map-kind", kind, "--map-size", size,
+                       "--agents", "2:4", *LIMITS, "--workers", "1", "-q")
+        assert r.code == 0, r.err
+        rows = rows_of(out)
+        h, _, w = size.partition("x")
+        assert {(row["height"], row["width"]) for row in rows} == {(int(h), int(w or h))}
+        grids = {}
+        for row in rows:
+            grid = grid_array(row["map"], row["height"], row["width"])
+            grids[row["map_index"]] = grid
+            # p is the blocked fraction of a room or maze map
+            assert row["p"] == pytest.approx(1.0 - grid.mean(), abs=0.006)
+            paths = paths_array(row["paths"], row["steps"], row["n"])
+            assert lmstar.validate(grid, paths[0], paths[-1], [list(map(tuple, paths[:, i])) for i in range(row["n"])])["valid"]
+        # the maps are the core generator's, seeded by (seed, map index)
+        p, g = lmstar._lmstar.training_map(0, 1, kind, int(h), int(w or h))
+        assert np.array_equal(grids[1], g)
+        assert json.loads((out / "manifest.json").read_text())["config"]["map_kind"] == kind
+    # Another kind in the same folder is refused; bad values are one clear error each.
+    lmstar_cli("data", "generate", "--out", tmp_path / "room", "--maps", "2", "--map-kind", "maze",
+               "--map-size", "40x48", "--agents", "2:4", *LIMITS).assert_bad_input("map_kind = 'room'")
+    lmstar_cli("data", "generate", "--out", tmp_path / "x", "--map-kind", "cave").assert_bad_input("--map-kind")
+    lmstar_cli("data", "generate", "--out", tmp_path / "x", "--map-size", "0x9").assert_bad_input("1..4096")
+    lmstar_cli("data", "generate", "--out", tmp_path / "x", "--map-kind", "room", "--maps-from",
+               lmstar.data_path("empty-48-48.map"), *LIMITS).assert_bad_input("maps_from")
+    with pytest.raises(lmstar.InvalidInputError, match="map kind"):
+        lmstar._lmstar.training_map(0, 0, "cave")
+    # The default kind and size are the paper's random 32 x 32 maps.
+    p0, g0 = lmstar._lmstar.training_map(3, 7)
+    assert g0.shape == (32, 32) and p0 in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+    assert np.array_equal(lmstar._lmstar.training_map(3, 7, "random", 32, 32)[1], g0)
+
+
+def test_a_data_set_from_before_map_kinds_resumes(small_set: Path, tmp_path: Path) -> None:
+    out = tmp_path / "old"
+    shutil.copytree(small_set, out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    for key in ("map_kind", "map_height", "map_width"):
+        del manifest["config"][key]
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    before = rows_of(out)
+    generate(SMALL, out, workers=1, progress=False)
+    assert rows_of(out) == before
+
+
+def test_training_splits_over_several_folders(small_set: Path, tmp_path: Path) -> None:
+    rooms = tmp_path / "rooms"
+    generate(GenerateConfig(**{**SMALL.__dict__, "map_kind": "room"}), rooms, workers=1, progress=False)
+    tr_a, te_a = open_splits(small_set, test_fraction=0.5, seed=0)
+    tr_b, te_b = open_splits(rooms, test_fraction=0.5, seed=0)
+    tr, te = open_splits([small_set, rooms], test_fraction=0.5, seed=0)
+    assert (len(tr), len(te)) == (len(tr_a) + len(tr_b), len(te_a) + len(te_b))
+    idx = np.arange(len(tr_a))
+    assert np.array_equal(tr.batch(idx)[1], tr_a.batch(idx)[1])

@@ -71,6 +71,108 @@ pub fn random_map_exact(height: usize, width: usize, blocked_fraction: f64, rng:
     build(height, width, free)
 }
 
+/// The lattice both [`room_map`] and [`maze_map`] are built on: square blocks of `block` x
+/// `block` free cells (clipped at the map's bottom and right edges), one blocked cell of wall
+/// between neighbouring blocks. Each block is joined to its neighbours along a uniformly random
+/// spanning tree of the blocks (so every free cell is reachable from every other), and each
+/// remaining neighbour pair with probability `extra` (loops). A join opens the whole shared side
+/// when `door` is false (a maze corridor), or one cell of it, uniformly placed, when `door` is
+/// true (a room's door).
+fn lattice_map(height: usize, width: usize, block: usize, extra: f64, door: bool, rng: &mut Rng) -> Grid {
+    assert!(block >= 1, "lattice_map: block size must be >= 1");
+    let period = block + 1;
+    let (rows, cols) = (height.div_ceil(period), width.div_ceil(period));
+    let cells = height.saturating_mul(width);
+    let mut free = vec![false; cells];
+    let span = |b: usize, limit: usize| (b * period, (b * period + block).min(limit));
+    for br in 0..rows {
+        let (r0, r1) = span(br, height);
+        for bc in 0..cols {
+            let (c0, c1) = span(bc, width);
+            for r in r0..r1 {
+                free[r * width + c0..r * width + c1].fill(true);
+            }
+        }
+    }
+    // Edges between neighbouring blocks: (block, neighbour, is_horizontal); a neighbour exists
+    // only when its block starts inside the map, so the wall between them is inside too.
+    let mut edges: Vec<(usize, usize, bool)> = Vec::new();
+    for br in 0..rows {
+        for bc in 0..cols {
+            let b = br * cols + bc;
+            if bc + 1 < cols {
+                edges.push((b, b + 1, true));
+            }
+            if br + 1 < rows {
+                edges.push((b, b + cols, false));
+            }
+        }
+    }
+    rng.shuffle(&mut edges);
+    let mut parent: Vec<usize> = (0..rows * cols).collect();
+    fn root(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    for &(a, b, horizontal) in &edges {
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        let join = if ra != rb {
+            parent[ra] = rb;
+            true
+        } else {
+            rng.bernoulli(extra)
+        };
+        if !join {
+            continue;
+        }
+        let (br, bc) = (a / cols, a % cols);
+        // The wall cells between blocks a and b: a column segment (horizontal neighbours) or a
+        // row segment (vertical ones).
+        let wall: Vec<usize> = if horizontal {
+            let c = bc * period + block;
+            let (r0, r1) = span(br, height);
+            (r0..r1).map(|r| r * width + c).collect()
+        } else {
+            let r = br * period + block;
+            let (c0, c1) = span(bc, width);
+            (c0..c1).map(|c| r * width + c).collect()
+        };
+        if door {
+            free[wall[rng.below_usize(wall.len())]] = true;
+        } else {
+            for &w in &wall {
+                free[w] = true;
+            }
+        }
+    }
+    build(height, width, free)
+}
+
+/// A rooms map (like MovingAI's `room-*` maps): square rooms of `room` x `room` free cells, walls
+/// one cell thick, neighbouring rooms joined by a one-cell door along a random spanning tree and,
+/// with probability 1/2, across every other shared wall. Every free cell is reachable.
+///
+/// # Panics
+/// If `room == 0`, or the size is not a valid grid.
+pub fn room_map(height: usize, width: usize, room: usize, rng: &mut Rng) -> Grid {
+    lattice_map(height, width, room, 0.5, true, rng)
+}
+
+/// A maze (like MovingAI's `maze-*` maps): corridors `corridor` cells wide between walls one
+/// cell thick, laid out as a random spanning tree of the corridor lattice (a perfect maze) with
+/// each other wall between two lattice blocks opened with probability `loops`. Every free cell
+/// is reachable.
+///
+/// # Panics
+/// If `corridor == 0`, `loops` is not in `[0, 1]`, or the size is not a valid grid.
+pub fn maze_map(height: usize, width: usize, corridor: usize, loops: f64, rng: &mut Rng) -> Grid {
+    assert!((0.0..=1.0).contains(&loops), "maze_map: loop probability must be in [0, 1], got {loops}");
+    lattice_map(height, width, corridor, loops, false, rng)
+}
+
 /// A random instance of `n` agents on `grid`: starts pairwise distinct, goals pairwise distinct,
 /// no goal equal to its own start, every goal in the connected component of its start.
 /// Cells are `(row, col)` in the returned [`Instance`].
@@ -166,9 +268,80 @@ pub fn random_instance(grid: Arc<Grid>, n: usize, rng: &mut Rng) -> Result<Insta
 /// drawn uniformly from [`TRAINING_P`], every cell blocked independently with probability `p`.
 /// Returns `(p, grid)`. Depends only on `(seed, map_index)`.
 pub fn training_map(seed: u64, map_index: u64) -> (f64, Grid) {
-    let mut rng = Rng::new(derive(derive(seed, STREAM_TRAINING_MAP), map_index));
-    let p = TRAINING_P[rng.below_usize(TRAINING_P.len())];
-    (p, random_map(MAP_SIZE, MAP_SIZE, p, &mut rng))
+    match training_map_of(MapKind::Random, MAP_SIZE, MAP_SIZE, seed, map_index) {
+        Ok(map) => map,
+        Err(e) => unreachable!("{e}"),
+    }
+}
+
+/// The kinds of generated training maps (`lmstar data generate --map-kind`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapKind {
+    /// Every cell blocked with probability `p`, `p` drawn from [`TRAINING_P`] (the paper's maps).
+    Random,
+    /// [`room_map`] with rooms of [`ROOM_SIZES`] cells a side (one drawn per map).
+    Room,
+    /// [`maze_map`] with corridors [`MAZE_CORRIDORS`] cells wide (one drawn per map), loops
+    /// with probability [`MAZE_LOOPS`].
+    Maze,
+}
+
+/// Room sizes of [`MapKind::Room`] maps (MovingAI's `room-32-32-4` has 3, `room-64-64-8` 7).
+pub const ROOM_SIZES: [usize; 5] = [3, 4, 5, 6, 7];
+/// Corridor widths of [`MapKind::Maze`] maps (MovingAI's `maze-32-32-2` has 2, `maze-32-32-4` 4).
+pub const MAZE_CORRIDORS: [usize; 4] = [1, 2, 3, 4];
+/// Probability that a [`MapKind::Maze`] map opens a wall beyond its spanning tree.
+pub const MAZE_LOOPS: f64 = 0.1;
+
+const STREAM_ROOM_MAP: u64 = 0x726f_6f6d; // "room"
+const STREAM_MAZE_MAP: u64 = 0x6d61_7a65; // "maze"
+
+impl MapKind {
+    /// The kind named `name` (`"random"`, `"room"` or `"maze"`).
+    pub fn from_name(name: &str) -> Option<MapKind> {
+        match name {
+            "random" => Some(MapKind::Random),
+            "room" => Some(MapKind::Room),
+            "maze" => Some(MapKind::Maze),
+            _ => None,
+        }
+    }
+}
+
+/// Training map `map_index` of kind `kind` and size `height x width` of the data set with seed
+/// `seed`. Returns `(p, grid)`, where `p` is the obstacle probability of a random map and the
+/// blocked fraction (rounded to 0.01) of a room or maze map. Depends only on the arguments;
+/// `(Random, 32, 32)` is [`training_map`].
+///
+/// # Errors
+/// [`CoreError::InvalidArgument`] if `height x width` is not a valid grid size.
+pub fn training_map_of(kind: MapKind, height: usize, width: usize, seed: u64, map_index: u64) -> Result<(f64, Grid)> {
+    if height == 0 || width == 0 || height.checked_mul(width).is_none_or(|c| c >= crate::grid::MAX_CELLS) {
+        return Err(CoreError::InvalidArgument(format!(
+            "map size must be at least 1 x 1 and under {} cells, got {height} x {width}",
+            crate::grid::MAX_CELLS
+        )));
+    }
+    let blocked = |g: &Grid| ((1.0 - g.num_free() as f64 / g.num_cells() as f64) * 100.0).round() / 100.0;
+    match kind {
+        MapKind::Random => {
+            let mut rng = Rng::new(derive(derive(seed, STREAM_TRAINING_MAP), map_index));
+            let p = TRAINING_P[rng.below_usize(TRAINING_P.len())];
+            Ok((p, random_map(height, width, p, &mut rng)))
+        }
+        MapKind::Room => {
+            let mut rng = Rng::new(derive(derive(seed, STREAM_ROOM_MAP), map_index));
+            let room = ROOM_SIZES[rng.below_usize(ROOM_SIZES.len())];
+            let g = room_map(height, width, room, &mut rng);
+            Ok((blocked(&g), g))
+        }
+        MapKind::Maze => {
+            let mut rng = Rng::new(derive(derive(seed, STREAM_MAZE_MAP), map_index));
+            let corridor = MAZE_CORRIDORS[rng.below_usize(MAZE_CORRIDORS.len())];
+            let g = maze_map(height, width, corridor, MAZE_LOOPS, &mut rng);
+            Ok((blocked(&g), g))
+        }
+    }
 }
 
 /// The training instance with `n` agents on training map `map_index` (pass the grid from
@@ -264,6 +437,58 @@ mod tests {
         }
         assert_ne!(unseen_map(99, 0), unseen_map(99, 1));
         assert_ne!(unseen_map(99, 0), unseen_map(98, 0));
+    }
+
+    /// True when every free cell of `g` is in one connected component.
+    fn connected(g: &Grid) -> bool {
+        let comp = components(g);
+        let mut ids = (0..g.num_cells() as Cell).filter(|&c| g.is_free(c)).map(|c| comp[c as usize]);
+        match ids.next() {
+            Some(first) => ids.all(|id| id == first),
+            None => false,
+        }
+    }
+
+    #[test]
+    fn room_and_maze_maps_are_connected_and_deterministic() {
+        for seed in 0..40u64 {
+            for &(h, w) in &[(32, 32), (64, 64), (20, 45), (7, 3)] {
+                for kind in [MapKind::Room, MapKind::Maze] {
+                    let (p, g) = training_map_of(kind, h, w, seed, 3).unwrap();
+                    assert_eq!((g.height(), g.width()), (h, w));
+                    assert!(connected(&g), "{kind:?} {h}x{w} seed {seed} is not connected");
+                    assert!((0.0..1.0).contains(&p), "{p}");
+                    assert_eq!(training_map_of(kind, h, w, seed, 3).unwrap(), (p, g));
+                }
+            }
+        }
+        let (_, a) = training_map_of(MapKind::Room, 32, 32, 0, 0).unwrap();
+        let (_, b) = training_map_of(MapKind::Room, 32, 32, 0, 1).unwrap();
+        let (_, c) = training_map_of(MapKind::Maze, 32, 32, 0, 0).unwrap();
+        assert!(training_map_of(MapKind::Maze, 0, 32, 0, 0).is_err());
+        assert!(a != b && a != c);
+    }
+
+    #[test]
+    fn room_map_layout() {
+        // Rooms of 2 x 2 in a 5 x 5 map: blocks at rows/cols 0-1 and 3-4, walls on row/col 2
+        // except for one door per joined pair; the wall crossing (2, 2) stays blocked.
+        let g = room_map(5, 5, 2, &mut Rng::new(4));
+        let doors = (0..5).filter(|&i| g.is_free(2 * 5 + i)).count() + (0..5).filter(|&i| g.is_free(i * 5 + 2)).count();
+        assert!((3..=4).contains(&doors), "{doors} doors");
+        assert!(!g.is_free(2 * 5 + 2));
+        for &c in &[0, 1, 5, 6, 3, 4, 8, 9, 15, 16, 20, 21, 18, 19, 23, 24] {
+            assert!(g.is_free(c), "cell {c} of a room is blocked");
+        }
+        assert!(connected(&g));
+        // A perfect maze with corridors of width 1 and no loops: free cells = blocks + tree edges.
+        let m = maze_map(9, 9, 1, 0.0, &mut Rng::new(1));
+        assert_eq!(m.num_free(), 25 + 24);
+        assert!(connected(&m));
+        // Random kind at 32 x 32 is the paper's training map.
+        assert_eq!(training_map_of(MapKind::Random, 32, 32, 5, 9).unwrap(), training_map(5, 9));
+        assert_eq!(MapKind::from_name("maze"), Some(MapKind::Maze));
+        assert_eq!(MapKind::from_name("rooms"), None);
     }
 
     fn check_instance(inst: &Instance, n: usize) {

@@ -353,16 +353,28 @@ pub fn local_observations<'py>(
     to_local_obs(py, obs, who.len())
 }
 
-/// Training map `index` of the data set with seed `seed`: `(p, grid)` (32 x 32, every cell
-/// blocked with probability p, p drawn from {0, 0.1, ..., 0.5}).
+/// Training map `index` of the data set with seed `seed`: `(p, grid)`. Kind `"random"` (every
+/// cell blocked with probability p, p drawn from {0, 0.1, ..., 0.5}; at 32 x 32 the paper's
+/// maps), `"room"` or `"maze"` (p is then the blocked fraction); `height x width` cells.
 #[pyfunction]
+#[pyo3(signature = (seed, index, kind = "random", height = None, width = None))]
 pub fn training_map<'py>(
     py: Python<'py>,
     seed: &Bound<'py, PyAny>,
     index: &Bound<'py, PyAny>,
+    kind: &str,
+    height: Option<&Bound<'py, PyAny>>,
+    width: Option<&Bound<'py, PyAny>>,
 ) -> Result<(f64, Bound<'py, PyArray2<bool>>)> {
     let (seed, index) = (u64_arg(seed, "seed")?, u64_arg(index, "index")?);
-    let (p, grid) = gen::training_map(seed, index);
+    let kind = gen::MapKind::from_name(kind)
+        .ok_or_else(|| invalid(format!("map kind must be 'random', 'room' or 'maze', got {kind:?}")))?;
+    let size = |v: Option<&Bound<'py, PyAny>>, name: &str| match v {
+        Some(v) => int_arg(v, name, 1, 1 << 20).map(|v| v as usize),
+        None => Ok(gen::MAP_SIZE),
+    };
+    let (h, w) = (size(height, "height")?, size(width, "width")?);
+    let (p, grid) = gen::training_map_of(kind, h, w, seed, index)?;
     Ok((p, grid_to_py(py, &grid)?))
 }
 

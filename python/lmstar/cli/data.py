@@ -27,6 +27,18 @@ def _agents_range(text: str) -> Tuple[int, int]:
     return pair
 
 
+def _map_size(text: str) -> Tuple[int, int]:
+    """``HxW`` (or ``N`` for N x N) as ``(height, width)``."""
+    h, sep, w = text.lower().partition("x")
+    try:
+        size = (int(h), int(w if sep else h))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HxW (e.g. 64x64) or N, got {text!r}") from None
+    if not all(1 <= v <= 4096 for v in size):
+        raise argparse.ArgumentTypeError(f"map sides must be 1..4096, got {text!r}")
+    return size
+
+
 def _memory_or_zero(text: str) -> int:
     """A --memory-limit SIZE in bytes, 0 for none."""
     from .common import memory_size
@@ -73,12 +85,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     cfg, extras = load_generate_config(Path(args.config)) if args.config else (GenerateConfig(), {})
     overrides: Dict[str, Any] = {}
     for key in ("maps", "seed", "time_limit", "node_limit", "expansion_limit", "memory_limit", "planner", "inflation",
-                "maps_per_shard"):
+                "maps_per_shard", "map_kind"):
         value = getattr(args, key)
         if value is not None:
             overrides[key] = value
     if args.agents is not None:
         overrides["agents_min"], overrides["agents_max"] = args.agents
+    if args.map_size is not None:
+        overrides["map_height"], overrides["map_width"] = args.map_size
     if args.no_time_limit:
         overrides["time_limit"] = None
     if args.maps_from:
@@ -146,7 +160,8 @@ def register(sub: Any) -> None:
     dsub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True, parser_class=Parser)
 
     p = dsub.add_parser("generate", help="generate and solve training instances (resumable)",
-                        description="Generate random 32x32 training maps (or use your own, --maps-from) and instances and solve them with the "
+                        description="Generate training maps (random 32x32 by default; rooms or mazes of any size with "
+                                    "--map-kind / --map-size; or your own, --maps-from) and instances and solve them with the "
                                     "expert (ODrM*, eps 1.1). Writes Parquet shards and manifest.json to DIR; "
                                     "rerunning in DIR resumes where it stopped.")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="settings (flags override them)")
@@ -173,9 +188,15 @@ def register(sub: Any) -> None:
                    help="expert inflation (default: 1.1)")
     p.add_argument("--maps-per-shard", type=positive_int, default=None, metavar="K",
                    help="maps per Parquet shard (default: 10)")
+    p.add_argument("--map-kind", default=None, choices=("random", "room", "maze"),
+                   help="generated maps: random (each cell blocked with p drawn from 0..0.5, the paper's), room "
+                        "(square rooms of 3-7 cells, one-cell doors) or maze (corridors 1-4 cells wide) "
+                        "(default: random)")
+    p.add_argument("--map-size", type=_map_size, default=None, metavar="HxW",
+                   help="size of the generated maps, e.g. 64x64 or 64 (default: 32x32)")
     p.add_argument("--maps-from", nargs="+", default=None, metavar="DIR_OR_FILE",
                    help="use these MovingAI .map files (or every .map under these folders; any size) "
-                        "instead of random 32x32 maps: map m is file m mod count; --maps sets how many")
+                        "instead of generated maps: map m is file m mod count; --maps sets how many")
     p.add_argument("--workers", type=positive_int, default=None, metavar="K", help="local processes (default: all cores)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (ADDRESS as for ray.init, or 'local' for a local Ray)")

@@ -6,6 +6,11 @@ generated in any order, on any worker. Each map is one task: instances ``N = lo.
 by the expert (ODrM*, eps = 1.1 by default) in increasing ``N``; after the first failure the
 larger ``N`` of that map are recorded as ``skipped`` (unless ``stop_after_failure`` is off).
 
+``map_kind`` picks the generated maps: ``"random"`` (the paper's: every cell blocked with a
+probability ``p`` drawn per map), ``"room"`` (square rooms joined by one-cell doors) or ``"maze"``
+(corridors 1-4 cells wide), of ``map_height x map_width`` cells (32 x 32 by default; see
+``lmstar-core``'s ``gen`` module and docs/data.md).
+
 With ``maps_from`` (``lmstar data generate --maps-from DIR_OR_FILES``) the maps are a user's
 own MovingAI ``.map`` files of any size instead: map ``m`` is file ``m mod len(maps_from)``
 (sorted), its instances are drawn as for the random maps (seeded by ``(S, m, N)``) and ``p`` is
@@ -35,10 +40,13 @@ from .._ray import connect
 from .._lmstar import InvalidInputError, LmstarIOError
 from .shards import list_shards, read_shard, shard_name, write_shard
 
-__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "resolve_map_files", "MANIFEST"]
+__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "resolve_map_files", "MANIFEST", "MAP_KINDS"]
 
 #: The manifest file of a data-set folder.
 MANIFEST = "manifest.json"
+
+#: The kinds of generated maps (``GenerateConfig.map_kind``).
+MAP_KINDS = ("random", "room", "maze")
 
 
 @dataclass(frozen=True)
@@ -59,8 +67,12 @@ class GenerateConfig:
     inflation: float = 1.1
     maps_per_shard: int = 10
     stop_after_failure: bool = True
-    #: MovingAI ``.map`` files (absolute paths, sorted) used instead of random 32 x 32 maps.
+    #: MovingAI ``.map`` files (absolute paths, sorted) used instead of generated maps.
     maps_from: Tuple[str, ...] = ()
+    #: The generated maps: ``"random"``, ``"room"`` or ``"maze"``, ``map_height x map_width`` cells.
+    map_kind: str = "random"
+    map_height: int = 32
+    map_width: int = 32
 
     def validate(self) -> None:
         """Raises InvalidInputError for values out of range."""
@@ -82,6 +94,12 @@ class GenerateConfig:
             raise InvalidInputError(f"maps_per_shard must be >= 1, got {self.maps_per_shard}")
         if not 0 <= self.seed < 2**64:
             raise InvalidInputError(f"seed must be in [0, 2^64), got {self.seed}")
+        if self.map_kind not in MAP_KINDS:
+            raise InvalidInputError(f"map_kind must be one of {', '.join(MAP_KINDS)}, got {self.map_kind!r}")
+        if not (1 <= self.map_height <= 4096 and 1 <= self.map_width <= 4096):
+            raise InvalidInputError(f"map size must be 1..4096 x 1..4096 cells, got {self.map_height} x {self.map_width}")
+        if self.maps_from and (self.map_kind, self.map_height, self.map_width) != ("random", 32, 32):
+            raise InvalidInputError("maps_from uses the given map files: leave map_kind and the map size unset")
         for f in self.maps_from:
             if not Path(f).is_file():
                 raise InvalidInputError(f"maps_from: {f}: no such map file")
@@ -116,9 +134,9 @@ def resolve_map_files(items: Sequence[str]) -> Tuple[str, ...]:
 
 
 def _map_of(cfg: GenerateConfig, map_index: int) -> Tuple[float, Any]:
-    """``(p, grid)`` of map ``map_index``: a seeded random 32 x 32 map, or a user's map file."""
+    """``(p, grid)`` of map ``map_index``: a seeded generated map, or a user's map file."""
     if not cfg.maps_from:
-        return _lmstar.training_map(cfg.seed, map_index)
+        return _lmstar.training_map(cfg.seed, map_index, cfg.map_kind, cfg.map_height, cfg.map_width)
     grid = _lmstar.read_map(cfg.maps_from[map_index % len(cfg.maps_from)])
     return round(1.0 - float(grid.mean()), 2), grid
 
@@ -237,6 +255,8 @@ def _existing(out: Path, cfg: GenerateConfig) -> Dict[str, Any]:
         old = dict(manifest["config"])
         old["maps_from"] = tuple(old.get("maps_from", ()))
         new = asdict(cfg)
+        for k, default in asdict(GenerateConfig()).items():  # keys newer than the data set
+            old.setdefault(k, default)
         diff = [k for k in new if old.get(k) != new[k]]
         # Growing a data set keeps its shards when they are all full: shard k always holds maps
         # [k * maps_per_shard, (k + 1) * maps_per_shard).

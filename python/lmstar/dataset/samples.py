@@ -275,10 +275,22 @@ class ExpertSamples:
 _ACTION_OF_DELTA = np.array([[-1, 1, -1], [3, 0, 4], [-1, 2, -1]], dtype=np.int64)
 
 
-def split_instances(data_dir: Path, *, test_fraction: float = 0.1,
+def split_instances(data_dir: "Path | str | Sequence[Path | str]", *, test_fraction: float = 0.1,
                     seed: int = 0) -> Tuple[List[SolvedInstance], List[SolvedInstance]]:
     """The solved instances of the ``(train, test)`` maps of a data-set folder (the split of
-    :func:`open_splits`)."""
+    :func:`open_splits`). Given several folders (a training mix, e.g. random maps, rooms and
+    mazes), each is split by map on its own with the same fraction and seed and the parts are
+    concatenated in the order given."""
+    if not isinstance(data_dir, (str, Path)):
+        train_all: List[SolvedInstance] = []
+        test_all: List[SolvedInstance] = []
+        for d in data_dir:
+            tr, te = split_instances(d, test_fraction=test_fraction, seed=seed)
+            train_all.extend(tr)
+            test_all.extend(te)
+        if not train_all:
+            raise InvalidInputError("no data-set folder given")
+        return train_all, test_all
     train_maps, test_maps = split_maps(map_indices(Path(data_dir)), test_fraction, seed)
     train = read_solved(Path(data_dir), set(train_maps))
     test = read_solved(Path(data_dir), set(test_maps))
@@ -288,12 +300,14 @@ def split_instances(data_dir: Path, *, test_fraction: float = 0.1,
     return train, test
 
 
-def open_splits(data_dir: Path, *, test_fraction: float = 0.1, seed: int = 0, cache: Optional[int] = None,
+def open_splits(data_dir: "Path | str | Sequence[Path | str]", *, test_fraction: float = 0.1, seed: int = 0,
+                cache: Optional[int] = None,
                 observation: str = "paper", interacting_only: Optional[bool] = None,
                 radius: int = DEFAULT_RADIUS, label: str = "expert",
                 horizon: int = 3) -> Tuple[ExpertSamples, ExpertSamples]:
-    """``(train, test)`` sample sources of a data-set folder, split by map (the observation
-    kind and the interacting filter as for :class:`ExpertSamples`, on both parts)."""
+    """``(train, test)`` sample sources of a data-set folder (or of several, see
+    :func:`split_instances`), split by map (the observation kind and the interacting filter as
+    for :class:`ExpertSamples`, on both parts)."""
     train, test = split_instances(data_dir, test_fraction=test_fraction, seed=seed)
     kw: Dict[str, Any] = {"observation": observation, "interacting_only": interacting_only, "radius": radius,
                           "label": label, "horizon": horizon}

@@ -39,7 +39,9 @@ __all__ = ["DataConfig", "OptimConfig", "RunConfig", "TrainConfig", "load_config
 class DataConfig:
     """``[data]``: where the samples come from. ``source`` is ``module:function`` called as
     ``function(dir, test_fraction=..., seed=...) -> (train, test)``; ``dir`` is relative to the
-    working directory. ``max_train_samples`` / ``max_test_samples`` use a random subset of that
+    working directory. ``extra_dirs`` adds more data-set folders to ``dir``'s (a training mix:
+    each folder is split by map on its own, and the source is then called with the list of
+    folders). ``max_train_samples`` / ``max_test_samples`` use a random subset of that
     size, drawn with ``seed`` (0 = all samples). ``interacting_only`` and ``radius`` apply to
     models over the agent-centred observation (preset ``local``) only: train and evaluate on the
     samples with another agent within ``radius`` steps (see :class:`lmstar.dataset.samples.ExpertSamples`).
@@ -48,6 +50,7 @@ class DataConfig:
     ``horizon`` steps; see :meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`)."""
 
     dir: str = "data/expert"
+    extra_dirs: List[str] = field(default_factory=list)
     test_fraction: float = setting(0.1, above=0.0, below=1.0)
     seed: int = setting(0, minimum=0)
     source: str = "lmstar.dataset:open_splits"

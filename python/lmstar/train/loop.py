@@ -78,13 +78,14 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
         if not takes_any and not all(k in params for k in extra):
             raise InvalidInputError(f"data.source: {data.source} takes no observation= argument, but the model "
                                     f"needs the {observation!r} observation")
-    train_src, test_src = func(data.dir, test_fraction=data.test_fraction, seed=data.seed, **extra)
+    dirs: Any = [data.dir, *data.extra_dirs] if data.extra_dirs else data.dir
+    train_src, test_src = func(dirs, test_fraction=data.test_fraction, seed=data.seed, **extra)
     if data.max_train_samples and data.max_train_samples < len(train_src):
         train_src = SubsetSource(train_src, data.max_train_samples, data.seed)
     if data.max_test_samples and data.max_test_samples < len(test_src):
         test_src = SubsetSource(test_src, data.max_test_samples, data.seed + 1)
     if len(train_src) == 0 or len(test_src) == 0:
-        raise InvalidInputError(f"{data.dir}: empty split ({len(train_src)} training, {len(test_src)} held-out samples)")
+        raise InvalidInputError(f"{', '.join([data.dir, *data.extra_dirs])}: empty split ({len(train_src)} training, {len(test_src)} held-out samples)")
     return train_src, test_src
 
 
