@@ -6,6 +6,7 @@ import json
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 import lmstar
@@ -186,6 +187,25 @@ def test_demo_prints_odrmstar_avoid_and_lmstar_side_by_side(lmstar_cli):
     assert "all solutions checked by the independent validator" in run.out
     queries = next(line for line in run.out.splitlines() if "policy queries" in line).split()
     assert queries[-3:-1] == ["-", "-"] and int(queries[-1]) > 0
+
+
+def test_gen_room_and_maze_maps(lmstar_cli, tmp_path):
+    for kind in ("room", "maze"):
+        run = lmstar_cli("gen", "-o", tmp_path / kind, "--kind", kind, "--maps", 2, "--size", 24, "--agents", 8,
+                         "--seed", 4)
+        assert run.code == 0, run.err
+        maps = sorted((tmp_path / kind).glob(f"{kind}-24-24-seed4-*.map"))
+        assert len(maps) == 2
+        for m, index in zip(maps, (0, 1)):
+            grid = lmstar.read_map(m)
+            # the data generator's map of the same seed and index
+            assert np.array_equal(grid, lmstar._lmstar.training_map(4, index, kind, 24, 24)[1])
+            run = lmstar_cli("solve", "-m", m, "-i", m.with_suffix(".scen"), "-N", 8, "-e", "1.1", "--json")
+            assert run.code == 0, run.err
+            d = json.loads(run.out)
+            g, starts, goals = lmstar.load_instance(m, m.with_suffix(".scen"), 8)
+            assert d["status"] == "solved" and lmstar.validate(g, starts, goals, d["paths"])["valid"]
+    lmstar_cli("gen", "-o", tmp_path / "x", "--kind", "cave").assert_bad_input("--kind")
 
 
 def test_gen_scenarios_for_a_map(lmstar_cli, tmp_path):

@@ -355,7 +355,8 @@ pub fn local_observations<'py>(
 
 /// Training map `index` of the data set with seed `seed`: `(p, grid)`. Kind `"random"` (every
 /// cell blocked with probability p, p drawn from {0, 0.1, ..., 0.5}; at 32 x 32 the paper's
-/// maps), `"room"` or `"maze"` (p is then the blocked fraction); `height x width` cells.
+/// maps), `"room"` or `"maze"` (p is then the blocked fraction); `height x width` cells (32 x 32
+/// when not given).
 #[pyfunction]
 #[pyo3(signature = (seed, index, kind = "random", height = None, width = None))]
 pub fn training_map<'py>(

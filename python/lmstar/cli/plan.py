@@ -97,8 +97,12 @@ def register(sub: Any) -> None:
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--maps", type=positive_int, default=1, metavar="M", help="number of maps (default: 1)")
     p.add_argument("--size", type=positive_int, default=32, help="height and width of the maps (default: 32)")
+    p.add_argument("--kind", default="random", choices=("random", "room", "maze"),
+                   help="random (each cell blocked with probability P), room (square rooms of 3-7 cells joined "
+                        "by one-cell doors) or maze (corridors 1-4 cells wide); room and maze maps are those of "
+                        "'lmstar data generate --map-kind' (default: random)")
     p.add_argument("-p", "--obstacles", dest="p", type=probability, default=0.2, metavar="P",
-                   help="probability that a cell is blocked (default: 0.2)")
+                   help="probability that a cell is blocked (random maps; default: 0.2)")
     p.add_argument("--exact", action="store_true",
                    help="block exactly round(P * size^2) cells instead of each with probability P")
     p.add_argument("--agents", type=positive_int, default=50, metavar="N",
@@ -325,8 +329,12 @@ def _cmd_gen(args: argparse.Namespace) -> int:
         return _scen_for(args, out)
     pct = round(args.p * 100)
     for m in range(args.maps):
-        name = f"random-{args.size}-{args.size}-{pct}-seed{args.seed}-{m}"
-        grid = _lmstar.random_map(args.size, args.size, args.p, _lmstar.derive_seed(args.seed, 2 * m), args.exact)
+        if args.kind == "random":
+            name = f"random-{args.size}-{args.size}-{pct}-seed{args.seed}-{m}"
+            grid = _lmstar.random_map(args.size, args.size, args.p, _lmstar.derive_seed(args.seed, 2 * m), args.exact)
+        else:  # the data generator's room and maze maps (docs/data.md, "Map kinds")
+            name = f"{args.kind}-{args.size}-{args.size}-seed{args.seed}-{m}"
+            grid = _lmstar.training_map(args.seed, m, args.kind, args.size, args.size)[1]
         starts, goals = _lmstar.random_instance(grid, args.agents, _lmstar.derive_seed(args.seed, 2 * m + 1))
         _lmstar.write_map(str(out / f"{name}.map"), grid)
         _lmstar.write_scen(str(out / f"{name}.scen"), f"{name}.map", grid, starts, goals)

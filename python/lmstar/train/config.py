@@ -47,7 +47,10 @@ class DataConfig:
     samples with another agent within ``radius`` steps (see :class:`lmstar.dataset.samples.ExpertSamples`).
     ``label`` (local models only) is the training target: ``"expert"`` (the expert's move) or
     ``"lookahead"`` (a shortest move that stays clear of the other agents' expert paths for
-    ``horizon`` steps; see :meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`)."""
+    ``horizon`` steps; see :meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`).
+    ``table_cache`` (local models) is how many instances' distance tables each process keeps
+    in memory (about 2 KB per agent on a 32 x 32 map, 8 KB on 64 x 64): samples are drawn across
+    instances, so a cache smaller than the training set rebuilds tables on most draws."""
 
     dir: str = "data/expert"
     extra_dirs: List[str] = field(default_factory=list)
@@ -60,6 +63,7 @@ class DataConfig:
     radius: int = setting(2, minimum=0)
     label: str = setting("expert", choices=("expert", "lookahead"))
     horizon: int = setting(3, minimum=1)
+    table_cache: int = setting(8192, minimum=1)
 
 
 @dataclass

@@ -67,7 +67,8 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
         raise InvalidInputError(f"data.source: {module_name!r} has no function {func_name!r}")
     extra: Dict[str, Any] = {}
     if observation != "paper":
-        extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius}
+        extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius,
+                 "cache": data.table_cache}
         if data.label != "expert":
             extra.update(label=data.label, horizon=data.horizon)
         try:
