@@ -67,8 +67,7 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
         raise InvalidInputError(f"data.source: {module_name!r} has no function {func_name!r}")
     extra: Dict[str, Any] = {}
     if observation != "paper":
-        extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius,
-                 "cache": data.table_cache}
+        extra = {"observation": observation, "interacting_only": data.interacting_only, "radius": data.radius}
         if data.label != "expert":
             extra.update(label=data.label, horizon=data.horizon)
         try:
@@ -79,6 +78,8 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
         if not takes_any and not all(k in params for k in extra):
             raise InvalidInputError(f"data.source: {data.source} takes no observation= argument, but the model "
                                     f"needs the {observation!r} observation")
+        if takes_any or "cache" in params:  # optional: a source of its own may not cache tables
+            extra["cache"] = data.table_cache
     dirs: Any = [data.dir, *data.extra_dirs] if data.extra_dirs else data.dir
     train_src, test_src = func(dirs, test_fraction=data.test_fraction, seed=data.seed, **extra)
     if data.max_train_samples and data.max_train_samples < len(train_src):
