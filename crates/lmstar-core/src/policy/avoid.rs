@@ -3,16 +3,25 @@
 //! Every agent still takes a shortest move (so M*'s guarantees are untouched), but where it has
 //! more than one it prefers a move that is unlikely to collide. The agents that need a move are
 //! taken in order; for each candidate target `q` (its shortest moves, in action order) the
-//! penalty counts:
+//! penalty is twice the one-step penalty plus the projected conflicts.
+//!
+//! The one-step penalty counts:
 //!
 //! - `q` already claimed by an agent decided earlier in this call (a certain vertex conflict): 8;
 //! - `q` the `phi`-next cell of an agent not decided yet: 3 per agent;
 //! - `q` occupied now by an agent that is coupled (its move is unknown): 2; by an agent that
 //!   stays there or would swap with this one: 8; by one that moves on: 1.
 //!
+//! The projected conflicts look [`HORIZON`] steps ahead: every agent of the (sub)planner is
+//! projected along its `phi` path (staying on its goal once there), and the candidate is charged
+//! the fewest conflicts — another agent's projected cell at the same step, or a swap with one —
+//! at steps `2..=HORIZON` over the agent's own shortest paths that start with `q` (a small
+//! dynamic programme over the shortest-path DAG). Step 1 is the one-step penalty's.
+//!
 //! The smallest penalty wins, ties to the first move in action order, so with no other agent
 //! around `avoid` is exactly `phi_i`. The answer depends only on the configuration and on which
-//! agents need a move, so the search stays deterministic.
+//! agents need a move, so the search stays deterministic. Measured against the one-step
+//! penalty alone (docs/results.md, "The look-ahead of `avoid`").
 
 use super::{is_shortest, StampMap, UNSET};
 use crate::dist::DistTable;
@@ -23,9 +32,25 @@ const INTENDED: u32 = 3;
 const COUPLED_HERE: u32 = 2;
 const BLOCKING: u32 = 8;
 const LEAVING: u32 = 1;
+/// Weight of the one-step penalty against one projected conflict.
+const ONE_STEP_WEIGHT: u32 = 2;
+/// Steps the projected conflicts look ahead (1: the one-step penalty only).
+pub(crate) const HORIZON: usize = 5;
 
 /// Scratch state of the `avoid` policy (sized to the grid once per search).
 pub(crate) struct Avoid {
+    /// Steps projected (1: the one-step penalty only).
+    horizon: usize,
+    /// Whether `future`, `who` and `traj` hold this call's projection.
+    projected: bool,
+    /// `(t - 1) * cells + cell` -> number of local agents projected there at step `t`.
+    future: StampMap,
+    /// `(t - 1) * cells + cell` -> one local agent projected there at step `t`.
+    who: StampMap,
+    /// Per local agent, its projected `phi` path, steps `1..=horizon`.
+    traj: Vec<Cell>,
+    /// Cell -> the fewest projected conflicts after it (memo of one agent's programme).
+    memo: StampMap,
     /// Current cell -> local agent.
     occ: StampMap,
     /// Target cell -> local agent that has been decided and moves there.
@@ -34,11 +59,32 @@ pub(crate) struct Avoid {
     intent: StampMap,
     /// Per local agent: its decided move, its `phi` move while undecided, `NO_CELL` if coupled.
     plan: Vec<Cell>,
+    /// The shortest moves of the agent being decided.
+    candidates: Vec<Cell>,
 }
 
 impl Avoid {
     pub(crate) fn new(cells: usize) -> Avoid {
-        Avoid { occ: StampMap::new(cells), claim: StampMap::new(cells), intent: StampMap::new(cells), plan: Vec::new() }
+        Avoid::with_horizon(cells, HORIZON)
+    }
+
+    /// `avoid` looking `horizon >= 1` steps ahead.
+    pub(crate) fn with_horizon(cells: usize, horizon: usize) -> Avoid {
+        let horizon = horizon.max(1);
+        let projected_cells = if horizon > 1 { cells * horizon } else { 0 };
+        Avoid {
+            horizon,
+            projected: false,
+            future: StampMap::new(projected_cells),
+            who: StampMap::new(projected_cells),
+            traj: Vec::new(),
+            memo: StampMap::new(cells),
+            occ: StampMap::new(cells),
+            claim: StampMap::new(cells),
+            intent: StampMap::new(cells),
+            plan: Vec::new(),
+            candidates: Vec::new(),
+        }
     }
 
     /// The number of cells this scratch state is sized for.
@@ -61,6 +107,7 @@ impl Avoid {
         self.intent.clear();
         self.plan.clear();
         self.plan.resize(cfg.len(), NO_CELL);
+        self.projected = false;
         for (j, &c) in cfg.iter().enumerate() {
             self.occ.set(c, j as u32);
         }
@@ -78,23 +125,104 @@ impl Avoid {
             // This agent is decided now: its own intent no longer counts.
             let n = self.intent.get(mine);
             self.intent.set(mine, n - 1);
-            let mut best = (mine, u32::MAX);
+            self.candidates.clear();
             if table.dist(from) > 0 {
-                for &q in &grid.moves(from)[1..] {
-                    if q == NO_CELL || !is_shortest(table, from, q) {
-                        continue;
+                self.candidates.extend(
+                    grid.moves(from)[1..].iter().copied().filter(|&q| q != NO_CELL && is_shortest(table, from, q)),
+                );
+            }
+            let mut chosen = mine;
+            if self.candidates.len() > 1 {
+                let ahead = self.horizon > 1;
+                if ahead && !self.projected {
+                    self.project(tables, agents, cfg);
+                }
+                self.memo.clear();
+                let mut best = u32::MAX;
+                for i in 0..self.candidates.len() {
+                    let q = self.candidates[i];
+                    let mut pen = self.penalty(from, q);
+                    if ahead {
+                        pen = pen * ONE_STEP_WEIGHT + self.fewest_conflicts(grid, table, j, table.dist(from), q);
                     }
-                    let pen = self.penalty(from, q);
-                    if pen < best.1 {
-                        best = (q, pen);
+                    if pen < best {
+                        (chosen, best) = (q, pen);
                     }
                 }
             }
-            let chosen = best.0;
             self.plan[j] = chosen;
             self.claim.set(chosen, j as u32);
             *o = chosen;
         }
+    }
+
+    /// Projects every local agent's `phi` path `horizon` steps ahead into `traj`, `future` and
+    /// `who`.
+    fn project(&mut self, tables: &[DistTable], agents: &[u32], cfg: &[Cell]) {
+        let cells = self.memo.len();
+        self.future.clear();
+        self.who.clear();
+        self.traj.clear();
+        for (j, &c) in cfg.iter().enumerate() {
+            let table = &tables[agents[j] as usize];
+            let mut p = c;
+            for t in 1..=self.horizon {
+                p = table.phi(p);
+                self.traj.push(p);
+                let key = ((t - 1) * cells) as Cell + p;
+                let n = self.future.get(key);
+                self.future.set(key, if n == UNSET { 1 } else { n + 1 });
+                self.who.set(key, j as u32);
+            }
+        }
+        self.projected = true;
+    }
+
+    /// The number of other agents projected at `v` at step `t` (local agent `j` excluded).
+    #[inline]
+    fn conflicts(&self, j: usize, v: Cell, t: usize) -> u32 {
+        let n = self.future.get(((t - 1) * self.memo.len()) as Cell + v);
+        if n == UNSET {
+            0
+        } else {
+            n - u32::from(self.traj[j * self.horizon + t - 1] == v)
+        }
+    }
+
+    /// Whether another agent projected at `v` at step `t - 1 >= 1` is projected at `u` at step
+    /// `t` (a swap with local agent `j` moving `u -> v`).
+    #[inline]
+    fn swaps_with(&self, j: usize, u: Cell, v: Cell, t: usize) -> bool {
+        let k = self.who.get(((t - 2) * self.memo.len()) as Cell + v);
+        k != UNSET && k as usize != j && self.traj[k as usize * self.horizon + t - 1] == u
+    }
+
+    /// The fewest projected conflicts at steps `2..=horizon` of local agent `j` (at distance
+    /// `d0` from its goal now) over its shortest paths through `v`, from `v` on (`memo` holds
+    /// this agent's values).
+    fn fewest_conflicts(&mut self, grid: &Grid, table: &DistTable, j: usize, d0: u32, v: Cell) -> u32 {
+        let t = (d0 - table.dist(v)) as usize;
+        if table.dist(v) == 0 {
+            // On the goal: it stays.
+            return (t.max(2)..=self.horizon).map(|s| self.conflicts(j, v, s)).sum();
+        }
+        let here = if t >= 2 { self.conflicts(j, v, t) } else { 0 };
+        if t == self.horizon {
+            return here;
+        }
+        let memo = self.memo.get(v);
+        if memo != UNSET {
+            return here + memo;
+        }
+        let mut best = u32::MAX;
+        for &n in &grid.moves(v)[1..] {
+            if n != NO_CELL && is_shortest(table, v, n) {
+                let swap = self.swaps_with(j, v, n, t + 1);
+                best = best.min(self.fewest_conflicts(grid, table, j, d0, n) + u32::from(swap));
+            }
+        }
+        self.memo.set(v, best);
+        here + best
     }
 
     /// The penalty of moving from `from` to `q` (see the module documentation).
@@ -120,5 +248,55 @@ impl Avoid {
             };
         }
         pen
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3 x 5 map with a wall in the middle row's centre: two shortest paths from the top-left
+    /// corner to the bottom-right one, over the top row or down the left column and along the
+    /// bottom row.
+    fn ring() -> Grid {
+        let free = (0..15).map(|c| !matches!(c, 6..=8)).collect();
+        Grid::new(3, 5, free).unwrap()
+    }
+
+    /// Agent 0 from (0, 0) to (2, 4), agent 1 from (2, 3) to `goal1`: agent 0's move.
+    fn first_move(horizon: usize, goal1: Cell) -> Cell {
+        let grid = ring();
+        let tables = [DistTable::new(&grid, 14), DistTable::new(&grid, goal1)];
+        let mut avoid = Avoid::with_horizon(grid.num_cells(), horizon);
+        let mut out = [NO_CELL; 2];
+        avoid.moves(&grid, &tables, &[0, 1], &[0, 13], &[0, 1], &mut out);
+        out[0]
+    }
+
+    #[test]
+    fn the_look_ahead_leaves_a_path_another_agent_will_block() {
+        // Agent 1 reaches its goal (2, 1) at step 2 and stays: down the left column agent 0
+        // would meet it there at step 3. Neither first move conflicts at step 1.
+        assert_eq!(first_move(1, 11), 5, "one step only: phi's move (down)");
+        assert_eq!(first_move(HORIZON, 11), 1, "looking ahead: along the top row");
+    }
+
+    #[test]
+    fn the_look_ahead_counts_swaps() {
+        // Agent 1 heads for (2, 0): it would swap with agent 0 between (2, 0) and (2, 1) at
+        // step 3 (no vertex conflict on the way).
+        assert_eq!(first_move(1, 10), 5);
+        assert_eq!(first_move(HORIZON, 10), 1);
+    }
+
+    #[test]
+    fn alone_it_is_phi() {
+        let grid = ring();
+        let tables = [DistTable::new(&grid, 14)];
+        for from in (0..15).filter(|&c| grid.is_free(c)) {
+            let mut out = [NO_CELL];
+            Avoid::new(grid.num_cells()).moves(&grid, &tables, &[0], &[from], &[0], &mut out);
+            assert_eq!(out[0], tables[0].phi(from), "from {from}");
+        }
     }
 }

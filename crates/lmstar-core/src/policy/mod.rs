@@ -5,7 +5,8 @@
 //!
 //! - a **base policy** ([`BasePolicy`]) answers every query natively, with no call out:
 //!   `optimal` is `phi_i` (the first shortest move in action order), `avoid` ([`avoid`]) picks,
-//!   among the shortest moves only, one whose target is not taken by another agent;
+//!   among the shortest moves only, one whose target is not taken by another agent and whose
+//!   next few steps meet the fewest of the other agents' projected paths;
 //! - an optional **external policy** ([`IndividualPolicy`]: a learned model, a Python callable)
 //!   is asked about some of the agents: those the **gate** lets through
 //!   ([`PolicyOptions::gate_radius`]: another agent within that many steps) and, in
