@@ -47,6 +47,9 @@ def resolve_planner(planner: str, policy: Any = None) -> Tuple[str, Any]:
 #: The named individual policies (a callable is the fourth kind).
 POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
 
+#: The largest look-ahead ``avoid_horizon`` accepts (the core's ``MAX_AVOID_HORIZON``).
+MAX_AVOID_HORIZON = 32
+
 #: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
 #: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*).
 POLICY_MODES: Tuple[str, ...] = ("tie-break", "free")
@@ -212,6 +215,7 @@ def solve(
     policy_mode: Optional[str] = None,
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    avoid_horizon: Optional[int] = None,
     learn_heuristic: bool = True,
     anytime: bool = False,
     schedule: Optional[Sequence[float]] = None,
@@ -267,6 +271,10 @@ def solve(
             the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
             list is empty). A callable's own ``fallback_slack`` attribute overrides it. The
             search stays complete either way.
+        avoid_horizon: for ``policy="avoid"`` and ``"model"`` (whose other agents take
+            ``avoid``'s move): how many steps ``avoid`` looks ahead, ``1..32`` (``1``: its
+            one-step penalty alone; ``None``: 5, docs/results.md "The look-ahead of
+            ``avoid``"). Every value keeps M*'s guarantees.
         learn_heuristic: at ``inflation == 1``, the recursive variants' sub-planners raise the
             heuristic of the nodes a sub-query expanded to what that query proved (still
             admissible); it changes the expanded and generated counts, never the cost (see
@@ -288,7 +296,7 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  learn_heuristic=learn_heuristic)
+                                  avoid_horizon=avoid_horizon, learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
 
@@ -318,6 +326,7 @@ def solve_once(
     policy_mode: Optional[str] = None,
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
+    avoid_horizon: Optional[int] = None,
     learn_heuristic: bool = True,
 ) -> SolveResult:
     """One search: :func:`solve` without ``anytime`` (same arguments)."""
@@ -372,6 +381,13 @@ def solve_once(
                                         or gate_radius < 0):
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
         gate_radius = int(gate_radius) if gate_radius else None
+    if avoid_horizon is not None:
+        if base != "avoid":
+            raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model', not {kind!r}")
+        if (isinstance(avoid_horizon, bool) or not isinstance(avoid_horizon, (int, np.integer))
+                or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
+            raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
+        avoid_horizon = int(avoid_horizon)
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
@@ -394,6 +410,7 @@ def solve_once(
         model=native,
         phi_prior=float(prior),
         learn_heuristic=bool(learn_heuristic),
+        avoid_horizon=avoid_horizon,
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:

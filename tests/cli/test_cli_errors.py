@@ -80,6 +80,8 @@ def test_bad_inflation(lmstar_cli, eps):
     (["--planner", "lmstar", "--model", "missing.onnx"], "no such model file"),
     (["--planner", "lmstar", "--policy", "optimal"], "takes no policy 'optimal'"),
     (["--planner", "lmstar", "--policy", "avoid"], "takes no policy 'avoid'"),
+    (["--avoid-horizon", "3"], "--avoid-horizon"),
+    (["--policy", "avoid", "--avoid-horizon", "40"], "avoid_horizon"),
 ])
 def test_bad_search_options(lmstar_cli, args, words):
     lmstar_cli(*solve_args(RANDOM_MAP, RANDOM_SCEN, 2, *args)).assert_bad_input(words)

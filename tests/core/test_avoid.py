@@ -45,6 +45,44 @@ def test_avoid_is_deterministic_and_cuts_coupling_on_the_demo_instance():
     assert a.policy_queries == 0 and a.policy_time_s == 0.0  # native: no external policy
 
 
+@pytest.mark.parametrize("planner", ["mstar", "odrmstar"])
+def test_every_avoid_horizon_keeps_optimality_and_the_bound(planner):
+    for grid, starts, goals in tiny_instances(4, agents=4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for horizon in (1, 2, 8):
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid", avoid_horizon=horizon)
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss == opt
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid", avoid_horizon=horizon,
+                             inflation=1.5)
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss <= 1.5 * opt
+
+
+def test_the_avoid_horizon_changes_the_search_deterministically():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    runs = {h: [lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_horizon=h) for _ in range(2)]
+            for h in (1, 5)}
+    for a, b in runs.values():
+        assert_valid(grid, starts, goals, a)
+        assert a.paths == b.paths and a.generated == b.generated
+    default = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1)
+    assert default.generated == runs[5][0].generated  # the default horizon is 5
+    assert runs[1][0].generated != runs[5][0].generated  # the look-ahead changes the choices
+    lm = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, avoid_horizon=1)
+    assert_valid(grid, starts, goals, lm)
+
+
+def test_bad_avoid_horizons_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    for bad in (0, 33, True, 2.0):
+        with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon must be an integer 1..32"):
+            lmstar.solve(grid, starts, goals, policy="avoid", avoid_horizon=bad)
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon= applies to policy='avoid' or 'model'"):
+        lmstar.solve(grid, starts, goals, avoid_horizon=3)
+
+
 def test_tie_break_mode_keeps_optimality_with_an_adversarial_callable():
     def prefer_wait(agents, positions, need):
         return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))

@@ -128,12 +128,27 @@ def test_policy_rows_avoid_and_lm_star_rules():
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "loose"}])
 
 
+def test_avoid_horizon_rows():
+    c = tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_horizon": 1},
+                              {"planner": "odrmstar", "policy": "model", "avoid_horizon": 3}])
+    one, lm = c.planners
+    assert (one.label, one.solve_kwargs()) == ("odrmstar+avoid[horizon=1]",
+                                               {"planner": "odrmstar", "policy": "avoid", "avoid_horizon": 1})
+    assert lm.label == "lm-odrmstar[horizon=3]"
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon needs policy = 'avoid' or 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "avoid_horizon": 2}])
+    for bad in (0, 33):
+        with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon"):
+            tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_horizon": bad}])
+
+
 def test_the_policy_profiles_parse():
     od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
     assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar", "lm-odrmstar[policy=free]"]
     assert [t.name for t in od.test_sets] == ["movingai", "unseen", "larger"]
     ms = load_config(ROOT / "configs/eval/policies-mstar.toml")
-    assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar"] and ms.eps == (1.0, 1.1, 10.0)
+    assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar", "lmstar[policy=free]"]
+    assert ms.eps == (1.0, 1.1, 10.0)
 
 
 def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):

@@ -4,7 +4,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
-use lmstar_core::policy::{BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_FALLBACK_SLACK};
+use lmstar_core::policy::{
+    BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON, DEFAULT_FALLBACK_SLACK,
+    MAX_AVOID_HORIZON,
+};
 use lmstar_core::{Instance, PlannerKind, SolveOptions, SolveOutput};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -115,8 +118,8 @@ fn output_to_py<'py>(
 /// `grid` is an `(H, W)` bool array indexed `grid[row, col]` (True = free); `starts` and
 /// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
 /// base policy alone) or a callable `policy(agents, positions, need)`, see
-/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius` and `fallback_slack` are
-/// the policy rules (lmstar-core's `PolicyOptions`; `fallback_slack=None` is the core's
+/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack` and
+/// `avoid_horizon` are the policy rules (lmstar-core's `PolicyOptions`; `None` is the core's
 /// default). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
 /// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
 /// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
@@ -129,10 +132,10 @@ fn output_to_py<'py>(
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true, expansion_limit=None, memory_limit=None),
+                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
-                      learn_heuristic=True, expansion_limit=None, memory_limit=None)"
+                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -154,6 +157,7 @@ pub fn solve<'py>(
     learn_heuristic: bool,
     expansion_limit: Option<&Bound<'py, PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
+    avoid_horizon: Option<i64>,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -167,6 +171,11 @@ pub fn solve<'py>(
         mode: PolicyMode::from_name(policy_mode)?,
         gate_radius,
         fallback_slack: fallback_slack.unwrap_or(DEFAULT_FALLBACK_SLACK),
+        avoid_horizon: match avoid_horizon {
+            None => DEFAULT_AVOID_HORIZON,
+            Some(h) => u32::try_from(h)
+                .map_err(|_| invalid(format!("avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {h}")))?,
+        },
     };
     policy_opts.check()?;
     let opts = SolveOptions {

@@ -57,6 +57,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
                    help="for --policy model: ask the model only about agents with another agent "
                         "within R steps; 0 asks about every agent (default: 2)")
+    p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
+                   help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
+                        "(1: the next step only; default: 5)")
 
 
 def _add_work_limits(p: argparse.ArgumentParser) -> None:
@@ -148,6 +151,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
+    if getattr(args, "avoid_horizon", None) is not None and policy not in ("avoid", "model"):
+        raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
     return planner, policy
 
 
@@ -158,6 +163,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
+    if args.avoid_horizon is not None:
+        extra["avoid_horizon"] = args.avoid_horizon
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
                    node_limit=args.node_limit, expansion_limit=args.expansion_limit,
                    memory_limit=args.memory_limit, policy=policy, anytime=args.anytime, **extra)

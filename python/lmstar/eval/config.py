@@ -39,19 +39,21 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import LMSTAR, PLANNERS, resolve_planner
+from ..planner import LMSTAR, MAX_AVOID_HORIZON, PLANNERS, resolve_planner
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
 _POLICIES = ("optimal", "avoid", "model")
-_MODEL_OPTIONS = ("policy_mode", "gate_radius", "phi_prior")
-#: The type and bounds of each LM* rule a planner row may set.
+_MODEL_OPTIONS = ("policy_mode", "gate_radius", "phi_prior", "avoid_horizon")
+#: The type and bounds of each LM* rule a planner row may set (``avoid_horizon`` also with
+#: ``policy = "avoid"``).
 _MODEL_OPTION_TYPES: Dict[str, Tuple[Any, Dict[str, Any]]] = {
     "policy_mode": (str, {"choices": ("tie-break", "free")}),
     "gate_radius": (int, {"minimum": 0}),
     "phi_prior": (float, {"minimum": 0.0}),
+    "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}),
 }
 
 
@@ -241,7 +243,9 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     for name in _MODEL_OPTIONS:
         if name not in t:
             continue
-        if policy != "model":
+        if name == "avoid_horizon" and policy not in ("avoid", "model"):
+            raise _fail(path, f"{key}.{name}", "avoid_horizon needs policy = 'avoid' or 'model'")
+        if name != "avoid_horizon" and policy != "model":
             raise _fail(path, f"{key}.{name}", f"{name} needs policy = 'model'")
         hint, meta = _MODEL_OPTION_TYPES[name]
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
@@ -250,13 +254,13 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     elif policy == "optimal":
         label = planner
     elif policy == "avoid":
-        label = f"{planner}+avoid"
+        label = f"{planner}+avoid" + "".join(f"[horizon={v}]" for _, v in options)
     else:
         label = "lmstar" if planner == "mstar" else f"lm-{planner}"
         if model is not None:
             label += f"[{Path(model).stem}]"
         for name, v in options:
-            label += f"[{name.split('_')[0]}={v}]"
+            label += f"[{'horizon' if name == 'avoid_horizon' else name.split('_')[0]}={v}]"
     anytime = check_value(t.get("anytime", False), bool, f"{key}.anytime", path)
     if anytime and "label" not in t:
         label += "[anytime]"

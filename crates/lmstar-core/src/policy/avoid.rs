@@ -12,7 +12,8 @@
 //! - `q` occupied now by an agent that is coupled (its move is unknown): 2; by an agent that
 //!   stays there or would swap with this one: 8; by one that moves on: 1.
 //!
-//! The projected conflicts look [`HORIZON`] steps ahead: every agent of the (sub)planner is
+//! The projected conflicts look [`HORIZON`] steps ahead (by default;
+//! [`super::PolicyOptions::avoid_horizon`] sets it, 1 is the one-step penalty alone): every agent of the (sub)planner is
 //! projected along its `phi` path (staying on its goal once there), and the candidate is charged
 //! the fewest conflicts — another agent's projected cell at the same step, or a swap with one —
 //! at steps `2..=HORIZON` over the agent's own shortest paths that start with `q` (a small
@@ -34,7 +35,7 @@ const BLOCKING: u32 = 8;
 const LEAVING: u32 = 1;
 /// Weight of the one-step penalty against one projected conflict.
 const ONE_STEP_WEIGHT: u32 = 2;
-/// Steps the projected conflicts look ahead (1: the one-step penalty only).
+/// Steps the projected conflicts look ahead by default (1: the one-step penalty only).
 pub(crate) const HORIZON: usize = 5;
 
 /// Scratch state of the `avoid` policy (sized to the grid once per search).

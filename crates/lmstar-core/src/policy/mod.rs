@@ -38,6 +38,12 @@ pub const DEFAULT_FALLBACK_SLACK: f64 = 1.0;
 /// The largest accepted [`PolicyOptions::gate_radius`].
 pub const MAX_GATE_RADIUS: u32 = 64;
 
+/// The default look-ahead of the `avoid` base policy, in steps ([`PolicyOptions::avoid_horizon`]).
+pub const DEFAULT_AVOID_HORIZON: u32 = avoid::HORIZON as u32;
+
+/// The largest `avoid` look-ahead accepted.
+pub const MAX_AVOID_HORIZON: u32 = 32;
+
 /// The native policy that answers every query the external policy is not asked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BasePolicy {
@@ -112,6 +118,8 @@ pub struct PolicyOptions {
     /// the best, infinity only once the open list is empty. Any value keeps the search complete.
     /// An external policy's [`IndividualPolicy::fallback_slack`] overrides it.
     pub fallback_slack: f64,
+    /// How many steps `avoid` looks ahead ([`avoid`]): 1 is its one-step penalty alone.
+    pub avoid_horizon: u32,
 }
 
 impl Default for PolicyOptions {
@@ -121,6 +129,7 @@ impl Default for PolicyOptions {
             mode: PolicyMode::Free,
             gate_radius: None,
             fallback_slack: DEFAULT_FALLBACK_SLACK,
+            avoid_horizon: DEFAULT_AVOID_HORIZON,
         }
     }
 }
@@ -132,6 +141,12 @@ impl PolicyOptions {
             return Err(CoreError::InvalidArgument(format!(
                 "fallback_slack must be a number >= 0, got {}",
                 self.fallback_slack
+            )));
+        }
+        if self.avoid_horizon == 0 || self.avoid_horizon > MAX_AVOID_HORIZON {
+            return Err(CoreError::InvalidArgument(format!(
+                "avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {}",
+                self.avoid_horizon
             )));
         }
         if let Some(r) = self.gate_radius {
@@ -298,12 +313,13 @@ impl<'a, 'p> Policy<'a, 'p> {
                 v
             }
         };
+        let horizon = opts.avoid_horizon as usize;
         Ok(Policy {
             grid,
             tables,
             opts,
             external,
-            avoid: avoid::Avoid::new(grid.num_cells()),
+            avoid: avoid::Avoid::with_horizon(grid.num_cells(), horizon),
             occ: StampMap::new(grid.num_cells()),
             gate_offsets,
             ask: Vec::new(),
