@@ -12,12 +12,13 @@
 //! - `q` occupied now by an agent that is coupled (its move is unknown): 2; by an agent that
 //!   stays there or would swap with this one: 8; by one that moves on: 1.
 //!
-//! The projected conflicts look [`HORIZON`] steps ahead (by default;
-//! [`super::PolicyOptions::avoid_horizon`] sets it, 1 is the one-step penalty alone): every agent of the (sub)planner is
-//! projected along its `phi` path (staying on its goal once there), and the candidate is charged
-//! the fewest conflicts — another agent's projected cell at the same step, or a swap with one —
-//! at steps `2..=HORIZON` over the agent's own shortest paths that start with `q` (a small
-//! dynamic programme over the shortest-path DAG). Step 1 is the one-step penalty's.
+//! The projected conflicts look `H` steps ahead ([`super::PolicyOptions::avoid_horizon`],
+//! default [`super::DEFAULT_AVOID_HORIZON`]; `H = 1` is the one-step penalty alone): every agent
+//! of the (sub)planner is projected along its `phi` path (staying on its goal once there), and
+//! the candidate is charged the fewest conflicts — another agent's projected cell at the same
+//! step, or a swap with one — at steps `2..=H` over the agent's own shortest paths that start
+//! with `q` (a small dynamic programme over the shortest-path DAG). Step 1 is the one-step
+//! penalty's.
 //!
 //! The smallest penalty wins, ties to the first move in action order, so with no other agent
 //! around `avoid` is exactly `phi_i`. The answer depends only on the configuration and on which
