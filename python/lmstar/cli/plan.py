@@ -151,7 +151,7 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
-    if getattr(args, "avoid_horizon", None) is not None and policy not in ("avoid", "model"):
+    if args.avoid_horizon is not None and policy not in ("avoid", "model"):
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
     return planner, policy
 

@@ -46,14 +46,13 @@ from .._config import check_value, config_error, describe, read_table, read_toml
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
 _POLICIES = ("optimal", "avoid", "model")
-_MODEL_OPTIONS = ("policy_mode", "gate_radius", "phi_prior", "avoid_horizon")
-#: The type and bounds of each LM* rule a planner row may set (``avoid_horizon`` also with
-#: ``policy = "avoid"``).
-_MODEL_OPTION_TYPES: Dict[str, Tuple[Any, Dict[str, Any]]] = {
-    "policy_mode": (str, {"choices": ("tie-break", "free")}),
-    "gate_radius": (int, {"minimum": 0}),
-    "phi_prior": (float, {"minimum": 0.0}),
-    "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}),
+#: The policy rules a planner row may set: name -> (type, bounds, the policies it applies to,
+#: its word in the row's label).
+_POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
+    "policy_mode": (str, {"choices": ("tie-break", "free")}, ("model",), "policy"),
+    "gate_radius": (int, {"minimum": 0}, ("model",), "gate"),
+    "phi_prior": (float, {"minimum": 0.0}, ("model",), "phi"),
+    "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
 }
 
 
@@ -70,7 +69,7 @@ class PlannerSpec:
     policy: str = "optimal"
     model: Optional[str] = None
     label: str = ""
-    #: LM*'s rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``), as sorted pairs.
+    #: The policy rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``, ``avoid_horizon``), as sorted pairs.
     options: Tuple[Tuple[str, Any], ...] = ()
     #: Anytime M* (:mod:`lmstar.anytime`): the row's eps is the schedule's last inflation.
     anytime: bool = False
@@ -223,7 +222,7 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         value = {"planner": value}
     if isinstance(value, dict) and "command" in value:
         return _external(path, value, key)
-    t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + _MODEL_OPTIONS, ("planner",))
+    t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + tuple(_POLICY_OPTIONS), ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
     given = _string(path, t["policy"], f"{key}.policy") if "policy" in t else None
     try:
@@ -240,27 +239,24 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         if policy != "model":
             raise _fail(path, f"{key}.model", "a model file needs policy = 'model'")
     options = []
-    for name in _MODEL_OPTIONS:
+    for name, (hint, meta, policies, _) in _POLICY_OPTIONS.items():
         if name not in t:
             continue
-        if name == "avoid_horizon" and policy not in ("avoid", "model"):
-            raise _fail(path, f"{key}.{name}", "avoid_horizon needs policy = 'avoid' or 'model'")
-        if name != "avoid_horizon" and policy != "model":
-            raise _fail(path, f"{key}.{name}", f"{name} needs policy = 'model'")
-        hint, meta = _MODEL_OPTION_TYPES[name]
+        if policy not in policies:
+            raise _fail(path, f"{key}.{name}", f"{name} needs policy = " + " or ".join(f"'{p}'" for p in policies))
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
+    rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:
         label = _string(path, t["label"], f"{key}.label")
     elif policy == "optimal":
         label = planner
     elif policy == "avoid":
-        label = f"{planner}+avoid" + "".join(f"[horizon={v}]" for _, v in options)
+        label = f"{planner}+avoid{rules}"
     else:
         label = "lmstar" if planner == "mstar" else f"lm-{planner}"
         if model is not None:
             label += f"[{Path(model).stem}]"
-        for name, v in options:
-            label += f"[{'horizon' if name == 'avoid_horizon' else name.split('_')[0]}={v}]"
+        label += rules
     anytime = check_value(t.get("anytime", False), bool, f"{key}.anytime", path)
     if anytime and "label" not in t:
         label += "[anytime]"
