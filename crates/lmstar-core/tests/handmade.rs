@@ -119,7 +119,10 @@ fn time_limit_is_honoured() {
         assert!(out.paths.is_empty() && out.costs.is_none());
     }
     // Plain M* spends long stretches inside one full joint expansion (mostly pruning conflicting
-    // combinations) and in back-propagation: the limit must hold there too.
+    // combinations) and in back-propagation: the limit must hold there too. The search's own
+    // clock (`runtime_s`, read as it stops) must stop within the usual slack; the caller's wall
+    // time also includes freeing what the search built (about 100 MB after 0.3 s and 600 MB
+    // after 3 s here: 10 to 100 ms measured, more on a loaded machine), so it gets twice that.
     let grid = Arc::new(lmstar_core::gen::unseen_map(1, 0));
     let seeded = lmstar_core::gen::unseen_instance(1, 0, grid, 40).unwrap();
     for (inst, limit) in [(&inst, 0.3), (&seeded, 3.0)] {
@@ -128,7 +131,10 @@ fn time_limit_is_honoured() {
         let out = solve(inst, &o, None).unwrap();
         let wall = t0.elapsed().as_secs_f64();
         assert_eq!(out.status, Status::Timeout);
-        assert!(wall <= limit + (0.05f64).max(0.05 * limit), "M* returned after {wall:.3}s, limit {limit}s");
+        let slack = (0.05f64).max(0.05 * limit);
+        let run = out.stats.runtime_s;
+        assert!(run >= limit && run <= limit + slack, "M* stopped after {run:.3}s, limit {limit}s");
+        assert!(wall <= limit + 2.0 * slack, "M* returned after {wall:.3}s, limit {limit}s");
     }
 }
 
