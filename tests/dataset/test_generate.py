@@ -276,3 +276,34 @@ def test_training_splits_over_several_folders(small_set: Path, tmp_path: Path) -
     assert (len(tr), len(te)) == (len(tr_a) + len(tr_b), len(te_a) + len(te_b))
     idx = np.arange(len(tr_a))
     assert np.array_equal(tr.batch(idx)[1], tr_a.batch(idx)[1])
+
+
+def test_an_avoid_expert_keeps_the_costs_and_changes_the_ties(small_set: Path, tmp_path: Path, lmstar_cli) -> None:
+    from dataclasses import replace
+
+    out = tmp_path / "avoid"
+    r = lmstar_cli("data", "generate", "--out", out, "--maps", "4", "--agents", "2:9", "--seed", "5", *LIMITS,
+                   "--maps-per-shard", "2", "--expert-policy", "avoid", "-q")
+    assert r.code == 0, r.err
+    assert json.loads((out / "manifest.json").read_text())["config"]["expert_policy"] == "avoid"
+    phi, avoid = rows_of(small_set), rows_of(out)
+    assert [(a["map_index"], a["n"], a["status"]) for a in avoid] == [(p["map_index"], p["n"], p["status"]) for p in phi]
+    differs = 0
+    for a, p in zip(avoid, phi):
+        if a["status"] != "solved":
+            continue
+        grid = grid_array(a["map"], a["height"], a["width"])
+        starts, goals = np.asarray(a["starts"]).reshape(-1, 2), np.asarray(a["goals"]).reshape(-1, 2)
+        paths = paths_array(a["paths"], a["steps"], a["n"])
+        assert lmstar.validate(grid, starts, goals, [paths[:, i].tolist() for i in range(a["n"])])["valid"]
+        # Both experts are within eps = 1.1 of the same optimum, so within 1.1 of each other.
+        assert a["soc_lb"] == p["soc_lb"]
+        assert a["sum_of_loss"] <= 1.1 * p["sum_of_loss"] and p["sum_of_loss"] <= 1.1 * a["sum_of_loss"]
+        differs += a["paths"] != p["paths"]
+    assert differs > 0, "the avoid expert should break some ties differently"
+    # The expert's policy is part of the data set's identity: resuming with the other is refused.
+    r = lmstar_cli("data", "generate", "--out", out, "--maps", "4", "--agents", "2:9", "--seed", "5", *LIMITS,
+                   "--maps-per-shard", "2", "-q")
+    r.assert_bad_input("expert_policy", "avoid", "optimal")
+    with pytest.raises(lmstar.InvalidInputError, match="expert_policy"):
+        replace(SMALL, expert_policy="model").validate()

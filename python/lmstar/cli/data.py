@@ -85,7 +85,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     cfg, extras = load_generate_config(Path(args.config)) if args.config else (GenerateConfig(), {})
     overrides: Dict[str, Any] = {}
     for key in ("maps", "seed", "time_limit", "node_limit", "expansion_limit", "memory_limit", "planner", "inflation",
-                "maps_per_shard", "map_kind"):
+                "expert_policy", "maps_per_shard", "map_kind"):
         value = getattr(args, key)
         if value is not None:
             overrides[key] = value
@@ -186,6 +186,9 @@ def register(sub: Any) -> None:
                    help="expert planner (default: odrmstar)")
     p.add_argument("-e", "--eps", dest="inflation", type=inflation, default=None, metavar="EPS",
                    help="expert inflation (default: 1.1)")
+    p.add_argument("--expert-policy", default=None, choices=("optimal", "avoid"),
+                   help="the expert's policy for its uncoupled agents: optimal (phi_i, the paper's expert) or "
+                        "avoid (collision-aware, the same costs and bound) (default: optimal)")
     p.add_argument("--maps-per-shard", type=positive_int, default=None, metavar="K",
                    help="maps per Parquet shard (default: 10)")
     p.add_argument("--map-kind", default=None, choices=("random", "room", "maze"),

@@ -40,13 +40,16 @@ from .._ray import connect
 from .._lmstar import InvalidInputError, LmstarIOError
 from .shards import list_shards, read_shard, shard_name, write_shard
 
-__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "resolve_map_files", "MANIFEST", "MAP_KINDS"]
+__all__ = ["GenerateConfig", "generate", "solve_map", "load_manifest", "resolve_map_files", "MANIFEST", "MAP_KINDS",
+           "EXPERT_POLICIES"]
 
 #: The manifest file of a data-set folder.
 MANIFEST = "manifest.json"
 
 #: The kinds of generated maps (``GenerateConfig.map_kind``).
 MAP_KINDS = ("random", "room", "maze")
+#: The expert's policies for its uncoupled agents (``GenerateConfig.expert_policy``).
+EXPERT_POLICIES = ("optimal", "avoid")
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,10 @@ class GenerateConfig:
     memory_limit: Optional[int] = None
     planner: str = "odrmstar"
     inflation: float = 1.1
+    #: The expert's individual policy for its uncoupled agents: ``"optimal"`` (``phi_i``, the
+    #: paper's expert) or ``"avoid"`` (the collision-aware optimal policy; the same costs and
+    #: bound, other ties among shortest moves).
+    expert_policy: str = "optimal"
     maps_per_shard: int = 10
     stop_after_failure: bool = True
     #: MovingAI ``.map`` files (absolute paths, sorted) used instead of generated maps.
@@ -94,6 +101,9 @@ class GenerateConfig:
             raise InvalidInputError(f"maps_per_shard must be >= 1, got {self.maps_per_shard}")
         if not 0 <= self.seed < 2**64:
             raise InvalidInputError(f"seed must be in [0, 2^64), got {self.seed}")
+        if self.expert_policy not in EXPERT_POLICIES:
+            raise InvalidInputError(f"expert_policy must be one of {', '.join(EXPERT_POLICIES)}, "
+                                    f"got {self.expert_policy!r}")
         if self.map_kind not in MAP_KINDS:
             raise InvalidInputError(f"map_kind must be one of {', '.join(MAP_KINDS)}, got {self.map_kind!r}")
         if not (1 <= self.map_height <= 4096 and 1 <= self.map_width <= 4096):
@@ -167,7 +177,7 @@ def solve_map(cfg: GenerateConfig, map_index: int) -> List[Dict[str, Any]]:
             rows.append(dict(row, status="no_instance"))
             failed = True
             continue
-        res = solve(grid, starts, goals, planner=cfg.planner, inflation=cfg.inflation,
+        res = solve(grid, starts, goals, planner=cfg.planner, inflation=cfg.inflation, policy=cfg.expert_policy,
                     time_limit=cfg.time_limit, node_limit=cfg.node_limit, expansion_limit=cfg.expansion_limit,
                     memory_limit=DEFAULT_MEMORY_LIMIT if cfg.memory_limit is None else (cfg.memory_limit or None))
         row.update(status=res.status, starts=_pairs(starts), goals=_pairs(goals), runtime_s=res.runtime_s,
