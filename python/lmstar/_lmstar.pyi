@@ -15,6 +15,7 @@ __all__ = [
     "InvalidInputError",
     "LmstarError",
     "LmstarIOError",
+    "MAX_AVOID_HORIZON",
     "NativeModel",
     "ObservationBuilder",
     "PolicyError",
@@ -42,6 +43,8 @@ __all__ = [
 ]
 
 __version__: str
+#: The largest ``avoid_horizon`` the core accepts.
+MAX_AVOID_HORIZON: int
 
 _Grid = npt.NDArray[np.bool_]
 _Pairs = npt.NDArray[np.int64]

@@ -47,8 +47,8 @@ def resolve_planner(planner: str, policy: Any = None) -> Tuple[str, Any]:
 #: The named individual policies (a callable is the fourth kind).
 POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
 
-#: The largest look-ahead ``avoid_horizon`` accepts (the core's ``MAX_AVOID_HORIZON``).
-MAX_AVOID_HORIZON = 32
+#: The largest look-ahead ``avoid_horizon`` accepts (the core's).
+MAX_AVOID_HORIZON: int = _lmstar.MAX_AVOID_HORIZON
 
 #: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
 #: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*).

@@ -20,6 +20,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_AVOID_HORIZON", lmstar_core::policy::MAX_AVOID_HORIZON)?;
     errors::register(m)?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(checks::validate, m)?)?;

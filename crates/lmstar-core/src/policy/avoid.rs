@@ -161,7 +161,7 @@ impl Avoid {
     /// Projects every local agent's `phi` path `horizon` steps ahead into `traj`, `future` and
     /// `who`.
     fn project(&mut self, tables: &[DistTable], agents: &[u32], cfg: &[Cell]) {
-        let cells = self.memo.len();
+        let cells = self.cells();
         self.future.clear();
         self.who.clear();
         self.traj.clear();
@@ -183,7 +183,7 @@ impl Avoid {
     /// The number of other agents projected at `v` at step `t` (local agent `j` excluded).
     #[inline]
     fn conflicts(&self, j: usize, v: Cell, t: usize) -> u32 {
-        let n = self.future.get(((t - 1) * self.memo.len()) as Cell + v);
+        let n = self.future.get(((t - 1) * self.cells()) as Cell + v);
         if n == UNSET {
             0
         } else {
@@ -195,7 +195,7 @@ impl Avoid {
     /// `t` (a swap with local agent `j` moving `u -> v`).
     #[inline]
     fn swaps_with(&self, j: usize, u: Cell, v: Cell, t: usize) -> bool {
-        let k = self.who.get(((t - 2) * self.memo.len()) as Cell + v);
+        let k = self.who.get(((t - 2) * self.cells()) as Cell + v);
         k != UNSET && k as usize != j && self.traj[k as usize * self.horizon + t - 1] == u
     }
 
