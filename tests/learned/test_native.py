@@ -23,6 +23,27 @@ def test_the_shipped_default_model_runs_in_the_core():
     assert logits.shape == (2, 5) and np.isfinite(logits).all()
 
 
+AVOID_EXPERT_MODEL = default_model_path().parent / "lmstar-local-avoid.onnx"
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_the_opt_in_avoid_expert_model_keeps_the_rules(planner):
+    """The second shipped agent-centred model (docs/model-card.md) runs in the core too: optimal
+    at eps 1 in tie-break mode, valid in free mode, deterministic."""
+    assert AVOID_EXPERT_MODEL.stat().st_size <= 20 * 2**20
+    assert isinstance(load_policy_model(AVOID_EXPERT_MODEL), _lmstar.NativeModel)
+    for grid, starts, goals in tiny_instances(4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL)
+        assert t.sum_of_loss == opt and t.policy_mode == "tie-break"
+        f = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL,
+                         policy_mode="free", inflation=1.1)
+        assert_valid(grid, starts, goals, f)
+        again = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL,
+                             policy_mode="free", inflation=1.1)
+        assert (again.paths, again.expanded) == (f.paths, f.expanded)
+
+
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_lmstar_runs_on_a_64x64_map_in_every_variant(planner):
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-64-64-8.map"),
