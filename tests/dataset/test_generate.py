@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Dict, List
 
@@ -279,8 +280,6 @@ def test_training_splits_over_several_folders(small_set: Path, tmp_path: Path) -
 
 
 def test_an_avoid_expert_keeps_the_costs_and_changes_the_ties(small_set: Path, tmp_path: Path, lmstar_cli) -> None:
-    from dataclasses import replace
-
     out = tmp_path / "avoid"
     r = lmstar_cli("data", "generate", "--out", out, "--maps", "4", "--agents", "2:9", "--seed", "5", *LIMITS,
                    "--maps-per-shard", "2", "--expert-policy", "avoid", "-q")
