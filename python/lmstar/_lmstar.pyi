@@ -115,14 +115,16 @@ def solve(
     expansion_limit: Optional[int] = None,
     memory_limit: Optional[int] = None,
     avoid_horizon: Optional[int] = None,
+    base_prior: float = 0.0,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
     (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal`` or
     ``avoid``) answers every query the callable is not asked; ``policy_mode`` (``free`` or
-    ``tie-break``), ``gate_radius``, ``fallback_slack`` and ``avoid_horizon`` (steps ``avoid``
-    looks ahead, 1..32; ``None``: 5) are the policy rules.
+    ``tie-break``), ``gate_radius``, ``fallback_slack``, ``avoid_horizon`` (steps ``avoid``
+    looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base
+    policy's move in scored answers, >= 0) are the policy rules.
     """
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:

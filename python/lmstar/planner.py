@@ -114,7 +114,7 @@ class SolveResult:
     ``policy_time_s`` is the time spent in it (for LM*: building observations and running the
     model), ``model_time_s`` the part inside the model, and ``predictions`` the number of agents
     the model scored (cache misses), ``cache_hits`` the queries its observation cache answered;
-    ``policy_mode`` and ``gate_radius`` are the rules it ran
+    ``policy_mode``, ``gate_radius`` and ``base_prior`` are the rules it ran
     under.
 
     ``coupled`` (solved results only) lists, per time step of ``paths``, the agents in the
@@ -167,6 +167,7 @@ class SolveResult:
     cache_hits: int = 0
     policy_mode: Optional[str] = None
     gate_radius: Optional[int] = None
+    base_prior: Optional[float] = None
     proven_bound: Optional[float] = None
     anytime: bool = False
     improvements: Tuple[Tuple[float, int, float], ...] = ()
@@ -216,6 +217,7 @@ def solve(
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
+    base_prior: Optional[float] = None,
     learn_heuristic: bool = True,
     anytime: bool = False,
     schedule: Optional[Sequence[float]] = None,
@@ -275,6 +277,11 @@ def solve(
             ``avoid``'s move): how many steps ``avoid`` looks ahead, ``1..32`` (``1``: its
             one-step penalty alone; ``None``: 5, docs/results.md "The look-ahead of
             ``avoid``"). Every value keeps M*'s guarantees.
+        base_prior: for the model or a callable that returns scores: added to the score of the
+            base policy's move (``avoid``'s for the model) before the best allowed move is
+            taken, so the model overrides ``avoid`` only where it is ``exp(base_prior)`` times
+            more confident (``None`` or ``0``: the scores as given; docs/results.md, "A prior on
+            ``avoid``'s move").
         learn_heuristic: at ``inflation == 1``, the recursive variants' sub-planners raise the
             heuristic of the nodes a sub-query expanded to what that query proved (still
             admissible); it changes the expanded and generated counts, never the cost (see
@@ -296,7 +303,7 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, learn_heuristic=learn_heuristic)
+                                  avoid_horizon=avoid_horizon, base_prior=base_prior, learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
 
@@ -327,6 +334,7 @@ def solve_once(
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
+    base_prior: Optional[float] = None,
     learn_heuristic: bool = True,
 ) -> SolveResult:
     """One search: :func:`solve` without ``anytime`` (same arguments)."""
@@ -371,8 +379,9 @@ def solve_once(
     else:
         raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {type(policy).__name__}")
     if callable_policy is None and native is None:
-        if policy_mode is not None or gate_radius is not None:
-            raise InvalidInputError(f"policy_mode= and gate_radius= apply to the model or a callable policy, not {kind!r}")
+        if policy_mode is not None or gate_radius is not None or base_prior is not None:
+            raise InvalidInputError("policy_mode=, gate_radius= and base_prior= apply to the model or a callable policy, "
+                                    f"not {kind!r}")
     else:
         policy_mode = "free" if policy_mode is None else policy_mode
         if policy_mode not in POLICY_MODES:
@@ -381,6 +390,10 @@ def solve_once(
                                         or gate_radius < 0):
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
         gate_radius = int(gate_radius) if gate_radius else None
+        if base_prior is not None and (isinstance(base_prior, bool) or not isinstance(base_prior, (int, float))
+                                       or not (np.isfinite(base_prior) and base_prior >= 0)):
+            raise InvalidInputError(f"base_prior must be a finite number >= 0, got {base_prior!r}")
+        base_prior = float(base_prior) if base_prior is not None else 0.0
     if avoid_horizon is not None:
         if base != "avoid":
             raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model', not {kind!r}")
@@ -411,10 +424,11 @@ def solve_once(
         phi_prior=float(prior),
         learn_heuristic=bool(learn_heuristic),
         avoid_horizon=avoid_horizon,
+        base_prior=base_prior or 0.0,
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:
-        extra.update(policy_mode=policy_mode, gate_radius=gate_radius)
+        extra.update(policy_mode=policy_mode, gate_radius=gate_radius, base_prior=base_prior)
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
     if raw["status"] == "solved":

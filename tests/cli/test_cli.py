@@ -162,7 +162,9 @@ def test_ctrl_c_stops_a_long_search_at_once():
                                            (["--planner", "odrmstar", "--policy", "model"], "odrmstar"),
                                            (["--planner", "rmstar", "--policy", "model"], "rmstar"),
                                            (["--policy", "model", "--policy-mode", "tie-break", "--gate-radius", "0"],
-                                            "odrmstar")])
+                                            "odrmstar"),
+                                           (["--planner", "lmstar", "--policy-mode", "free", "--base-prior", "2.5"],
+                                            "mstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
     run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 6, "-e", "1.1", *args, "--json", "-o", out)
@@ -171,8 +173,9 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     assert (d["planner"], d["policy"], d["status"]) == (planner, "model", "solved")
     assert d["predictions"] > 0 and 0 < d["model_time_s"] <= d["policy_time_s"]
     assert 0 < d["predictions"] <= d["policy_asked"] <= d["policy_queries"]
-    if "--policy-mode" in args:
+    if "--gate-radius" in args:
         assert (d["policy_mode"], d["gate_radius"]) == ("tie-break", None)
+    assert d["base_prior"] == (2.5 if "--base-prior" in args else 0.0)
     grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 6)
     assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
     check = lmstar_cli("validate", out)

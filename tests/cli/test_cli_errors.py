@@ -82,6 +82,9 @@ def test_bad_inflation(lmstar_cli, eps):
     (["--planner", "lmstar", "--policy", "avoid"], "takes no policy 'avoid'"),
     (["--avoid-horizon", "3"], "--avoid-horizon"),
     (["--policy", "avoid", "--avoid-horizon", "40"], "avoid_horizon"),
+    (["--base-prior", "2"], "--base-prior"),
+    (["--policy", "model", "--base-prior", "-1"], "--base-prior"),
+    (["--policy", "model", "--base-prior", "nan"], "--base-prior"),
 ])
 def test_bad_search_options(lmstar_cli, args, words):
     lmstar_cli(*solve_args(RANDOM_MAP, RANDOM_SCEN, 2, *args)).assert_bad_input(words)

@@ -142,6 +142,17 @@ def test_avoid_horizon_rows():
             tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_horizon": bad}])
 
 
+
+def test_base_prior_rows():
+    c = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": 3.0}])
+    (lm,) = c.planners
+    assert lm.label == "lm-odrmstar[base=3.0]"
+    assert lm.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "base_prior": 3.0}
+    with pytest.raises(lmstar.InvalidInputError, match="needs policy = 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "base_prior": 1.0}])
+    with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": -1.0}])
+
 def test_the_policy_profiles_parse():
     od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
     assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar", "lm-odrmstar[policy=free]"]

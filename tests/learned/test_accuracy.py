@@ -128,7 +128,38 @@ def test_bad_input_is_one_line_exit_2(expert_dir: Path, tmp_path: Path, lmstar_c
     junk.write_bytes(b"not a model")
     lmstar_cli("accuracy", expert_dir, "--model", junk).assert_bad_input("junk.onnx")
     lmstar_cli("accuracy", expert_dir, "--model", tmp_path / "nope.onnx").assert_bad_input("nope.onnx", "no such model file")
-    lmstar_cli("accuracy", expert_dir, "--split", "train").assert_bad_input("--split")
+    lmstar_cli("accuracy", expert_dir, "--split", "validation").assert_bad_input("--split")
+    lmstar_cli("accuracy", expert_dir, "--base-prior", "-1").assert_bad_input("--base-prior")
+    lmstar_cli("accuracy", expert_dir, "--base-prior", "inf").assert_bad_input("--base-prior")
+    with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
+        accuracy(expert_dir, base_prior=float("nan"))
     lmstar_cli("accuracy", expert_dir, "--max-samples", "-3").assert_bad_input("--max-samples")
     with pytest.raises(lmstar.InvalidInputError, match="split must be one of"):
         accuracy(expert_dir, split="nope")
+
+
+def test_the_base_prior_scores_avoids_action_and_the_training_split(expert_dir: Path, local_model: Path) -> None:
+    """``base_prior`` adds to the model's log-probability of avoid's action (a huge prior is
+    avoid itself); ``--split train`` is the trainer's training maps, disjoint from the test maps."""
+    train, test = split_instances(expert_dir, test_fraction=0.3, seed=0)
+    local = ExpertSamples(test, seed=0, observation="local", interacting_only=False)
+    obs, expert, _, avoid, shortest, inter = local.local_batch(np.arange(len(local)))
+    logits = np.asarray(_lmstar.NativeModel(str(local_model)).predict_logits(obs), dtype=np.float64)
+    logp = logits - logits.max(1, keepdims=True)
+    logp -= np.log(np.exp(logp).sum(1, keepdims=True))
+    for prior in (0.5, 2.0):
+        r = accuracy(expert_dir, local_model, test_fraction=0.3, base_prior=prior)
+        scores = logp.copy()
+        scores[np.arange(len(scores)), avoid] += prior
+        ok = np.where(legal_actions(obs), scores, -np.inf).argmax(1) == expert
+        ok_short = np.where(shortest, scores, -np.inf).argmax(1) == expert
+        assert r["base_prior"] == prior
+        assert math.isclose(r["model"]["interacting"], float(ok[inter].mean()))
+        assert math.isclose(r["model_shortest"]["all"], float(ok_short.mean()))
+    huge = accuracy(expert_dir, local_model, test_fraction=0.3, base_prior=1e4)
+    assert huge["model"]["correct_all"] == huge["model_shortest"]["correct_all"] == huge["avoid"]["correct_all"]
+    assert huge["paired"]["model-avoid"]["diff"] == 0.0
+    r = accuracy(expert_dir, local_model, split="train", test_fraction=0.3)
+    assert r["split"] == "train" and r["instances"] == len(train)
+    assert r["maps"] == len({i.map_index for i in train})
+    assert not {i.map_index for i in train} & {i.map_index for i in test}

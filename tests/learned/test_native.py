@@ -44,6 +44,33 @@ def test_the_opt_in_avoid_expert_model_keeps_the_rules(planner):
         assert (again.paths, again.expanded) == (f.paths, f.expanded)
 
 
+@pytest.mark.parametrize("mode", ["tie-break", "free"])
+def test_a_base_prior_above_every_margin_is_avoids_search(mode):
+    """``base_prior`` adds to the score of avoid's move: above any log-probability margin the
+    model never overrides avoid, so LM* runs avoid's search exactly, in either mode."""
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    avoid = lmstar.solve(grid, starts, goals, planner="mstar", policy="avoid", inflation=1.1)
+    runs = {prior: lmstar.solve(grid, starts, goals, planner="mstar", policy="model", model=AVOID_EXPERT_MODEL,
+                                inflation=1.1, policy_mode=mode, base_prior=prior) for prior in (None, 1e3)}
+    assert runs[1e3].base_prior == 1e3 and runs[None].base_prior == 0.0
+    assert (runs[1e3].paths, runs[1e3].generated) == (avoid.paths, avoid.generated)
+    assert runs[1e3].predictions > 0
+    for r in runs.values():
+        assert_valid(grid, starts, goals, r)
+
+
+def test_bad_base_priors_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    for bad in (-1.0, float("nan"), float("inf"), True, "2"):
+        with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
+            lmstar.solve(grid, starts, goals, policy="model", base_prior=bad)
+    with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
+        lmstar.solve(grid, starts, goals, policy="avoid", base_prior=1.0)
+    with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
+        lmstar._lmstar.solve(grid, starts, goals, base_prior=-0.5)
+
+
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_lmstar_runs_on_a_64x64_map_in_every_variant(planner):
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-64-64-8.map"),

@@ -118,9 +118,9 @@ fn output_to_py<'py>(
 /// `grid` is an `(H, W)` bool array indexed `grid[row, col]` (True = free); `starts` and
 /// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
 /// base policy alone) or a callable `policy(agents, positions, need)`, see
-/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack` and
-/// `avoid_horizon` are the policy rules (lmstar-core's `PolicyOptions`; `None` is the core's
-/// default). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
+/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack`,
+/// `avoid_horizon` and `base_prior` are the policy rules (lmstar-core's `PolicyOptions`; `None`
+/// is the core's default). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
 /// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
 /// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
 /// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time,
@@ -132,10 +132,10 @@ fn output_to_py<'py>(
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None),
+                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
-                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None)"
+                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -158,6 +158,7 @@ pub fn solve<'py>(
     expansion_limit: Option<&Bound<'py, PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
     avoid_horizon: Option<i64>,
+    base_prior: f64,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -176,6 +177,7 @@ pub fn solve<'py>(
             Some(h) => u32::try_from(h)
                 .map_err(|_| invalid(format!("avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {h}")))?,
         },
+        base_prior,
     };
     policy_opts.check()?;
     let opts = SolveOptions {

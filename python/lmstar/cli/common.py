@@ -48,6 +48,13 @@ def positive_float(text: str) -> float:
     return value
 
 
+def nonnegative_float(text: str) -> float:
+    value = number(text)
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
 def inflation(text: str) -> float:
     value = number(text)
     if not (value >= 1.0 and value != float("inf")):

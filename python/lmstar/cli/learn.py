@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .._lmstar import InvalidInputError
-from .common import number, nonnegative_int
+from .common import nonnegative_float, nonnegative_int, number
 
 __all__ = ["register"]
 
@@ -114,7 +114,8 @@ def _register_accuracy(sub: Any) -> None:
     p.add_argument("data_dir", metavar="DATA_DIR", help="expert data-set folder (lmstar data generate)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
     p.add_argument("--split", default="test", choices=SPLITS,
-                   help="test: the held-out maps of the trainer's split (default); all: every map")
+                   help="test: the held-out maps of the trainer's split (default); train: its training maps; "
+                        "all: every map")
     p.add_argument("--seed", type=nonnegative_int, default=0, metavar="S",
                    help="data seed of the split by map and the sample draw, the trainer's data.seed (default: 0)")
     p.add_argument("--test-fraction", type=_fraction_arg, default=0.1, metavar="F",
@@ -123,6 +124,9 @@ def _register_accuracy(sub: Any) -> None:
                    help="evaluate a random subset of K samples (default: all)")
     p.add_argument("--radius", type=nonnegative_int, default=DEFAULT_RADIUS, metavar="R",
                    help=f"'interacting': another agent within R steps (default: {DEFAULT_RADIUS})")
+    p.add_argument("--base-prior", type=nonnegative_float, default=0.0, metavar="B",
+                   help="add B to the model's log-probability of avoid's action, as lmstar.solve(..., "
+                        "base_prior=B) does (default: 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_cmd_accuracy)
 
@@ -131,6 +135,6 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
     from ..learned.accuracy import accuracy, format_accuracy
 
     report = accuracy(args.data_dir, args.model, split=args.split, max_samples=args.max_samples, seed=args.seed,
-                      test_fraction=args.test_fraction, radius=args.radius)
+                      test_fraction=args.test_fraction, radius=args.radius, base_prior=args.base_prior)
     print(json.dumps(report, indent=1) if args.json else format_accuracy(report))
     return 0

@@ -19,8 +19,8 @@ from .. import _lmstar
 from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
-from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_int,
-                     positive_float, positive_int, probability, result_map, seed)
+from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_float,
+                     nonnegative_int, positive_float, positive_int, probability, result_map, seed)
 
 __all__ = ["register"]
 
@@ -57,6 +57,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
                    help="for --policy model: ask the model only about agents with another agent "
                         "within R steps; 0 asks about every agent (default: 2)")
+    p.add_argument("--base-prior", type=nonnegative_float, default=None, metavar="B",
+                   help="for --policy model: add B to the model's log-probability of avoid's move, so the model "
+                        "overrides avoid only where it is exp(B) times more confident (default: 0)")
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
@@ -148,7 +151,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     without LM*."""
     planner, policy = resolve_planner(args.planner, args.policy)
     learned = policy == "model"
-    for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius)):
+    for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius),
+                        ("--base-prior", args.base_prior)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
     if args.avoid_horizon is not None and policy not in ("avoid", "model"):
@@ -162,7 +166,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
                                                 check_map=args.check_map)
     extra: Dict[str, Any] = {}
     if policy == "model":
-        extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius)
+        extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius,
+                     base_prior=args.base_prior)
     if args.avoid_horizon is not None:
         extra["avoid_horizon"] = args.avoid_horizon
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
@@ -205,7 +210,8 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         ("memory", format_bytes(result.memory_bytes)),
     ]
     if result.policy == "model":
-        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"))
+        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"
+                               + (f", base prior {result.base_prior:g}" if result.base_prior else "")))
         rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
         rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
         rows.append(("policy overrides", f"{result.policy_overrides} (answers the search replaced: a move into a wall, "

@@ -11,6 +11,9 @@ agreement with the expert's next action of
   Runtime (:class:`lmstar.learned.onnx.OnnxModel`, one thread);
 - **model_shortest**: the model's best shortest move (what LM*'s default ``tie-break`` mode
   lets it choose);
+- with ``base_prior`` > 0 (``--base-prior``), both read the model's log-probabilities plus
+  ``base_prior`` on ``avoid``'s action, as LM* scores them with ``lmstar.solve(...,
+  base_prior=...)`` (``avoid`` is LM*'s base policy);
 - **phi**: the individual optimal policy ``phi_i``; **avoid**: the collision-aware ``avoid``
   policy (a shortest move no other agent occupies or heads for);
 
@@ -44,8 +47,8 @@ __all__ = ["accuracy", "format_accuracy", "legal_actions", "load_any_model", "PO
 
 #: The policies compared, in report order.
 POLICIES = ("model", "model_shortest", "phi", "avoid")
-#: ``--split`` values.
-SPLITS = ("test", "all")
+#: ``--split`` values: the held-out maps, the training maps, every map.
+SPLITS = ("test", "train", "all")
 _CHUNK = 4096
 # Window centre of the local observation and the (d_row, d_col) of the five actions.
 _CENTRE = 5
@@ -119,8 +122,9 @@ def _instances(data_dir: Path, split: str, test_fraction: float, seed: int) -> L
         raise InvalidInputError(f"split must be one of {', '.join(SPLITS)}, got {split!r}")
     if not Path(data_dir).is_dir():
         raise LmstarIOError(f"{data_dir}: no such data-set folder")
-    if split == "test":
-        return split_instances(Path(data_dir), test_fraction=test_fraction, seed=seed)[1]
+    if split in ("test", "train"):
+        train, test = split_instances(Path(data_dir), test_fraction=test_fraction, seed=seed)
+        return test if split == "test" else train
     instances = read_solved(Path(data_dir))
     if not instances:
         raise InvalidInputError(f"{data_dir}: no solved instance")
@@ -129,12 +133,16 @@ def _instances(data_dir: Path, split: str, test_fraction: float, seed: int) -> L
 
 def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split: str = "test",
              max_samples: int = 0, seed: int = 0, test_fraction: float = 0.1,
-             radius: int = DEFAULT_RADIUS) -> Dict[str, Any]:
+             radius: int = DEFAULT_RADIUS, base_prior: float = 0.0) -> Dict[str, Any]:
     """The report of the module docstring as a JSON-ready dict. ``seed`` is the data seed of
     the split by map and of the sample draw (the trainer's ``data.seed``); ``max_samples`` > 0
-    evaluates a random subset of that many samples (drawn with ``seed``)."""
+    evaluates a random subset of that many samples (drawn with ``seed``); ``base_prior`` is
+    added to the model's log-probability of ``avoid``'s action."""
     if max_samples < 0:
         raise InvalidInputError(f"max_samples must be >= 0, got {max_samples}")
+    if isinstance(base_prior, bool) or not isinstance(base_prior, (int, float)) or not (
+            math.isfinite(base_prior) and base_prior >= 0):
+        raise InvalidInputError(f"base_prior must be a finite number >= 0, got {base_prior!r}")
     net, observation = load_any_model(model)
     instances = _instances(Path(data_dir), split, test_fraction, seed)
     source = ExpertSamples(instances, seed, observation="local", interacting_only=False, radius=radius)
@@ -161,6 +169,10 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
         logits = np.asarray(net.predict_logits(obs), dtype=np.float64)
         if logits.shape != (len(idx), 5):
             raise InvalidInputError(f"the model returned logits of shape {logits.shape}, expected ({len(idx)}, 5)")
+        if base_prior:
+            top = logits.max(axis=1, keepdims=True)
+            logits = logits - top - np.log(np.exp(logits - top).sum(axis=1, keepdims=True))
+            logits[np.arange(len(idx)), avoid] += base_prior
         legal = legal_actions(local)
         chosen = np.where(legal, logits, -np.inf).argmax(axis=1)
         chosen_short = np.where(shortest, logits, -np.inf).argmax(axis=1)
@@ -178,6 +190,7 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
     maps = sorted({inst.map_index for inst in instances})
     report: Dict[str, Any] = {
         "data": str(data_dir), "split": split, "test_fraction": test_fraction, "seed": seed, "radius": radius,
+        "base_prior": float(base_prior),
         "maps": len(maps), "instances": len(instances), "candidates": len(source),
         "model_path": str(getattr(net, "path", "")), "model_observation": observation,
         "model_runtime": "core (tract)" if isinstance(net, NativeModel) else "onnxruntime",
@@ -216,12 +229,13 @@ def _pct(v: Optional[float]) -> str:
 
 def format_accuracy(r: Dict[str, Any]) -> str:
     """The report as a readable table (percentages)."""
-    where = "held-out maps" if r["split"] == "test" else "all maps"
+    where = {"test": "held-out maps", "train": "training maps"}.get(r["split"], "all maps")
     lines = [f"lmstar accuracy: {r['data']} ({where}: {r['maps']} maps, {r['instances']} solved instances, "
-             f"data seed {r['seed']}" + (f", {r['test_fraction']:g} of the maps held out" if r["split"] == "test" else "")
+             f"data seed {r['seed']}" + (f", {r['test_fraction']:g} of the maps held out" if r["split"] != "all" else "")
              + ")",
              f"model: {r['model_path']} ({r['model_observation']} observation, {r['model_runtime']}"
-             + (f", preset {r['model_preset']}" if r["model_preset"] else "") + ")",
+             + (f", preset {r['model_preset']}" if r["model_preset"] else "")
+             + (f", + {r['base_prior']:g} on avoid's action" if r.get("base_prior") else "") + ")",
              "",
              f"agreement with the expert's action (%)      all (n = {r['samples']})   interacting "
              f"(n = {r['interacting']}, radius {r['radius']})"]

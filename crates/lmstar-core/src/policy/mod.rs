@@ -12,6 +12,7 @@
 //!   ([`PolicyOptions::gate_radius`]: another agent within that many steps) and, in
 //!   [`PolicyMode::TieBreak`], only agents with more than one shortest move. Its answers are
 //!   checked for legality here, and in tie-break mode they may only re-rank shortest moves;
+//!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
 //! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
 //!   (possible only in [`PolicyMode::Free`]) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
@@ -120,6 +121,11 @@ pub struct PolicyOptions {
     pub fallback_slack: f64,
     /// How many steps `avoid` looks ahead ([`avoid`]): 1 is its one-step penalty alone.
     pub avoid_horizon: u32,
+    /// Added to the score of the base policy's move in an external policy's
+    /// [`Answer::Scores`] before the best allowed move is taken (`>= 0`; scores that are
+    /// log-probabilities make the external policy override the base policy only where it is
+    /// `exp(base_prior)` times more confident). `0` takes the external policy's scores as given.
+    pub base_prior: f64,
 }
 
 impl Default for PolicyOptions {
@@ -130,6 +136,7 @@ impl Default for PolicyOptions {
             gate_radius: None,
             fallback_slack: DEFAULT_FALLBACK_SLACK,
             avoid_horizon: DEFAULT_AVOID_HORIZON,
+            base_prior: 0.0,
         }
     }
 }
@@ -141,6 +148,12 @@ impl PolicyOptions {
             return Err(CoreError::InvalidArgument(format!(
                 "fallback_slack must be a number >= 0, got {}",
                 self.fallback_slack
+            )));
+        }
+        if !(self.base_prior.is_finite() && self.base_prior >= 0.0) {
+            return Err(CoreError::InvalidArgument(format!(
+                "base_prior must be a finite number >= 0, got {}",
+                self.base_prior
             )));
         }
         if self.avoid_horizon == 0 || self.avoid_horizon > MAX_AVOID_HORIZON {
@@ -409,11 +422,17 @@ impl<'a, 'p> Policy<'a, 'p> {
                         (None, true)
                     }
                 }
-                Answer::Scores(scores) => {
+                Answer::Scores(mut scores) => {
                     if let Some((a, s)) = scores.iter().enumerate().find(|(_, s)| !s.is_finite()) {
                         return Err(CoreError::Policy(format!(
                             "the individual policy gave agent {global} the score {s} for action {a}; scores must be finite"
                         )));
+                    }
+                    if self.opts.base_prior > 0.0 {
+                        // `out[k]` still holds the base policy's move.
+                        if let Some(a) = self.grid.action_between(from, out[k]) {
+                            scores[a as usize] += self.opts.base_prior as f32;
+                        }
                     }
                     let top = (1..5).fold(0, |b, a| if scores[a] > scores[b] { a } else { b });
                     let mut best: Option<(usize, f32)> = None;
