@@ -390,10 +390,7 @@ def solve_once(
                                         or gate_radius < 0):
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
         gate_radius = int(gate_radius) if gate_radius else None
-        if base_prior is not None and (isinstance(base_prior, bool) or not isinstance(base_prior, (int, float))
-                                       or not (np.isfinite(base_prior) and base_prior >= 0)):
-            raise InvalidInputError(f"base_prior must be a finite number >= 0, got {base_prior!r}")
-        base_prior = float(base_prior) if base_prior is not None else 0.0
+        base_prior = 0.0 if base_prior is None else check_base_prior(base_prior)
     if avoid_horizon is not None:
         if base != "avoid":
             raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model', not {kind!r}")
@@ -435,6 +432,13 @@ def solve_once(
         keeps_bound = callable_policy is None and native is None or policy_mode == "tie-break"
         extra["proven_bound"] = proven_bound(raw["sum_of_loss"], raw["soc_lb"], inflation if keeps_bound else None)
     return SolveResult(**raw, **extra)
+
+
+def check_base_prior(value: Any) -> float:
+    """``value`` as a float if it is a finite number >= 0 (not a bool), else :class:`InvalidInputError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
+        raise InvalidInputError(f"base_prior must be a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def proven_bound(sum_of_loss: Optional[int], soc_lb: int, eps: Optional[float]) -> Optional[float]:

@@ -41,7 +41,8 @@ import numpy.typing as npt
 from .. import _lmstar
 from .._lmstar import InvalidInputError, LmstarIOError, NativeModel
 from ..dataset.samples import DEFAULT_RADIUS, ExpertSamples, SolvedInstance, read_solved, split_instances
-from .onnx import OnnxModel
+from ..planner import check_base_prior
+from .onnx import OnnxModel, log_probabilities
 
 __all__ = ["accuracy", "format_accuracy", "legal_actions", "load_any_model", "POLICIES", "SPLITS"]
 
@@ -140,9 +141,7 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
     added to the model's log-probability of ``avoid``'s action."""
     if max_samples < 0:
         raise InvalidInputError(f"max_samples must be >= 0, got {max_samples}")
-    if isinstance(base_prior, bool) or not isinstance(base_prior, (int, float)) or not (
-            math.isfinite(base_prior) and base_prior >= 0):
-        raise InvalidInputError(f"base_prior must be a finite number >= 0, got {base_prior!r}")
+    base_prior = check_base_prior(base_prior)
     net, observation = load_any_model(model)
     instances = _instances(Path(data_dir), split, test_fraction, seed)
     source = ExpertSamples(instances, seed, observation="local", interacting_only=False, radius=radius)
@@ -170,8 +169,7 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
         if logits.shape != (len(idx), 5):
             raise InvalidInputError(f"the model returned logits of shape {logits.shape}, expected ({len(idx)}, 5)")
         if base_prior:
-            top = logits.max(axis=1, keepdims=True)
-            logits = logits - top - np.log(np.exp(logits - top).sum(axis=1, keepdims=True))
+            logits = log_probabilities(logits)
             logits[np.arange(len(idx)), avoid] += base_prior
         legal = legal_actions(local)
         chosen = np.where(legal, logits, -np.inf).argmax(axis=1)

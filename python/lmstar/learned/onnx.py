@@ -20,7 +20,7 @@ import numpy as np
 
 from .._lmstar import InvalidInputError
 
-__all__ = ["OnnxModel", "OBS_SHAPE", "LOCAL_OBS_SHAPE", "OBS_SHAPES", "NUM_ACTIONS"]
+__all__ = ["OnnxModel", "OBS_SHAPE", "LOCAL_OBS_SHAPE", "OBS_SHAPES", "NUM_ACTIONS", "log_probabilities"]
 
 #: Shape of one observation (docs/architecture.md, "Observations and the expert data") and the number of actions.
 OBS_SHAPE = (10, 32, 32)
@@ -29,6 +29,15 @@ NUM_ACTIONS = 5
 LOCAL_OBS_SHAPE = (8, 11, 11)
 #: The observations a model may take, by shape.
 OBS_SHAPES: Dict[Tuple[int, ...], str] = {OBS_SHAPE: "paper", LOCAL_OBS_SHAPE: "local"}
+
+
+
+def log_probabilities(logits: Any) -> Any:
+    """Row-wise log-softmax of ``(B, 5)`` logits (the scores LM* adds its priors to), in the
+    logits' float dtype."""
+    scores = logits - logits.max(axis=1, keepdims=True)
+    scores -= np.log(np.exp(scores).sum(axis=1, keepdims=True))
+    return scores
 
 
 class OnnxModel:

@@ -46,7 +46,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._lmstar import InvalidInputError, NativeModel, ObservationBuilder
-from .onnx import OnnxModel
+from .onnx import OnnxModel, log_probabilities
 
 __all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
            "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR"]
@@ -181,8 +181,7 @@ class ModelPolicy:
             t1 = time.perf_counter()
             logits = self.model.predict_logits(obs)
             t2 = time.perf_counter()
-            scores = logits - logits.max(axis=1, keepdims=True)
-            scores -= np.log(np.exp(scores).sum(axis=1, keepdims=True))  # log-probabilities
+            scores = log_probabilities(logits)
             if self.phi_prior:
                 phi = self.builder.optimal_actions(positions[missing], members=agents[missing])
                 scores[np.arange(len(missing)), phi] += self.phi_prior
