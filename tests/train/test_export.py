@@ -108,3 +108,25 @@ def test_inference_imports_no_torch(exported) -> None:
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
     got = np.load(path.with_name("out.npy"))
     assert np.abs(got - expected).max() <= 1e-4
+
+
+def test_the_parity_check_is_relative_to_the_logits_and_catches_a_wrong_graph(tmp_path: Path) -> None:
+    """Trained models reach logits in the hundreds on the check's random observations, where
+    float32 steps are about 1e-4: the check allows 1e-4 of the largest logit, and still fails for
+    a graph that is not the model's."""
+    from lmstar.train.export import _verify
+
+    torch.manual_seed(0)
+    big = create_model("local")
+    with torch.no_grad():
+        for p in big.parameters():
+            p.mul_(20.0)
+    path = tmp_path / "big.onnx"
+    diff = export_model(big, path, preset="local")
+    obs = (np.random.default_rng(0).random((7, 8, 11, 11)) < 0.2).astype(np.float32)
+    with torch.no_grad():
+        scale = float(np.abs(big(torch.from_numpy(obs)).numpy()).max())
+    assert scale > 100 and diff <= 1e-4 * scale
+    other = create_model("local")
+    with pytest.raises(lmstar.LmstarError, match="differs from torch"):
+        _verify(other, path.read_bytes())

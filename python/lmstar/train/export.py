@@ -48,7 +48,9 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
                  verify: bool = True) -> float:
     """Exports ``model`` to ``output`` (written atomically). With ``verify``, runs the file in
     ONNX Runtime on random observations at batch 1 and 7 and returns the largest absolute logit
-    difference from torch (raising if it exceeds 1e-4); otherwise returns 0.0."""
+    difference from torch (raising if it exceeds 1e-4 of the largest logit's magnitude, at least
+    1e-4: a trained model's logits on random observations reach the hundreds, where float32
+    steps are about 1e-4); otherwise returns 0.0."""
     import onnx
 
     if opset < 17:
@@ -90,15 +92,17 @@ def _verify(model: LmstarNet, data: bytes, tolerance: float = 1e-4) -> float:
     session = ort.InferenceSession(data, providers=["CPUExecutionProvider"])
     c = model.config
     rng = np.random.default_rng(0)
-    worst = 0.0
+    worst, scale = 0.0, 1.0
     for batch in (1, 7):
         obs = (rng.random((batch, c.in_channels, c.input_size, c.input_size)) < 0.2).astype(np.float32)
         with torch.no_grad():
             expected = model(torch.from_numpy(obs)).numpy()
         got = session.run(["logits"], {"obs": obs})[0]
         worst = max(worst, float(np.abs(got - expected).max()))
-    if worst > tolerance:
-        raise LmstarError(f"ONNX export differs from torch by {worst:.2e} (> {tolerance:g})")
+        scale = max(scale, float(np.abs(expected).max()))
+    if not worst <= tolerance * scale:
+        raise LmstarError(f"ONNX export differs from torch by {worst:.2e} (> {tolerance:g} x the largest logit "
+                          f"magnitude {scale:.3g})")
     return worst
 
 
