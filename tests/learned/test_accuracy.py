@@ -163,3 +163,36 @@ def test_the_base_prior_scores_avoids_action_and_the_training_split(expert_dir: 
     assert r["split"] == "train" and r["instances"] == len(train)
     assert r["maps"] == len({i.map_index for i in train})
     assert not {i.map_index for i in train} & {i.map_index for i in test}
+
+
+def test_the_lookahead_label_is_what_the_trainer_learns(expert_dir: Path, local_model: Path, lmstar_cli) -> None:
+    """``--label lookahead`` agrees with the trainer's look-ahead targets (``data.label =
+    "lookahead"``) instead of the expert's actions: every policy is scored against the targets
+    of :meth:`ExpertSamples.targets`, which are what ``batch`` trains on."""
+    test = split_instances(expert_dir, test_fraction=0.3, seed=0)[1]
+    for horizon in (1, 4):
+        ahead = ExpertSamples(test, seed=0, observation="local", interacting_only=False, label="lookahead",
+                              horizon=horizon)
+        idx = np.arange(len(ahead))
+        target = ahead.targets(idx)
+        assert np.array_equal(target, ahead.batch(idx)[1])
+        obs, expert, optimal, avoid, shortest, inter = ahead.local_batch(idx)
+        assert shortest[idx, target].mean() >= shortest[idx, expert].mean()
+        run = lmstar_cli("accuracy", expert_dir, "--model", local_model, "--json", "--test-fraction", "0.3",
+                         "--label", "lookahead", "--horizon", str(horizon))
+        assert run.code == 0, run.err
+        r = json.loads(run.out)
+        assert (r["label"], r["horizon"]) == ("lookahead", horizon)
+        logits = np.asarray(_lmstar.NativeModel(str(local_model)).predict_logits(obs))
+        model = np.where(legal_actions(obs), logits, -np.inf).argmax(1)
+        for key, chosen in (("model", model), ("phi", optimal), ("avoid", avoid)):
+            assert math.isclose(r[key]["all"], float((chosen == target).mean())), key
+            assert math.isclose(r[key]["interacting"], float((chosen[inter] == target[inter]).mean())), key
+        assert math.isclose(r["expert_shortest"]["all"], float(shortest[idx, target].mean()))
+    # Against the expert the targets differ somewhere, or the test would not tell them apart.
+    plain = accuracy(expert_dir, local_model, test_fraction=0.3)
+    assert plain["label"] == "expert" and plain["phi"]["all"] != r["phi"]["all"]
+    lmstar_cli("accuracy", expert_dir, "--label", "optimal").assert_bad_input("--label")
+    lmstar_cli("accuracy", expert_dir, "--horizon", "0").assert_bad_input("--horizon")
+    with pytest.raises(lmstar.InvalidInputError, match="label"):
+        accuracy(expert_dir, label="optimal")

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .._lmstar import InvalidInputError
-from .common import nonnegative_float, nonnegative_int, number
+from .common import nonnegative_float, nonnegative_int, number, positive_int
 
 __all__ = ["register"]
 
@@ -103,7 +103,7 @@ def _fraction_arg(text: str) -> float:
 
 
 def _register_accuracy(sub: Any) -> None:
-    from ..dataset.samples import DEFAULT_RADIUS
+    from ..dataset.samples import DEFAULT_RADIUS, LABELS
     from ..learned.accuracy import SPLITS
 
     p = sub.add_parser("accuracy", help="agreement of a model, phi_i and avoid with the expert's actions",
@@ -127,6 +127,11 @@ def _register_accuracy(sub: Any) -> None:
     p.add_argument("--base-prior", type=nonnegative_float, default=0.0, metavar="B",
                    help="add B to the model's log-probability of avoid's action, as lmstar.solve(..., "
                         "base_prior=B) does (default: 0)")
+    p.add_argument("--label", default="expert", choices=LABELS,
+                   help="agree with the expert's action (default) or with the look-ahead training target "
+                        "(a shortest move clear of the others' expert paths), the trainer's data.label")
+    p.add_argument("--horizon", type=positive_int, default=3, metavar="H",
+                   help="steps the look-ahead target looks ahead, the trainer's data.horizon (default: 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=_cmd_accuracy)
 
@@ -135,6 +140,7 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
     from ..learned.accuracy import accuracy, format_accuracy
 
     report = accuracy(args.data_dir, args.model, split=args.split, max_samples=args.max_samples, seed=args.seed,
-                      test_fraction=args.test_fraction, radius=args.radius, base_prior=args.base_prior)
+                      test_fraction=args.test_fraction, radius=args.radius, base_prior=args.base_prior,
+                      label=args.label, horizon=args.horizon)
     print(json.dumps(report, indent=1) if args.json else format_accuracy(report))
     return 0

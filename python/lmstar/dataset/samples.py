@@ -228,10 +228,28 @@ class ExpertSamples:
         if self.observation == "local":
             obs, expert, optimal = self._rust().fill_local(inst, t, agent, radius=self.radius)[:3]
             if self.label == "lookahead":
-                expert = self._rust().lookahead_targets(inst, t, agent, horizon=self.horizon)
+                expert = self._lookahead(inst, t, agent)
         else:
             obs, expert, optimal = self._rust().fill(inst, t, agent)
         return obs, expert, optimal
+
+    def _lookahead(self, inst: npt.NDArray[np.int64], t: npt.NDArray[np.int64],
+                   agent: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        out: npt.NDArray[np.int64] = np.asarray(
+            self._rust().lookahead_targets(inst, t, agent, horizon=self.horizon), dtype=np.int64)
+        return out
+
+    def targets(self, indices: Iterable[int]) -> npt.NDArray[np.int64]:
+        """The training targets of these samples: the expert's action (``label="expert"``) or
+        the look-ahead target (``label="lookahead"``), as :meth:`batch` labels them, without the
+        observations of an expert label."""
+        rows = self._rows(indices)
+        inst, t, agent = (np.ascontiguousarray(rows[:, k]) for k in range(3))
+        if self.label == "lookahead":
+            return self._lookahead(inst, t, agent)
+        if self.observation == "local":
+            return np.asarray(self._rust().fill_local(inst, t, agent, radius=self.radius)[1], dtype=np.int64)
+        return np.asarray(self._rust().fill(inst, t, agent)[1], dtype=np.int64)
 
     def local_batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[Any], ...]:
         """Everything the local builder gives for these samples (local kind only):

@@ -17,10 +17,16 @@ agreement with the expert's next action of
 - **phi**: the individual optimal policy ``phi_i``; **avoid**: the collision-aware ``avoid``
   policy (a shortest move no other agent occupies or heads for);
 
+against the expert's action, or with ``label="lookahead"`` (``--label lookahead``) against the
+look-ahead training target of a model trained with ``data.label = "lookahead"`` (a shortest
+move clear of the other agents' expert paths for ``horizon`` steps, see
+:meth:`lmstar._lmstar.SampleBuilder.lookahead_targets`),
+
 on all samples and on the *interacting* ones (another agent within ``radius`` Manhattan steps,
 2 by default: the agents LM* asks its model about), with counts, per obstacle probability ``p``
 of the maps, and the standard error of the paired differences model - phi and model - avoid on
-the interacting samples. ``expert_shortest`` is how often the expert's move was a shortest move.
+the interacting samples. ``expert_shortest`` is how often the expert's move (or the target) was
+a shortest move.
 
 The paired standard error: with ``d_b = [model right on b] - [other right on b]`` over the ``n``
 interacting samples, ``se = sd(d) / sqrt(n)`` (``sd`` with ``n - 1``); the samples of one
@@ -40,7 +46,7 @@ import numpy.typing as npt
 
 from .. import _lmstar
 from .._lmstar import InvalidInputError, LmstarIOError, NativeModel
-from ..dataset.samples import DEFAULT_RADIUS, ExpertSamples, SolvedInstance, read_solved, split_instances
+from ..dataset.samples import DEFAULT_RADIUS, LABELS, ExpertSamples, SolvedInstance, read_solved, split_instances
 from ..planner import check_base_prior
 from .onnx import OnnxModel, log_probabilities
 
@@ -134,17 +140,23 @@ def _instances(data_dir: Path, split: str, test_fraction: float, seed: int) -> L
 
 def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split: str = "test",
              max_samples: int = 0, seed: int = 0, test_fraction: float = 0.1,
-             radius: int = DEFAULT_RADIUS, base_prior: float = 0.0) -> Dict[str, Any]:
+             radius: int = DEFAULT_RADIUS, base_prior: float = 0.0, label: str = "expert",
+             horizon: int = 3) -> Dict[str, Any]:
     """The report of the module docstring as a JSON-ready dict. ``seed`` is the data seed of
     the split by map and of the sample draw (the trainer's ``data.seed``); ``max_samples`` > 0
     evaluates a random subset of that many samples (drawn with ``seed``); ``base_prior`` is
-    added to the model's log-probability of ``avoid``'s action."""
+    added to the model's log-probability of ``avoid``'s action; ``label`` (one of
+    :data:`lmstar.dataset.samples.LABELS`) and ``horizon`` choose what is agreed with, as the
+    trainer's ``data.label`` and ``data.horizon`` do."""
     if max_samples < 0:
         raise InvalidInputError(f"max_samples must be >= 0, got {max_samples}")
+    if label not in LABELS:
+        raise InvalidInputError(f"label must be one of {', '.join(LABELS)}, got {label!r}")
     base_prior = check_base_prior(base_prior)
     net, observation = load_any_model(model)
     instances = _instances(Path(data_dir), split, test_fraction, seed)
-    source = ExpertSamples(instances, seed, observation="local", interacting_only=False, radius=radius)
+    source = ExpertSamples(instances, seed, observation="local", interacting_only=False, radius=radius,
+                           label=label, horizon=horizon)
     indices = np.arange(len(source), dtype=np.int64)
     if max_samples and max_samples < len(source):
         rng = np.random.default_rng([seed, 0x5EB5E7])
@@ -163,6 +175,8 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
     for start in range(0, len(indices), _CHUNK):
         idx = indices[start:start + _CHUNK]
         local, expert, optimal, avoid, shortest, interacting = source.local_batch(idx)
+        if label != "expert":
+            expert = source.targets(idx)
         rows = source.samples[idx]
         obs = local if paper is None else paper.fill(*(np.ascontiguousarray(rows[:, k]) for k in range(3)))[0]
         logits = np.asarray(net.predict_logits(obs), dtype=np.float64)
@@ -188,7 +202,7 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
     maps = sorted({inst.map_index for inst in instances})
     report: Dict[str, Any] = {
         "data": str(data_dir), "split": split, "test_fraction": test_fraction, "seed": seed, "radius": radius,
-        "base_prior": float(base_prior),
+        "base_prior": float(base_prior), "label": label, "horizon": source.horizon,
         "maps": len(maps), "instances": len(instances), "candidates": len(source),
         "model_path": str(getattr(net, "path", "")), "model_observation": observation,
         "model_runtime": "core (tract)" if isinstance(net, NativeModel) else "onnxruntime",
@@ -235,7 +249,9 @@ def format_accuracy(r: Dict[str, Any]) -> str:
              + (f", preset {r['model_preset']}" if r["model_preset"] else "")
              + (f", + {r['base_prior']:g} on avoid's action" if r.get("base_prior") else "") + ")",
              "",
-             f"agreement with the expert's action (%)      all (n = {r['samples']})   interacting "
+             (f"agreement with the look-ahead target, {r['horizon']} steps (%)" if r.get("label") == "lookahead"
+              else "agreement with the expert's action (%)     ")
+             + f" all (n = {r['samples']})   interacting "
              f"(n = {r['interacting']}, radius {r['radius']})"]
     names = {"model": "model (best legal action)", "model_shortest": "model, shortest moves only (tie-break)",
              "phi": "phi_i (optimal policy)", "avoid": "avoid", "expert_shortest": "expert's move is a shortest move"}
