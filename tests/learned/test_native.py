@@ -24,22 +24,24 @@ def test_the_shipped_default_model_runs_in_the_core():
 
 
 AVOID_EXPERT_MODEL = default_model_path().parent / "lmstar-local-avoid.onnx"
+LOOKAHEAD_MODEL = default_model_path().parent / "lmstar-local-lookahead.onnx"
 
 
+@pytest.mark.parametrize("model", [AVOID_EXPERT_MODEL, LOOKAHEAD_MODEL], ids=["avoid-expert", "lookahead"])
 @pytest.mark.parametrize("planner", PLANNERS)
-def test_the_opt_in_avoid_expert_model_keeps_the_rules(planner):
-    """The second shipped agent-centred model (docs/model-card.md) runs in the core too: optimal
+def test_the_opt_in_models_keep_the_rules(planner, model):
+    """The opt-in shipped agent-centred models (docs/model-card.md) run in the core too: optimal
     at eps 1 in tie-break mode, valid in free mode, deterministic."""
-    assert AVOID_EXPERT_MODEL.stat().st_size <= 20 * 2**20
-    assert isinstance(load_policy_model(AVOID_EXPERT_MODEL), _lmstar.NativeModel)
+    assert model.stat().st_size <= 20 * 2**20
+    assert isinstance(load_policy_model(model), _lmstar.NativeModel)
     for grid, starts, goals in tiny_instances(4):
         opt = brute_force_sum_of_loss(grid, starts, goals)
-        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL)
+        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model)
         assert t.sum_of_loss == opt and t.policy_mode == "tie-break"
-        f = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL,
+        f = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model,
                          policy_mode="free", inflation=1.1)
         assert_valid(grid, starts, goals, f)
-        again = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=AVOID_EXPERT_MODEL,
+        again = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model,
                              policy_mode="free", inflation=1.1)
         assert (again.paths, again.expanded) == (f.paths, f.expanded)
 
