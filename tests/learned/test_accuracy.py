@@ -189,6 +189,9 @@ def test_the_lookahead_label_is_what_the_trainer_learns(expert_dir: Path, local_
             assert math.isclose(r[key]["all"], float((chosen == target).mean())), key
             assert math.isclose(r[key]["interacting"], float((chosen[inter] == target[inter]).mean())), key
         assert math.isclose(r["expert_shortest"]["all"], float(shortest[idx, target].mean()))
+    plain_samples = ExpertSamples(test, seed=0, observation="local", interacting_only=False)
+    mixed = np.random.default_rng(0).permutation(len(plain_samples))
+    assert np.array_equal(plain_samples.targets(mixed), plain_samples.batch(mixed)[1])
     # Against the expert the targets differ somewhere, or the test would not tell them apart.
     plain = accuracy(expert_dir, local_model, test_fraction=0.3)
     assert plain["label"] == "expert" and plain["phi"]["all"] != r["phi"]["all"]

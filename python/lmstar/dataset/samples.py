@@ -240,16 +240,17 @@ class ExpertSamples:
         return out
 
     def targets(self, indices: Iterable[int]) -> npt.NDArray[np.int64]:
-        """The training targets of these samples: the expert's action (``label="expert"``) or
-        the look-ahead target (``label="lookahead"``), as :meth:`batch` labels them, without the
-        observations of an expert label."""
+        """The training targets of these samples, as :meth:`batch` labels them, without building
+        observations: the expert's action (``label="expert"``, from the paths) or the look-ahead
+        target (``label="lookahead"``)."""
         rows = self._rows(indices)
-        inst, t, agent = (np.ascontiguousarray(rows[:, k]) for k in range(3))
         if self.label == "lookahead":
-            return self._lookahead(inst, t, agent)
-        if self.observation == "local":
-            return np.asarray(self._rust().fill_local(inst, t, agent, radius=self.radius)[1], dtype=np.int64)
-        return np.asarray(self._rust().fill(inst, t, agent)[1], dtype=np.int64)
+            return self._lookahead(*(np.ascontiguousarray(rows[:, k]) for k in range(3)))
+        expert = np.empty(len(rows), dtype=np.int64)
+        for k in np.unique(rows[:, 0]):
+            sel = np.flatnonzero(rows[:, 0] == k)
+            expert[sel] = _expert_actions(self.instances[int(k)].paths, rows[sel, 1], rows[sel, 2])
+        return expert
 
     def local_batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[Any], ...]:
         """Everything the local builder gives for these samples (local kind only):
@@ -274,8 +275,7 @@ class ExpertSamples:
             if not sel.size:
                 continue
             t, a = self.samples[sel, 1], self.samples[sel, 2]
-            d = inst.paths[t + 1, a] - inst.paths[t, a]
-            expert[sel] = _ACTION_OF_DELTA[d[:, 0] + 1, d[:, 1] + 1]
+            expert[sel] = _expert_actions(inst.paths, t, a)
             if max(inst.grid.shape) > 32:  # beyond the paper observation's tables: the local builder
                 local = _lmstar.SampleBuilder(1, "local")
                 local.add(inst.grid, inst.goals, inst.paths)
@@ -291,6 +291,14 @@ class ExpertSamples:
 
 # Action of a (d_row, d_col) move, indexed [d_row + 1, d_col + 1] (-1 where not a move).
 _ACTION_OF_DELTA = np.array([[-1, 1, -1], [3, 0, 4], [-1, 2, -1]], dtype=np.int64)
+
+
+def _expert_actions(paths: npt.NDArray[Any], t: npt.NDArray[np.int64],
+                    agent: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+    """The expert's actions ``t -> t + 1`` of ``agent`` in one instance's ``(T, N, 2)`` paths."""
+    d = paths[t + 1, agent] - paths[t, agent]
+    out: npt.NDArray[np.int64] = _ACTION_OF_DELTA[d[:, 0] + 1, d[:, 1] + 1]
+    return out
 
 
 def split_instances(data_dir: "Path | str | Sequence[Path | str]", *, test_fraction: float = 0.1,
