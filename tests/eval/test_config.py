@@ -162,6 +162,31 @@ def test_the_policy_profiles_parse():
     assert ms.eps == (1.0, 1.1, 10.0)
 
 
+
+def test_the_agent_order_sweeps_run_the_same_agents_in_other_orders():
+    """configs/eval/orders-*.toml: the committed order folders (benches/agent_orders.py) hold
+    every shipped 32 x 32 scenario with the same agents at every N of the sweep, reordered."""
+    import lmstar
+
+    od = load_config(ROOT / "configs/eval/orders-odrmstar.toml")
+    assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar"]
+    ms = load_config(ROOT / "configs/eval/orders-mstar.toml")
+    assert [t.name for t in ms.test_sets] == [t.name for t in od.test_sets] == ["movingai", "order-1", "order-2"]
+    shipped = {(s.map, Path(s.scen).name): s for s in resolve_test_set(od.test_sets[0])}
+    assert len(shipped) == 16
+    for ts in od.test_sets[1:]:
+        scenarios = resolve_test_set(ts)
+        assert {(s.map, s.scen) for s in scenarios} == set(shipped)
+        moved = 0
+        for s in scenarios:
+            mine = [(e["start"], e["goal"]) for e in lmstar.read_scen(s.scen_path)]
+            ref = [(e["start"], e["goal"]) for e in lmstar.read_scen(shipped[(s.map, s.scen)].scen_path)][:len(mine)]
+            assert len(mine) == min(60, len(lmstar.read_scen(shipped[(s.map, s.scen)].scen_path)))
+            for n in od.agents:
+                assert sorted(mine[:n]) == sorted(ref[:n]), (ts.name, s.scen, n)
+            moved += mine != ref
+        assert moved == len(scenarios)
+
 def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):
     import shutil
 
