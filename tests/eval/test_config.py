@@ -160,6 +160,10 @@ def test_the_policy_profiles_parse():
     ms = load_config(ROOT / "configs/eval/policies-mstar.toml")
     assert [p.label for p in ms.planners] == ["mstar", "mstar+avoid", "lmstar", "lmstar[policy=free]"]
     assert ms.eps == (1.0, 1.1, 10.0)
+    seeds = load_config(ROOT / "configs/eval/seeds-mstar.toml")
+    labels = [p.label for p in seeds.planners]
+    assert labels[0] == "mstar" and len(set(labels)) == len(labels) == 7
+    assert all(dict(p.options)["policy_mode"] == "free" for p in seeds.planners[1:])
 
 
 
