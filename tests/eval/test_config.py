@@ -166,7 +166,6 @@ def test_the_policy_profiles_parse():
     assert all(dict(p.options)["policy_mode"] == "free" for p in seeds.planners[1:])
 
 
-
 def test_the_agent_order_sweeps_run_the_same_agents_in_other_orders():
     """configs/eval/orders-*.toml: the committed order folders (benches/agent_orders.py) hold
     every shipped 32 x 32 scenario with the same agents at every N of the sweep, reordered."""
