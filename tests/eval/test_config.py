@@ -183,12 +183,13 @@ def test_the_agent_order_sweeps_run_the_same_agents_in_other_orders():
         moved = 0
         for s in scenarios:
             mine = [(e["start"], e["goal"]) for e in lmstar.read_scen(s.scen_path)]
-            ref = [(e["start"], e["goal"]) for e in lmstar.read_scen(shipped[(s.map, s.scen)].scen_path)][:len(mine)]
-            assert len(mine) == min(60, len(lmstar.read_scen(shipped[(s.map, s.scen)].scen_path)))
+            ref = [(e["start"], e["goal"]) for e in lmstar.read_scen(shipped[(s.map, s.scen)].scen_path)][:60]
+            assert len(mine) == len(ref)
             for n in od.agents:
                 assert sorted(mine[:n]) == sorted(ref[:n]), (ts.name, s.scen, n)
             moved += mine != ref
         assert moved == len(scenarios)
+
 
 def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):
     import shutil
