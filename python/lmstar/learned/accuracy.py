@@ -205,7 +205,7 @@ def accuracy(data_dir: "str | Path", model: "str | Path | None" = None, *, split
         "base_prior": float(base_prior), "label": label, "horizon": source.horizon,
         "maps": len(maps), "instances": len(instances), "candidates": len(source),
         "model_path": str(getattr(net, "path", "")), "model_observation": observation,
-        "model_runtime": "core (tract)" if isinstance(net, NativeModel) else "onnxruntime",
+        "model_runtime": _runtime_of(net),
         "model_preset": net.preset if isinstance(net, OnnxModel) else _preset_of(Path(str(net.path))),
     }
     report.update(totals.to_dict())
@@ -220,6 +220,14 @@ def legal_actions(local_obs: npt.NDArray[np.float32]) -> npt.NDArray[np.bool_]:
     legal: npt.NDArray[np.bool_] = np.stack(
         [local_obs[:, 0, _CENTRE + dr, _CENTRE + dc] == 0 for dr, dc in _DELTAS], axis=1)
     return legal
+
+
+def _runtime_of(net: Any) -> str:
+    """Which runtime answered the model's queries: the core's native MLP evaluator, tract (both
+    in the core, for local models), or ONNX Runtime (paper models)."""
+    if isinstance(net, NativeModel):
+        return "core (native MLP)" if net.native else "core (tract)"
+    return "onnxruntime"
 
 
 def _preset_of(path: Path) -> str:
