@@ -3,11 +3,11 @@
 
 ``lmstar train --config configs/train/<name>.toml [--resume] [--out DIR] [section.key=value ...]``
 trains (or continues) a model; under ``torchrun --nproc_per_node=K -m lmstar train ...`` every
-process runs it and rank 0 writes the files. ``lmstar export CHECKPOINT -o model.onnx`` writes
-the ONNX policy that planning uses. Torch is imported only inside the handlers: without it the
-commands fail with one line naming the ``train`` extra. ``lmstar accuracy DATA_DIR [--model
-M.onnx]`` (:mod:`lmstar.learned.accuracy`) compares a model, ``phi_i`` and ``avoid`` with the expert on
-held-out maps and needs no torch.
+process runs it and rank 0 writes the files. ``lmstar export CHECKPOINT... -o model.onnx`` writes
+the ONNX policy that planning uses (several local checkpoints: the mean of their logits). Torch
+is imported only inside the handlers: without it the commands fail with one line naming the
+``train`` extra. ``lmstar accuracy DATA_DIR [--model M.onnx]`` (:mod:`lmstar.learned.accuracy`)
+compares a model, ``phi_i`` and ``avoid`` with the expert on held-out maps and needs no torch.
 """
 
 from __future__ import annotations
@@ -51,8 +51,11 @@ def register(sub: Any) -> None:
     p = sub.add_parser("export", help="export a trained checkpoint to ONNX for planning",
                        description="Write the model of a training checkpoint as ONNX: input 'obs' float32 "
                                    "(B,10,32,32), or (B,8,11,11) for the local preset, output 'logits' (B,5), "
-                                   "dynamic batch; checked against torch.")
-    p.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.safetensors written by lmstar train")
+                                   "dynamic batch; checked against torch. Several checkpoints of the local "
+                                   "preset (e.g. one training with other seeds) are written as one MLP whose "
+                                   "logits are the mean of theirs.")
+    p.add_argument("checkpoint", nargs="+", metavar="CHECKPOINT",
+                   help="checkpoint.safetensors written by lmstar train (several: their mean, local preset only)")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.onnx", help="the ONNX file to write")
     p.add_argument("--opset", type=int, default=17, help="ONNX opset, >= 17 (default: 17)")
     p.add_argument("--no-verify", action="store_true", help="skip the ONNX Runtime vs torch comparison")
@@ -84,14 +87,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     _require_torch()
-    from ..train.export import export_checkpoint
+    from ..train.export import export_checkpoints
 
     from ..learned.onnx import OnnxModel
 
-    diff = export_checkpoint(args.checkpoint, args.output, opset=args.opset, verify=not args.no_verify)
+    diff = export_checkpoints(args.checkpoint, args.output, opset=args.opset, verify=not args.no_verify)
     check = "" if args.no_verify else f"; ONNX Runtime matches torch within {diff:.1e}"
     shape = ",".join(map(str, OnnxModel(args.output, threads=1).obs_shape))
-    print(f"wrote {args.output} (opset {args.opset}, input obs (B,{shape}) -> logits (B,5){check})")
+    mean = f", the mean of {len(args.checkpoint)} checkpoints" if len(args.checkpoint) > 1 else ""
+    print(f"wrote {args.output} (opset {args.opset}, input obs (B,{shape}) -> logits (B,5){mean}{check})")
     return 0
 
 

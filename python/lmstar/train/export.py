@@ -7,14 +7,21 @@ The exported graph takes ``obs`` float32 ``(B, C, S, S)`` -- the model config's 
 the model config (JSON), the observation kind and the action order, so
 :class:`lmstar.learned.onnx.OnnxModel` can describe what it loaded. Planning runs the file
 through ONNX Runtime and needs no torch; exporting needs the ``train`` extra.
+
+``lmstar export A B C -o model.onnx`` (several checkpoints of the ``local`` preset, e.g. the same
+training with other seeds) writes one MLP whose logits are the mean of theirs
+(:func:`average_mlps`): still a plain MLP, so it runs on the core's native evaluator, at a cost
+per observation that grows with the members' total width (docs/model-card.md, "Seed ensembles").
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
+import json
 import warnings
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
@@ -23,7 +30,8 @@ from .._lmstar import InvalidInputError, LmstarError
 from .checkpoint import load_model, write_atomic
 from .model import LmstarNet
 
-__all__ = ["ONNX_FORMAT", "DEFAULT_OPSET", "export_model", "export_checkpoint", "onnx_metadata"]
+__all__ = ["ONNX_FORMAT", "DEFAULT_OPSET", "export_model", "export_checkpoint", "export_checkpoints", "average_mlps",
+           "onnx_metadata"]
 
 #: The ``lmstar_format`` metadata value of exported policies.
 ONNX_FORMAT = "lmstar-policy-1"
@@ -45,8 +53,9 @@ def _shape_text(model: LmstarNet) -> str:
 
 
 def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", opset: int = DEFAULT_OPSET,
-                 verify: bool = True) -> float:
-    """Exports ``model`` to ``output`` (written atomically). With ``verify``, runs the file in
+                 verify: bool = True, metadata: Optional[Mapping[str, str]] = None) -> float:
+    """Exports ``model`` to ``output`` (written atomically), with :func:`onnx_metadata` and any
+    further ``metadata`` entries. With ``verify``, runs the file in
     ONNX Runtime on random observations at batch 1 and 7 and returns the largest absolute logit
     difference from torch (raising if it exceeds 1e-4 of the largest logit's magnitude, at least
     1e-4: a trained model's logits on random observations reach the hundreds, where float32
@@ -72,7 +81,7 @@ def export_model(model: LmstarNet, output: "str | Path", *, preset: str = "", op
     finally:
         torch.backends.mha.set_fastpath_enabled(fastpath)
     proto = onnx.load_from_string(buffer.getvalue())
-    for key, value in onnx_metadata(model, preset).items():
+    for key, value in {**onnx_metadata(model, preset), **(metadata or {})}.items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value
     proto.doc_string = f"lmstar next-action policy: obs {_shape_text(model)} -> logits (B,{c.num_actions})"
@@ -111,6 +120,73 @@ def export_checkpoint(checkpoint: "str | Path", output: "str | Path", *, opset: 
     """Exports the model of a training checkpoint (see :func:`export_model`)."""
     model, ckpt = load_model(checkpoint)
     return export_model(model, output, preset=ckpt.preset, opset=opset, verify=verify)
+
+
+def average_mlps(models: Sequence[LmstarNet]) -> LmstarNet:
+    """One ``local-mlp`` network whose logits are the mean of ``models``' logits.
+
+    The members' hidden units sit side by side: the first layer stacks their weights, every
+    further hidden layer is block-diagonal (member k's units read only member k's), and the output
+    layer concatenates theirs divided by K. The result equals the mean up to float rounding and is
+    a plain MLP (widths the sums of the members'), so the core evaluates it natively. The members
+    need the ``local-mlp`` architecture, the same input and output and the same number of hidden
+    layers; their widths may differ.
+    """
+    if not models:
+        raise InvalidInputError("averaging needs at least one model")
+    first = models[0].config
+    for k, m in enumerate(models):
+        c = m.config
+        if c.arch != "local-mlp":
+            raise InvalidInputError(f"model {k + 1}: architecture {c.arch!r}; only local-mlp models (the local "
+                                    f"preset) can be averaged into one MLP")
+        if (c.in_channels, c.input_size, c.num_actions, len(c.mlp_hidden)) != (
+                first.in_channels, first.input_size, first.num_actions, len(first.mlp_hidden)):
+            raise InvalidInputError(f"model {k + 1}: input ({c.in_channels},{c.input_size},{c.input_size}), "
+                                    f"{c.num_actions} actions and {len(c.mlp_hidden)} hidden layers differ from "
+                                    f"model 1's ({first.in_channels},{first.input_size},{first.input_size}), "
+                                    f"{first.num_actions} and {len(first.mlp_hidden)}")
+    widths = tuple(sum(m.config.mlp_hidden[i] for m in models) for i in range(len(first.mlp_hidden)))
+    merged = LmstarNet(dataclasses.replace(first, mlp_hidden=widths)).eval()
+    targets = _linears(merged)
+    n = len(models)
+    with torch.no_grad():
+        for layer in targets:
+            layer.weight.zero_()
+            layer.bias.zero_()
+        row = [0] * len(targets)  # where each layer's block of the current member starts (its outputs)
+        for m in models:
+            for i, (src, dst) in enumerate(zip(_linears(m), targets)):
+                n_out, n_in = src.weight.shape
+                col = 0 if i == 0 else row[i - 1]  # the previous layer's block of this member
+                if i == len(targets) - 1:
+                    dst.weight[:, col:col + n_in] = src.weight / n
+                    dst.bias.add_(src.bias / n)
+                else:
+                    dst.weight[row[i]:row[i] + n_out, col:col + n_in] = src.weight
+                    dst.bias[row[i]:row[i] + n_out] = src.bias
+            for i, src in enumerate(_linears(m)[:-1]):
+                row[i] += src.weight.shape[0]
+    return merged
+
+
+def _linears(model: LmstarNet) -> List[torch.nn.Linear]:
+    return [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
+
+
+def export_checkpoints(checkpoints: Sequence["str | Path"], output: "str | Path", *, opset: int = DEFAULT_OPSET,
+                       verify: bool = True) -> float:
+    """Exports one checkpoint (:func:`export_checkpoint`) or the mean of several local-preset
+    checkpoints as one MLP (:func:`average_mlps`). The file's metadata lists the members
+    (``lmstar_members``, JSON, as given); its preset is theirs when they share one."""
+    if len(checkpoints) == 1:
+        return export_checkpoint(checkpoints[0], output, opset=opset, verify=verify)
+    loaded = [load_model(c) for c in checkpoints]
+    presets = {ckpt.preset for _, ckpt in loaded}
+    merged = average_mlps([model for model, _ in loaded])
+    members = json.dumps([str(c) for c in checkpoints])
+    return export_model(merged, output, preset=presets.pop() if len(presets) == 1 else "", opset=opset,
+                        verify=verify, metadata={"lmstar_members": members})
 
 
 def load_onnx_metadata(path: "str | Path") -> Optional[Dict[str, str]]:
