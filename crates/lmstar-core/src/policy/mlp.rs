@@ -5,20 +5,39 @@
 //! agents), and so is every hidden layer after its ReLU. Each layer is therefore computed as a
 //! sum of weight rows over its non-zero inputs only (`out = b + sum_i x_i * W[i, :]`, each row
 //! contiguous), which at the batch sizes LM* produces (1-10 observations) is several times
-//! faster than a dense matrix product. [`super::learned::PolicyModel`] uses it where the graph
+//! faster than a dense matrix product. Each row also records the span of its non-zero weights,
+//! so a layer whose rows are mostly zeros at either end (the block-diagonal hidden layers of a
+//! seeds' mean, `lmstar export A B C`, docs/model-card.md) costs what its blocks cost; a dense
+//! row's span is the whole row. [`super::learned::PolicyModel`] uses it where the graph
 //! has exactly this shape and its outputs agree with tract's at load; any other graph runs
 //! through tract.
 
 use tract_onnx::pb::{GraphProto, ModelProto, NodeProto, TensorProto};
 
-/// One fully connected layer, weights stored input-major (`w[i * n_out + o]`).
+/// One fully connected layer, weights stored input-major (`w[i * n_out + o]`); `span[i]` is the
+/// range of outputs where row `i` has non-zero weights (`(0, 0)` for an all-zero row).
 #[derive(Clone, Debug)]
 struct Layer {
     w: Vec<f32>,
     b: Vec<f32>,
+    span: Vec<(usize, usize)>,
     n_in: usize,
     n_out: usize,
     relu: bool,
+}
+
+impl Layer {
+    fn new(w: Vec<f32>, b: Vec<f32>, n_in: usize, n_out: usize) -> Layer {
+        debug_assert_eq!(w.len(), n_in * n_out);
+        let span = w
+            .chunks_exact(n_out.max(1))
+            .map(|row| match row.iter().position(|&x| x != 0.0) {
+                Some(lo) => (lo, n_out - row.iter().rev().position(|&x| x != 0.0).unwrap_or(0)),
+                None => (0, 0),
+            })
+            .collect();
+        Layer { w, b, span, n_in, n_out, relu: false }
+    }
 }
 
 /// A chain of fully connected layers with ReLU between them.
@@ -77,7 +96,7 @@ fn gemm_layer(graph: &GraphProto, node: &NodeProto) -> Option<Layer> {
             w[i * n_out + o] = alpha * v;
         }
     }
-    Some(Layer { w, b: bias.iter().map(|&x| beta * x).collect(), n_in, n_out, relu: false })
+    Some(Layer::new(w, bias.iter().map(|&x| beta * x).collect(), n_in, n_out))
 }
 
 impl Mlp {
@@ -130,8 +149,10 @@ impl Mlp {
                 y.extend_from_slice(&layer.b);
                 for (i, &v) in x.iter().enumerate() {
                     if v != 0.0 {
-                        let w = &layer.w[i * layer.n_out..(i + 1) * layer.n_out];
-                        for (o, &wi) in y.iter_mut().zip(w) {
+                        // Outside the span the weights are zero: skipping them changes no sum.
+                        let (lo, hi) = layer.span[i];
+                        let w = &layer.w[i * layer.n_out + lo..i * layer.n_out + hi];
+                        for (o, &wi) in y[lo..hi].iter_mut().zip(w) {
                             *o += v * wi;
                         }
                     }
@@ -146,5 +167,55 @@ impl Mlp {
             out.extend_from_slice(&x);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dense product `relu?(x W + b)` per layer, every weight visited.
+    fn dense(layers: &[Layer], x: &[f32]) -> Vec<f32> {
+        let mut x = x.to_vec();
+        for l in layers {
+            let mut y = l.b.clone();
+            for (i, &v) in x.iter().enumerate() {
+                for (o, yo) in y.iter_mut().enumerate() {
+                    *yo += v * l.w[i * l.n_out + o];
+                }
+            }
+            if l.relu {
+                y.iter_mut().for_each(|o| *o = o.max(0.0));
+            }
+            x = y;
+        }
+        x
+    }
+
+    #[test]
+    fn spans_bound_each_rows_non_zero_weights_and_change_no_output() {
+        // Layer 1 dense 3 -> 4; layer 2 block-diagonal 4 -> 4 (two 2 x 2 blocks) with an all-zero
+        // row; layer 3 4 -> 2.
+        let w1: Vec<f32> = (1..13).map(|k| (k as f32 * 0.37).sin()).collect();
+        let mut w2 = vec![0f32; 16];
+        for (i, o, v) in [(0, 0, 0.5), (0, 1, -0.25), (1, 1, 1.5), (2, 2, -0.75), (2, 3, 0.125)] {
+            w2[i * 4 + o] = v;
+        }
+        let w3: Vec<f32> = (0..8).map(|k| (k as f32 * 0.91).cos()).collect();
+        let mut layers = vec![
+            Layer::new(w1, vec![0.1, -0.2, 0.3, 0.0], 3, 4),
+            Layer::new(w2, vec![0.0, 0.5, -0.5, 0.25], 4, 4),
+            Layer::new(w3, vec![0.01, -0.02], 4, 2),
+        ];
+        layers[0].relu = true;
+        layers[1].relu = true;
+        assert_eq!(layers[0].span, vec![(0, 4); 3]);
+        assert_eq!(layers[1].span, vec![(0, 2), (1, 2), (2, 4), (0, 0)]);
+        let mlp = Mlp { layers };
+        let obs = [1.0, 0.0, -2.0, 0.5, 0.25, 0.0, 0.0, 0.0, 0.0];
+        let got = mlp.run(&obs, 3);
+        for (k, x) in obs.chunks_exact(3).enumerate() {
+            assert_eq!(&got[k * 2..k * 2 + 2], &dense(&mlp.layers, x)[..], "observation {k}");
+        }
     }
 }
