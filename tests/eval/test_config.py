@@ -153,6 +153,7 @@ def test_base_prior_rows():
     with pytest.raises(lmstar.InvalidInputError, match="base_prior"):
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": -1.0}])
 
+
 def test_the_policy_profiles_parse():
     od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
     assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar", "lm-odrmstar[policy=free]"]
@@ -164,6 +165,15 @@ def test_the_policy_profiles_parse():
     labels = [p.label for p in seeds.planners]
     assert labels[0] == "mstar" and len(set(labels)) == len(labels) == 7
     assert all(dict(p.options)["policy_mode"] == "free" for p in seeds.planners[1:])
+    mean3 = load_config(ROOT / "configs/eval/mean3-mstar.toml")
+    assert [p.label for p in mean3.planners] == [
+        "mstar", "lmstar[lmstar-local-avoid][policy=free]", "lmstar[lmstar-local-avoid-mean3]",
+        "lmstar[lmstar-local-avoid-mean3][policy=free]"]
+    assert [t.name for t in mean3.test_sets] == ["movingai", "unseen"] and mean3.eps == (1.0, 1.1, 10.0)
+    od = load_config(ROOT / "configs/eval/mean3-odrmstar.toml")
+    assert [p.label for p in od.planners] == [
+        "odrmstar", "lm-odrmstar[lmstar-local-avoid-mean3]", "lm-odrmstar[lmstar-local-avoid]"]
+    assert [t.name for t in od.test_sets] == ["movingai", "order-1", "order-2"]
 
 
 def test_the_agent_order_sweeps_run_the_same_agents_in_other_orders():

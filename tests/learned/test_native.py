@@ -25,15 +25,18 @@ def test_the_shipped_default_model_runs_in_the_core():
 
 AVOID_EXPERT_MODEL = default_model_path().parent / "lmstar-local-avoid.onnx"
 LOOKAHEAD_MODEL = default_model_path().parent / "lmstar-local-lookahead.onnx"
+MEAN3_MODEL = default_model_path().parent / "lmstar-local-avoid-mean3.onnx"
 
 
-@pytest.mark.parametrize("model", [AVOID_EXPERT_MODEL, LOOKAHEAD_MODEL], ids=["avoid-expert", "lookahead"])
+@pytest.mark.parametrize("model", [AVOID_EXPERT_MODEL, LOOKAHEAD_MODEL, MEAN3_MODEL],
+                         ids=["avoid-expert", "lookahead", "mean3"])
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_the_opt_in_models_keep_the_rules(planner, model):
     """The opt-in shipped agent-centred models (docs/model-card.md) run in the core too: optimal
     at eps 1 in tie-break mode, valid in free mode, deterministic."""
     assert model.stat().st_size <= 20 * 2**20
-    assert isinstance(load_policy_model(model), _lmstar.NativeModel)
+    loaded = load_policy_model(model)
+    assert isinstance(loaded, _lmstar.NativeModel) and loaded.native
     for grid, starts, goals in tiny_instances(4):
         opt = brute_force_sum_of_loss(grid, starts, goals)
         t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model)
