@@ -113,4 +113,5 @@ def test_the_cli_exports_the_mean_and_refuses_a_paper_member(tmp_path: Path, cap
         code = e.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("lmstar: error: ") and "only local-mlp" in err[0]
+    assert f"{bad}: architecture 'lmstar'" in err[0]
     assert not (tmp_path / "bad.onnx").exists()

@@ -11,7 +11,7 @@ through ONNX Runtime and needs no torch; exporting needs the ``train`` extra.
 ``lmstar export A B C -o model.onnx`` (several checkpoints of the ``local`` preset, e.g. the same
 training with other seeds) writes one MLP whose logits are the mean of theirs
 (:func:`average_mlps`): still a plain MLP, so it runs on the core's native evaluator, at a cost
-per observation that grows with the members' total width (docs/model-card.md, "Seed ensembles").
+per observation that grows with the members' total width (docs/model-card.md, "The seeds' mean").
 """
 
 from __future__ import annotations
@@ -122,7 +122,7 @@ def export_checkpoint(checkpoint: "str | Path", output: "str | Path", *, opset: 
     return export_model(model, output, preset=ckpt.preset, opset=opset, verify=verify)
 
 
-def average_mlps(models: Sequence[LmstarNet]) -> LmstarNet:
+def average_mlps(models: Sequence[LmstarNet], names: Optional[Sequence[str]] = None) -> LmstarNet:
     """One ``local-mlp`` network whose logits are the mean of ``models``' logits.
 
     The members' hidden units sit side by side: the first layer stacks their weights, every
@@ -130,21 +130,22 @@ def average_mlps(models: Sequence[LmstarNet]) -> LmstarNet:
     layer concatenates theirs divided by K. The result equals the mean up to float rounding and is
     a plain MLP (widths the sums of the members'), so the core evaluates it natively. The members
     need the ``local-mlp`` architecture, the same input and output and the same number of hidden
-    layers; their widths may differ.
+    layers; their widths may differ. Errors name a member by ``names[k]`` (default ``model k+1``).
     """
     if not models:
         raise InvalidInputError("averaging needs at least one model")
+    label = list(names) if names is not None else [f"model {k + 1}" for k in range(len(models))]
     first = models[0].config
     for k, m in enumerate(models):
         c = m.config
         if c.arch != "local-mlp":
-            raise InvalidInputError(f"model {k + 1}: architecture {c.arch!r}; only local-mlp models (the local "
+            raise InvalidInputError(f"{label[k]}: architecture {c.arch!r}; only local-mlp models (the local "
                                     f"preset) can be averaged into one MLP")
         if (c.in_channels, c.input_size, c.num_actions, len(c.mlp_hidden)) != (
                 first.in_channels, first.input_size, first.num_actions, len(first.mlp_hidden)):
-            raise InvalidInputError(f"model {k + 1}: input ({c.in_channels},{c.input_size},{c.input_size}), "
+            raise InvalidInputError(f"{label[k]}: input ({c.in_channels},{c.input_size},{c.input_size}), "
                                     f"{c.num_actions} actions and {len(c.mlp_hidden)} hidden layers differ from "
-                                    f"model 1's ({first.in_channels},{first.input_size},{first.input_size}), "
+                                    f"{label[0]}'s ({first.in_channels},{first.input_size},{first.input_size}), "
                                     f"{first.num_actions} and {len(first.mlp_hidden)}")
     widths = tuple(sum(m.config.mlp_hidden[i] for m in models) for i in range(len(first.mlp_hidden)))
     merged = LmstarNet(dataclasses.replace(first, mlp_hidden=widths)).eval()
@@ -183,7 +184,7 @@ def export_checkpoints(checkpoints: Sequence["str | Path"], output: "str | Path"
         return export_checkpoint(checkpoints[0], output, opset=opset, verify=verify)
     loaded = [load_model(c) for c in checkpoints]
     presets = {ckpt.preset for _, ckpt in loaded}
-    merged = average_mlps([model for model, _ in loaded])
+    merged = average_mlps([model for model, _ in loaded], names=[str(c) for c in checkpoints])
     members = json.dumps([str(c) for c in checkpoints])
     return export_model(merged, output, preset=presets.pop() if len(presets) == 1 else "", opset=opset,
                         verify=verify, metadata={"lmstar_members": members})
