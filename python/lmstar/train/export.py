@@ -157,7 +157,8 @@ def average_mlps(models: Sequence[LmstarNet], names: Optional[Sequence[str]] = N
             layer.bias.zero_()
         row = [0] * len(targets)  # where each layer's block of the current member starts (its outputs)
         for m in models:
-            for i, (src, dst) in enumerate(zip(_linears(m), targets)):
+            sources = _linears(m)
+            for i, (src, dst) in enumerate(zip(sources, targets)):
                 n_out, n_in = src.weight.shape
                 col = 0 if i == 0 else row[i - 1]  # the previous layer's block of this member
                 if i == len(targets) - 1:
@@ -166,7 +167,7 @@ def average_mlps(models: Sequence[LmstarNet], names: Optional[Sequence[str]] = N
                 else:
                     dst.weight[row[i]:row[i] + n_out, col:col + n_in] = src.weight
                     dst.bias[row[i]:row[i] + n_out] = src.bias
-            for i, src in enumerate(_linears(m)[:-1]):
+            for i, src in enumerate(sources[:-1]):
                 row[i] += src.weight.shape[0]
     return merged
 
