@@ -48,9 +48,6 @@ pub(crate) struct Node {
     pub epoch: u32,
     pub cache_next: u32,
     pub cache_cost: u32,
-    /// 32-bit hash of the configuration: the index rehashes from it when it grows, instead of
-    /// hashing every stored configuration again (which made growth a long pause).
-    pub hash: u32,
     pub flags: u8,
 }
 
@@ -65,7 +62,6 @@ impl Node {
             epoch: 0,
             cache_next: NONE,
             cache_cost: 0,
-            hash: 0,
             flags: if intermediate { INTERMEDIATE } else { 0 },
         }
     }
@@ -171,11 +167,18 @@ impl std::ops::IndexMut<u32> for Nodes {
     }
 }
 
+/// Bytes per slot of the hash index: the `(hash, id)` entry and hashbrown's control byte.
+const INDEX_SLOT: u64 = 9;
+
 /// Nodes of one planner.
 pub(crate) struct Store {
     configs: Chunked<Cell>,
     pub nodes: Nodes,
-    index: HashTable<u32>,
+    /// Entries `(hash_config, node id)`. The hash sits beside the id so that growing the index
+    /// rehashes from the table alone: neither hashing every stored configuration again nor
+    /// reading every node at random (either made growth a pause of 0.1-0.6 s at 2 M nodes,
+    /// during which the time limit went unchecked).
+    index: HashTable<(u32, u32)>,
     /// Back-propagation edges: `(predecessor, next edge of the same node)`.
     edges: Chunked<(u32, u32)>,
 }
@@ -216,7 +219,8 @@ impl Store {
     /// The node with this configuration, if it exists.
     pub(crate) fn find(&self, cfg: &[Cell]) -> Option<u32> {
         let configs = &self.configs;
-        self.index.find(spread(hash_config(cfg)), |&id| configs.slot(id) == cfg).copied()
+        let h32 = hash_config(cfg);
+        self.index.find(spread(h32), |&(h, id)| h == h32 && configs.slot(id) == cfg).map(|&(_, id)| id)
     }
 
     /// The node with this configuration, created by `make` if new; `true` when created.
@@ -225,16 +229,13 @@ impl Store {
     pub(crate) fn find_or_insert(&mut self, cfg: &[Cell], make: impl FnOnce() -> Node) -> (u32, bool) {
         let h32 = hash_config(cfg);
         let configs = &self.configs;
-        if let Some(&id) = self.index.find(spread(h32), |&id| configs.slot(id) == cfg) {
+        if let Some(&(_, id)) = self.index.find(spread(h32), |&(h, id)| h == h32 && configs.slot(id) == cfg) {
             return (id, false);
         }
         let id = self.configs.len() as u32;
         self.configs.push(cfg);
-        let mut node = make();
-        node.hash = h32;
-        self.nodes.0.push(&[node]);
-        let nodes = &self.nodes;
-        self.index.insert_unique(spread(h32), id, |&i| spread(nodes[i].hash));
+        self.nodes.0.push(&[make()]);
+        self.index.insert_unique(spread(h32), (h32, id), |&(h, _)| spread(h));
         (id, true)
     }
 
@@ -267,7 +268,11 @@ impl Store {
     /// chunks, a larger hash index: estimated as doubling); 0 when both fit.
     #[inline]
     pub(crate) fn growth(&self) -> u64 {
-        let index = if self.index.len() == self.index.capacity() { self.index.capacity().max(3) as u64 * 5 } else { 0 };
+        let index = if self.index.len() == self.index.capacity() {
+            self.index.capacity().max(3) as u64 * INDEX_SLOT
+        } else {
+            0
+        };
         self.configs.growth() + self.nodes.0.growth() + self.edges.growth() + index
     }
 
@@ -277,14 +282,13 @@ impl Store {
         self.nodes.0.try_grow().map_err(|_| ())?;
         self.edges.try_grow().map_err(|_| ())?;
         if self.index.len() == self.index.capacity() {
-            let nodes = &self.nodes;
-            self.index.try_reserve(1, |&i| spread(nodes[i].hash)).map_err(|_| ())?;
+            self.index.try_reserve(1, |&(h, _)| spread(h)).map_err(|_| ())?;
         }
         Ok(())
     }
 
     /// Approximate bytes held.
     pub(crate) fn bytes(&self) -> u64 {
-        self.configs.bytes() + self.nodes.0.bytes() + self.edges.bytes() + self.index.capacity() as u64 * 5
+        self.configs.bytes() + self.nodes.0.bytes() + self.edges.bytes() + self.index.capacity() as u64 * INDEX_SLOT
     }
 }
