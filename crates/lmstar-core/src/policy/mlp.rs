@@ -31,9 +31,9 @@ impl Layer {
         debug_assert_eq!(w.len(), n_in * n_out);
         let span = w
             .chunks_exact(n_out.max(1))
-            .map(|row| match row.iter().position(|&x| x != 0.0) {
-                Some(lo) => (lo, n_out - row.iter().rev().position(|&x| x != 0.0).unwrap_or(0)),
-                None => (0, 0),
+            .map(|row| match (row.iter().position(|&x| x != 0.0), row.iter().rposition(|&x| x != 0.0)) {
+                (Some(lo), Some(hi)) => (lo, hi + 1),
+                _ => (0, 0),
             })
             .collect();
         Layer { w, b, span, n_in, n_out, relu: false }
