@@ -170,6 +170,11 @@ def test_the_policy_profiles_parse():
         "mstar", "lmstar[lmstar-local-avoid][policy=free]", "lmstar[lmstar-local-avoid-mean3]",
         "lmstar[lmstar-local-avoid-mean3][policy=free]"]
     assert [t.name for t in mean3.test_sets] == ["movingai", "unseen"] and mean3.eps == (1.0, 1.1, 10.0)
+    knobs = load_config(ROOT / "configs/eval/mean3-knobs.toml")
+    free = "lmstar[lmstar-local-avoid-mean3][policy=free]"
+    assert [p.label for p in knobs.planners] == ["mstar", free] + [
+        f"{free}[{k}]" for k in ("gate=3", "gate=4", "base=0.5", "base=1.0", "horizon=3", "horizon=8")]
+    assert knobs.test_sets == mean3.test_sets and knobs.eps == mean3.eps
     od = load_config(ROOT / "configs/eval/mean3-odrmstar.toml")
     assert [p.label for p in od.planners] == [
         "odrmstar", "lm-odrmstar[lmstar-local-avoid-mean3]", "lm-odrmstar[lmstar-local-avoid]"]
