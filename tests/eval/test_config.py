@@ -175,6 +175,11 @@ def test_the_policy_profiles_parse():
     assert [p.label for p in knobs.planners] == ["mstar", free] + [
         f"{free}[{k}]" for k in ("gate=3", "gate=4", "base=0.5", "base=1.0", "horizon=3", "horizon=8")]
     assert knobs.test_sets == mean3.test_sets and knobs.eps == mean3.eps
+    mirror = load_config(ROOT / "configs/eval/mirror-mstar.toml")
+    assert [p.label for p in mirror.planners] == [
+        "mstar", "lmstar[lmstar-local-avoid][policy=free]", "lmstar[avoid-mirror-all][policy=free]", free,
+        "lmstar[avoid-mean3-mirror-lr][policy=free]"]
+    assert mirror.test_sets == mean3.test_sets and mirror.eps == mean3.eps
     od = load_config(ROOT / "configs/eval/mean3-odrmstar.toml")
     assert [p.label for p in od.planners] == [
         "odrmstar", "lm-odrmstar[lmstar-local-avoid-mean3]", "lm-odrmstar[lmstar-local-avoid]"]

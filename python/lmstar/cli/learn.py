@@ -53,10 +53,15 @@ def register(sub: Any) -> None:
                                    "(B,10,32,32), or (B,8,11,11) for the local preset, output 'logits' (B,5), "
                                    "dynamic batch; checked against torch. Several checkpoints of the local "
                                    "preset (e.g. one training with other seeds) are written as one MLP whose "
-                                   "logits are the mean of theirs.")
+                                   "logits are the mean of theirs; --mirror adds their mirror images to "
+                                   "that mean.")
     p.add_argument("checkpoint", nargs="+", metavar="CHECKPOINT",
                    help="checkpoint.safetensors written by lmstar train (several: their mean, local preset only)")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.onnx", help="the ONNX file to write")
+    p.add_argument("--mirror", default="none", choices=("none", "lr", "ud", "all"),
+                   help="also average each checkpoint's mirror images (local preset): lr left-right, ud "
+                        "up-down, all both and the half turn; every copy keeps the expert's tie order of "
+                        "vertical before horizontal moves (default: none)")
     p.add_argument("--opset", type=int, default=17, help="ONNX opset, >= 17 (default: 17)")
     p.add_argument("--no-verify", action="store_true", help="skip the ONNX Runtime vs torch comparison")
     p.set_defaults(run=_cmd_export)
@@ -91,10 +96,15 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     from ..learned.onnx import OnnxModel
 
-    diff = export_checkpoints(args.checkpoint, args.output, opset=args.opset, verify=not args.no_verify)
+    diff = export_checkpoints(args.checkpoint, args.output, mirror=args.mirror, opset=args.opset,
+                              verify=not args.no_verify)
     check = "" if args.no_verify else f"; ONNX Runtime matches torch within {diff:.1e}"
     shape = ",".join(map(str, OnnxModel(args.output, threads=1).obs_shape))
-    mean = f", the mean of {len(args.checkpoint)} checkpoints" if len(args.checkpoint) > 1 else ""
+    n = len(args.checkpoint)
+    mean = f", the mean of {n} checkpoints" if n > 1 else ""
+    if args.mirror != "none":
+        mean = (f"{mean} and their" if n > 1 else ", the mean of the checkpoint and its") + \
+            f" mirror images ({args.mirror})"
     print(f"wrote {args.output} (opset {args.opset}, input obs (B,{shape}) -> logits (B,5){mean}{check})")
     return 0
 

@@ -12,6 +12,8 @@ through ONNX Runtime and needs no torch; exporting needs the ``train`` extra.
 training with other seeds) writes one MLP whose logits are the mean of theirs
 (:func:`average_mlps`): still a plain MLP, so it runs on the core's native evaluator, at a cost
 per observation that grows with the members' total width (docs/model-card.md, "The seeds' mean").
+``--mirror`` adds each checkpoint's mirror images to that mean (:func:`mirrored_mlp`,
+docs/model-card.md, "Mirror averaging").
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import io
 import json
 import warnings
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -31,7 +33,7 @@ from .checkpoint import load_model, write_atomic
 from .model import LmstarNet
 
 __all__ = ["ONNX_FORMAT", "DEFAULT_OPSET", "export_model", "export_checkpoint", "export_checkpoints", "average_mlps",
-           "onnx_metadata"]
+           "mirrored_mlp", "MIRRORS", "onnx_metadata"]
 
 #: The ``lmstar_format`` metadata value of exported policies.
 ONNX_FORMAT = "lmstar-policy-1"
@@ -172,23 +174,86 @@ def average_mlps(models: Sequence[LmstarNet], names: Optional[Sequence[str]] = N
     return merged
 
 
+#: The mirror sets of ``lmstar export --mirror``: which reflections of the observation, as (flip
+#: rows, flip columns), join the mean. Each keeps vertical moves vertical and horizontal moves
+#: horizontal, so the experts' tie order (vertical shortest moves before horizontal ones) holds in
+#: every copy; a quarter turn would reverse it (docs/model-card.md, "Mirror averaging").
+MIRRORS: Dict[str, Tuple[Tuple[bool, bool], ...]] = {
+    "none": ((False, False),),
+    "lr": ((False, False), (False, True)),
+    "ud": ((False, False), (True, False)),
+    "all": ((False, False), (False, True), (True, False), (True, True)),
+}
+
+# Action order wait, up, down, left, right: flipping rows swaps up and down, columns left and right.
+_ROW_FLIP_ACTIONS = [0, 2, 1, 3, 4]
+_COL_FLIP_ACTIONS = [0, 1, 2, 4, 3]
+
+
+def mirrored_mlp(model: LmstarNet, *, rows: bool, cols: bool) -> LmstarNet:
+    """A copy of the ``local-mlp`` ``model`` that answers for the mirror image of what it sees.
+
+    Its logits on an observation are ``model``'s logits on that observation flipped (``rows``:
+    top to bottom, ``cols``: left to right), with the flipped moves swapped back (up and down,
+    left and right). Flipping is a permutation of the input that is its own inverse, so the
+    first layer's weight rows are flipped the same way and the output rows swapped; the copy is
+    exact and has ``model``'s size. Raises :class:`InvalidInputError` for other architectures.
+    """
+    c = model.config
+    if c.arch != "local-mlp":
+        raise InvalidInputError(f"architecture {c.arch!r}: only local-mlp models (the local preset) can be "
+                                f"mirrored")
+    copy = LmstarNet(c).eval()
+    copy.load_state_dict(model.state_dict())
+    layers = _linears(copy)
+    dims = [d for d, on in ((-2, rows), (-1, cols)) if on]
+    actions = list(range(c.num_actions))
+    if rows:
+        actions = [actions[a] for a in _ROW_FLIP_ACTIONS]
+    if cols:
+        actions = [actions[a] for a in _COL_FLIP_ACTIONS]
+    with torch.no_grad():
+        first, last = layers[0], layers[-1]
+        if dims:
+            shaped = first.weight.reshape(-1, c.in_channels, c.input_size, c.input_size)
+            first.weight.copy_(torch.flip(shaped, dims=dims).reshape(first.weight.shape))
+        last.weight.copy_(last.weight[actions].clone())
+        last.bias.copy_(last.bias[actions].clone())
+    return copy
+
+
 def _linears(model: LmstarNet) -> List[torch.nn.Linear]:
     return [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
 
 
-def export_checkpoints(checkpoints: Sequence["str | Path"], output: "str | Path", *, opset: int = DEFAULT_OPSET,
-                       verify: bool = True) -> float:
+def export_checkpoints(checkpoints: Sequence["str | Path"], output: "str | Path", *, mirror: str = "none",
+                       opset: int = DEFAULT_OPSET, verify: bool = True) -> float:
     """Exports one checkpoint (:func:`export_checkpoint`) or the mean of several local-preset
-    checkpoints as one MLP (:func:`average_mlps`). The file's metadata lists the members
-    (``lmstar_members``, JSON, as given); its preset is theirs when they share one."""
-    if len(checkpoints) == 1:
+    checkpoints as one MLP (:func:`average_mlps`). ``mirror`` (a key of :data:`MIRRORS`) adds each
+    checkpoint's mirrored copies (:func:`mirrored_mlp`) to the mean. The file's metadata lists the
+    members (``lmstar_members``, JSON, as given) and the mirror set (``lmstar_mirror``) when not
+    ``none``; its preset is theirs when they share one."""
+    if mirror not in MIRRORS:
+        raise InvalidInputError(f"mirror {mirror!r}: expected one of {', '.join(MIRRORS)}")
+    if len(checkpoints) == 1 and mirror == "none":
         return export_checkpoint(checkpoints[0], output, opset=opset, verify=verify)
     loaded = [load_model(c) for c in checkpoints]
     presets = {ckpt.preset for _, ckpt in loaded}
-    merged = average_mlps([model for model, _ in loaded], names=[str(c) for c in checkpoints])
-    members = json.dumps([str(c) for c in checkpoints])
+    names = [str(c) for c in checkpoints]
+    models, labels = [], []
+    for (model, _), name in zip(loaded, names):
+        if mirror != "none" and model.config.arch != "local-mlp":
+            raise InvalidInputError(f"{name}: architecture {model.config.arch!r}; only local-mlp models (the "
+                                    f"local preset) can be mirrored")
+        for rows, cols in MIRRORS[mirror]:
+            models.append(mirrored_mlp(model, rows=rows, cols=cols) if rows or cols else model)
+            labels.append(name)
+    merged = average_mlps(models, names=labels)
+    metadata = {"lmstar_members": json.dumps(names)}
+    if mirror != "none":
+        metadata["lmstar_mirror"] = mirror
     return export_model(merged, output, preset=presets.pop() if len(presets) == 1 else "", opset=opset,
-                        verify=verify, metadata={"lmstar_members": members})
+                        verify=verify, metadata=metadata)
 
 
 def load_onnx_metadata(path: "str | Path") -> Optional[Dict[str, str]]:
