@@ -200,9 +200,9 @@ def mirrored_mlp(model: LmstarNet, *, rows: bool, cols: bool) -> LmstarNet:
     exact and has ``model``'s size. Raises :class:`InvalidInputError` for other architectures.
     """
     c = model.config
-    if c.arch != "local-mlp":
-        raise InvalidInputError(f"architecture {c.arch!r}: only local-mlp models (the local preset) can be "
-                                f"mirrored")
+    if c.arch != "local-mlp" or c.num_actions != len(_ROW_FLIP_ACTIONS):
+        raise InvalidInputError(f"architecture {c.arch!r} with {c.num_actions} actions: only local-mlp models "
+                                f"(the local preset, 5 actions) can be mirrored")
     copy = LmstarNet(c).eval()
     copy.load_state_dict(model.state_dict())
     layers = _linears(copy)
