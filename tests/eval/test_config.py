@@ -175,6 +175,9 @@ def test_the_policy_profiles_parse():
     assert [p.label for p in knobs.planners] == ["mstar", free] + [
         f"{free}[{k}]" for k in ("gate=3", "gate=4", "base=0.5", "base=1.0", "horizon=3", "horizon=8")]
     assert knobs.test_sets == mean3.test_sets and knobs.eps == mean3.eps
+    every = load_config(ROOT / "configs/eval/mean3-mstar-all.toml")
+    assert [p.label for p in every.planners] == ["mstar", "mstar+avoid", "lmstar", free]
+    assert [(t.name, t.scenarios) for t in every.test_sets] == [("movingai", None)] and every.eps == mean3.eps
     mirror = load_config(ROOT / "configs/eval/mirror-mstar.toml")
     assert [p.label for p in mirror.planners] == [
         "mstar", "lmstar[lmstar-local-avoid][policy=free]", "lmstar[avoid-mirror-all][policy=free]", free,
