@@ -190,19 +190,20 @@ _ROW_FLIP_ACTIONS = [0, 2, 1, 3, 4]
 _COL_FLIP_ACTIONS = [0, 1, 2, 4, 3]
 
 
-def mirrored_mlp(model: LmstarNet, *, rows: bool, cols: bool) -> LmstarNet:
+def mirrored_mlp(model: LmstarNet, *, rows: bool, cols: bool, name: str = "") -> LmstarNet:
     """A copy of the ``local-mlp`` ``model`` that answers for the mirror image of what it sees.
 
     Its logits on an observation are ``model``'s logits on that observation flipped (``rows``:
     top to bottom, ``cols``: left to right), with the flipped moves swapped back (up and down,
     left and right). Flipping is a permutation of the input that is its own inverse, so the
     first layer's weight rows are flipped the same way and the output rows swapped; the copy is
-    exact and has ``model``'s size. Raises :class:`InvalidInputError` for other architectures.
+    exact and has ``model``'s size. Raises :class:`InvalidInputError` for other architectures,
+    naming the model by ``name`` where given.
     """
     c = model.config
     if c.arch != "local-mlp" or c.num_actions != len(_ROW_FLIP_ACTIONS):
-        raise InvalidInputError(f"architecture {c.arch!r} with {c.num_actions} actions: only local-mlp models "
-                                f"(the local preset, 5 actions) can be mirrored")
+        raise InvalidInputError(f"{name + ': ' if name else ''}architecture {c.arch!r}; only local-mlp models "
+                                f"(the local preset) with 5 actions can be mirrored ({c.num_actions} here)")
     copy = LmstarNet(c).eval()
     copy.load_state_dict(model.state_dict())
     layers = _linears(copy)
@@ -242,11 +243,8 @@ def export_checkpoints(checkpoints: Sequence["str | Path"], output: "str | Path"
     names = [str(c) for c in checkpoints]
     models, labels = [], []
     for (model, _), name in zip(loaded, names):
-        if mirror != "none" and model.config.arch != "local-mlp":
-            raise InvalidInputError(f"{name}: architecture {model.config.arch!r}; only local-mlp models (the "
-                                    f"local preset) can be mirrored")
         for rows, cols in MIRRORS[mirror]:
-            models.append(mirrored_mlp(model, rows=rows, cols=cols) if rows or cols else model)
+            models.append(mirrored_mlp(model, rows=rows, cols=cols, name=name) if rows or cols else model)
             labels.append(name)
     merged = average_mlps(models, names=labels)
     metadata = {"lmstar_members": json.dumps(names)}

@@ -218,8 +218,13 @@ impl Store {
 
     /// The node with this configuration, if it exists.
     pub(crate) fn find(&self, cfg: &[Cell]) -> Option<u32> {
+        self.lookup(hash_config(cfg), cfg)
+    }
+
+    /// The node with this configuration, whose `hash_config` is `h32`.
+    #[inline]
+    fn lookup(&self, h32: u32, cfg: &[Cell]) -> Option<u32> {
         let configs = &self.configs;
-        let h32 = hash_config(cfg);
         self.index.find(spread(h32), |&(h, id)| h == h32 && configs.slot(id) == cfg).map(|&(_, id)| id)
     }
 
@@ -228,8 +233,7 @@ impl Store {
     #[inline]
     pub(crate) fn find_or_insert(&mut self, cfg: &[Cell], make: impl FnOnce() -> Node) -> (u32, bool) {
         let h32 = hash_config(cfg);
-        let configs = &self.configs;
-        if let Some(&(_, id)) = self.index.find(spread(h32), |&(h, id)| h == h32 && configs.slot(id) == cfg) {
+        if let Some(id) = self.lookup(h32, cfg) {
             return (id, false);
         }
         let id = self.configs.len() as u32;
