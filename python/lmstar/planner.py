@@ -249,9 +249,9 @@ def solve(
             tables, the model).
         policy: the individual policy of the uncoupled agents (see docs/architecture.md,
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
-            whose target no other agent occupies or heads for and whose next 5 steps meet the
-            fewest of the other agents' projected paths, where there is a choice; keeps every
-            guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
+            whose target no other agent occupies, heads for or (M*, ODM*) can reach in one step
+            from a collision set, and whose next 5 steps meet the fewest of the other agents'
+            projected paths, where there is a choice; keeps every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
             asked only about agents near another, the others take ``avoid``'s move) or a
             callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
             take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;

@@ -47,7 +47,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "every improvement and the proven bound")
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
-                        "shortest move that no other agent occupies or heads for, looking 5 steps "
+                        "shortest move that no other agent occupies, heads for or can reach while coupled, looking 5 steps "
                         "ahead; keeps every guarantee) or model (LM*: the learned model, asked about agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
                    help="an exported model for --policy model (default: the model shipped with lmstar)")

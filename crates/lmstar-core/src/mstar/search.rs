@@ -540,7 +540,7 @@ pub(crate) fn run(
     let t0 = Instant::now();
     let grid = instance.grid();
     let n = instance.num_agents();
-    let policy = Policy::new(grid, tables, &opts.policy, external)?;
+    let policy = Policy::new(grid, tables, &opts.policy, external, opts.planner.recursive())?;
     let mut ctx = Ctx {
         grid,
         tables,

@@ -10,7 +10,12 @@
 //! - `q` already claimed by an agent decided earlier in this call (a certain vertex conflict): 8;
 //! - `q` the `phi`-next cell of an agent not decided yet: 3 per agent;
 //! - `q` occupied now by an agent that is coupled (its move is unknown): 2; by an agent that
-//!   stays there or would swap with this one: 8; by one that moves on: 1.
+//!   stays there or would swap with this one: 8; by one that moves on: 1;
+//! - `q` within one step of a coupled agent (its own cell included): 8. M* and ODM* try every
+//!   action of a coupled agent, so the vertex conflict there is certain and would couple this
+//!   agent at once. Not in the recursive variants: they move a coupled group along its
+//!   sub-problem's policy, so there the conflict is only possible (measured in docs/results.md,
+//!   "A coupled agent's reach").
 //!
 //! The projected conflicts look `H` steps ahead ([`super::PolicyOptions::avoid_horizon`],
 //! default [`super::DEFAULT_AVOID_HORIZON`]; `H = 1` is the one-step penalty alone): every agent
@@ -34,6 +39,9 @@ const INTENDED: u32 = 3;
 const COUPLED_HERE: u32 = 2;
 const BLOCKING: u32 = 8;
 const LEAVING: u32 = 1;
+/// A cell a coupled agent can reach in one step (stay included): the joint expansion tries that
+/// move, so the conflict is certain and couples this agent at once.
+const REACHABLE: u32 = 8;
 /// Weight of the one-step penalty against one projected conflict.
 const ONE_STEP_WEIGHT: u32 = 2;
 /// Steps the projected conflicts look ahead by default (1: the one-step penalty only).
@@ -59,6 +67,11 @@ pub(crate) struct Avoid {
     claim: StampMap,
     /// Target cell -> number of undecided agents whose `phi`-next it is.
     intent: StampMap,
+    /// Whether cells a coupled agent reaches in one step are penalised (M*, ODM*: see the module
+    /// documentation).
+    pub(crate) coupled_reach: bool,
+    /// Cell -> a coupled agent can reach it in one step (stay included).
+    reach: StampMap,
     /// Per local agent: its decided move, its `phi` move while undecided, `NO_CELL` if coupled.
     plan: Vec<Cell>,
     /// The shortest moves of the agent being decided.
@@ -84,6 +97,8 @@ impl Avoid {
             occ: StampMap::new(cells),
             claim: StampMap::new(cells),
             intent: StampMap::new(cells),
+            coupled_reach: true,
+            reach: StampMap::new(cells),
             plan: Vec::new(),
             candidates: Vec::new(),
         }
@@ -107,6 +122,7 @@ impl Avoid {
         self.occ.clear();
         self.claim.clear();
         self.intent.clear();
+        self.reach.clear();
         self.plan.clear();
         self.plan.resize(cfg.len(), NO_CELL);
         self.projected = false;
@@ -118,6 +134,15 @@ impl Avoid {
             self.plan[j as usize] = p;
             let n = self.intent.get(p);
             self.intent.set(p, if n == UNSET { 1 } else { n + 1 });
+        }
+        for (j, &c) in cfg.iter().enumerate() {
+            if self.coupled_reach && self.plan[j] == NO_CELL {
+                for &q in grid.moves(c) {
+                    if q != NO_CELL {
+                        self.reach.set(q, j as u32);
+                    }
+                }
+            }
         }
         for (o, &j) in out.iter_mut().zip(need) {
             let j = j as usize;
@@ -231,6 +256,9 @@ impl Avoid {
     #[inline]
     fn penalty(&self, from: Cell, q: Cell) -> u32 {
         let mut pen = 0;
+        if self.reach.get(q) != UNSET {
+            pen += REACHABLE;
+        }
         if self.claim.get(q) != UNSET {
             pen += CLAIMED;
         }
@@ -289,6 +317,21 @@ mod tests {
         // step 3 (no vertex conflict on the way).
         assert_eq!(first_move(1, 10), 5);
         assert_eq!(first_move(HORIZON, 10), 1);
+    }
+
+    #[test]
+    fn it_keeps_out_of_a_coupled_agents_reach() {
+        // Agent 1 sits on its goal (2, 0), next to agent 0's `phi` move down to (1, 0). Uncoupled,
+        // it stays, and one step ahead nothing is in the way: `phi`'s move. Coupled, the joint
+        // expansion also moves it up into (1, 0): that conflict is certain, so along the top row.
+        let grid = ring();
+        let tables = [DistTable::new(&grid, 14), DistTable::new(&grid, 10)];
+        let mut out = [NO_CELL; 2];
+        Avoid::with_horizon(grid.num_cells(), 1).moves(&grid, &tables, &[0, 1], &[0, 10], &[0, 1], &mut out);
+        assert_eq!(out, [5, 10], "both uncoupled");
+        let mut out = [NO_CELL];
+        Avoid::with_horizon(grid.num_cells(), 1).moves(&grid, &tables, &[0, 1], &[0, 10], &[0], &mut out);
+        assert_eq!(out, [1], "agent 1 coupled");
     }
 
     #[test]

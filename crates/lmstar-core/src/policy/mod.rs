@@ -299,11 +299,14 @@ pub(crate) struct Policy<'a, 'p> {
 }
 
 impl<'a, 'p> Policy<'a, 'p> {
+    /// The policy of a search; `recursive` for rM* and ODrM* (where `avoid` does not penalise a
+    /// coupled agent's reach: [`avoid`]).
     pub(crate) fn new(
         grid: &'a Grid,
         tables: &'a [DistTable],
         opts: &PolicyOptions,
         external: Option<&'p mut dyn IndividualPolicy>,
+        recursive: bool,
     ) -> Result<Policy<'a, 'p>> {
         let mut opts = opts.clone();
         if let Some(slack) = external.as_ref().and_then(|e| e.fallback_slack()) {
@@ -327,12 +330,14 @@ impl<'a, 'p> Policy<'a, 'p> {
             }
         };
         let horizon = opts.avoid_horizon as usize;
+        let mut avoid = avoid::Avoid::with_horizon(grid.num_cells(), horizon);
+        avoid.coupled_reach = !recursive;
         Ok(Policy {
             grid,
             tables,
             opts,
             external,
-            avoid: avoid::Avoid::with_horizon(grid.num_cells(), horizon),
+            avoid,
             occ: StampMap::new(grid.num_cells()),
             gate_offsets,
             ask: Vec::new(),
