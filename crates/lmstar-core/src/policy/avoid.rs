@@ -135,12 +135,10 @@ impl Avoid {
             let n = self.intent.get(p);
             self.intent.set(p, if n == UNSET { 1 } else { n + 1 });
         }
-        for (j, &c) in cfg.iter().enumerate() {
-            if self.coupled_reach && self.plan[j] == NO_CELL {
-                for &q in grid.moves(c) {
-                    if q != NO_CELL {
-                        self.reach.set(q, j as u32);
-                    }
+        if self.coupled_reach {
+            for (j, &c) in cfg.iter().enumerate().filter(|&(j, _)| self.plan[j] == NO_CELL) {
+                for &q in grid.moves(c).iter().filter(|&&q| q != NO_CELL) {
+                    self.reach.set(q, j as u32);
                 }
             }
         }
