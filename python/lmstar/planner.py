@@ -110,7 +110,8 @@ class SolveResult:
     answered by the base policy: gated out, or a single shortest move in tie-break mode),
     ``policy_overrides`` the answers the search could not take as given and replaced (a move
     into a wall or off the map; in tie-break mode also a move off every shortest path; with
-    scores, whenever the top-scored action was not allowed),
+    scores, whenever the top-scored action was not allowed, and in free mode a scored move the
+    collision shield replaced),
     ``policy_time_s`` is the time spent in it (for LM*: building observations and running the
     model), ``model_time_s`` the part inside the model, and ``predictions`` the number of agents
     the model scored (cache misses), ``cache_hits`` the queries its observation cache answered;
@@ -262,7 +263,9 @@ def solve(
             action (``0``: the model's top action, the paper's LM*; ``None``: the default of
             :mod:`lmstar.learned.policy`).
         policy_mode: for the model or a callable: ``"tie-break"`` (only shortest moves; the
-            cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move);
+            cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move; where
+            two agents' best-scored moves meet, the later one takes its next-best move that meets
+            none, docs/results.md "The collision shield");
             ``None``: the model's default (:data:`lmstar.learned.policy.DEFAULT_MODE`), ``"free"``
             for a callable.
         gate_radius: for the model or a callable: ask it only about agents with another agent

@@ -161,14 +161,34 @@ def python_optimal_policy(grid, goals, scores):
 
 
 @pytest.mark.parametrize("planner", ["mstar", "rmstar", "odmstar", "odrmstar"])
-@pytest.mark.parametrize("scores", [False, True])
-def test_a_python_copy_of_the_optimal_policy_gives_the_same_search(grid, planner, scores):
+def test_a_python_copy_of_the_optimal_policy_gives_the_same_search(grid, planner):
     optimal = lmstar.solve(grid, STARTS, GOALS, planner=planner)
-    r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=python_optimal_policy(grid, GOALS, scores))
+    r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=python_optimal_policy(grid, GOALS, False))
     assert_valid(grid, STARTS, GOALS, r)
     assert r.paths == optimal.paths
     assert (r.expanded, r.generated, r.conflicts) == (optimal.expanded, optimal.generated, optimal.conflicts)
-    assert r.policy_time_s > 0.0
+    assert r.policy_time_s > 0.0 and r.policy_overrides == 0
+
+
+@pytest.mark.parametrize("planner", ["mstar", "rmstar", "odmstar", "odrmstar"])
+def test_the_shield_moves_scored_answers_that_meet(grid, planner):
+    """The same policy as scores in free mode: where two agents' moves meet, the collision shield
+    gives the later one its next-best move (docs/architecture.md, "Individual policies"), so the
+    search meets fewer conflicts; an agent alone, or tie-break mode, gets exactly phi_i's search."""
+    optimal = lmstar.solve(grid, STARTS, GOALS, planner=planner)
+    r = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=python_optimal_policy(grid, GOALS, True))
+    assert_valid(grid, STARTS, GOALS, r)
+    assert r.policy_overrides > 0
+    assert r.conflicts < optimal.conflicts
+    tie = lmstar.solve(grid, STARTS, GOALS, planner=planner, policy=python_optimal_policy(grid, GOALS, True),
+                       policy_mode="tie-break")
+    assert tie.paths == optimal.paths and tie.policy_overrides == 0
+    assert (tie.expanded, tie.generated, tie.conflicts) == (optimal.expanded, optimal.generated, optimal.conflicts)
+    for i in range(len(STARTS)):
+        start, goal = STARTS[i:i + 1], GOALS[i:i + 1]
+        alone = lmstar.solve(grid, start, goal, planner=planner)
+        scored = lmstar.solve(grid, start, goal, planner=planner, policy=python_optimal_policy(grid, goal, True))
+        assert scored.paths == alone.paths and scored.policy_overrides == 0
 
 
 class Boom(Exception):

@@ -52,14 +52,20 @@ def test_the_opt_in_models_keep_the_rules(planner, model):
 @pytest.mark.parametrize("mode", ["tie-break", "free"])
 def test_a_base_prior_above_every_margin_is_avoids_search(mode):
     """``base_prior`` adds to the score of avoid's move: above any log-probability margin the
-    model never overrides avoid, so LM* runs avoid's search exactly, in either mode."""
+    model never overrides avoid, so in tie-break mode LM* runs avoid's search exactly; in free
+    mode the collision shield still moves the asked agents whose avoid moves meet (those are
+    then the only replaced answers)."""
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                                                lmstar.data_path("random-32-32-20-random-1.scen"), 20)
     avoid = lmstar.solve(grid, starts, goals, planner="mstar", policy="avoid", inflation=1.1)
     runs = {prior: lmstar.solve(grid, starts, goals, planner="mstar", policy="model", model=AVOID_EXPERT_MODEL,
                                 inflation=1.1, policy_mode=mode, base_prior=prior) for prior in (None, 1e3)}
     assert runs[1e3].base_prior == 1e3 and runs[None].base_prior == 0.0
-    assert (runs[1e3].paths, runs[1e3].generated) == (avoid.paths, avoid.generated)
+    if mode == "tie-break":
+        assert (runs[1e3].paths, runs[1e3].generated) == (avoid.paths, avoid.generated)
+        assert runs[1e3].policy_overrides == 0
+    else:
+        assert runs[1e3].policy_overrides > 0 and runs[1e3].generated != avoid.generated
     assert runs[1e3].predictions > 0
     for r in runs.values():
         assert_valid(grid, starts, goals, r)

@@ -227,8 +227,11 @@ impl IndividualPolicy for WaitBy4 {
 
 #[test]
 fn the_base_prior_lets_the_base_move_win_where_the_scores_are_closer_than_it() {
-    let inst = benchmark_instance(10);
-    for planner in PlannerKind::ALL {
+    // One agent at a time, so the collision shield (free mode) has nothing to do.
+    let full = benchmark_instance(10);
+    for (planner, i) in PlannerKind::ALL.into_iter().zip(0..) {
+        let one = |v: &[Cell]| vec![v[i]];
+        let inst = Instance::from_cells(full.grid_arc().clone(), one(full.starts()), one(full.goals())).unwrap();
         for b in [BasePolicy::Optimal, BasePolicy::Avoid] {
             let alone = solve(&inst, &opts(planner, 1.1, base(b)), None).unwrap();
             let with = |prior: f64| {
@@ -414,4 +417,48 @@ fn replaced_answers_are_counted_as_overrides() {
     // No external policy, no overrides.
     let out = solve(&inst, &opts(PlannerKind::ODRMStar, 1.1, PolicyOptions::default()), None).unwrap();
     assert_eq!(out.stats.policy_overrides, 0);
+}
+
+/// Scores: 2 for `phi`'s move, 1 for waiting, 0 for the rest.
+struct PhiThenWait(Vec<lmstar_core::dist::DistTable>, Arc<Grid>);
+impl IndividualPolicy for PhiThenWait {
+    fn answer(&mut self, agents: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
+        for (o, &j) in out.iter_mut().zip(ask) {
+            let from = config[j as usize];
+            let phi = self.0[agents[j as usize] as usize].phi(from);
+            let mut scores = [0.0, 0.0, 0.0, 0.0, 0.0];
+            scores[0] = 1.0;
+            if let Some(a) = self.1.action_between(from, phi) {
+                scores[a as usize] = 2.0;
+            }
+            *o = Answer::Scores(scores);
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn the_shield_keeps_scored_answers_from_meeting() {
+    // Two agents cross the centre of a 3 x 3 room: both `phi` moves enter it at once.
+    let grid = Arc::new(Grid::from_ascii(&["...", "...", "..."]).unwrap());
+    let inst = Instance::new(grid.clone(), &[(1, 0), (0, 1)], &[(1, 2), (2, 1)]).unwrap();
+    let run = |policy: Option<&mut dyn IndividualPolicy>| {
+        let o = PolicyOptions { base: BasePolicy::Optimal, mode: PolicyMode::Free, ..PolicyOptions::default() };
+        let out = solve(&inst, &opts(PlannerKind::MStar, 1.1, o), policy).unwrap();
+        assert_eq!(out.status, Status::Solved);
+        assert!(validate(&inst, &out.paths).is_valid());
+        out
+    };
+    // `phi` alone: the agents meet in the centre and are coupled.
+    let alone = run(None);
+    assert_eq!((alone.stats.max_collision_set, alone.stats.conflicts), (2, 1));
+    // The same moves as scores: the shield gives the second agent its next choice, a wait, so
+    // the agents never meet (one override: that wait).
+    let mut p = PhiThenWait(inst.dist_tables(), grid);
+    let shielded = run(Some(&mut p));
+    assert_eq!((shielded.stats.max_collision_set, shielded.stats.conflicts), (0, 0));
+    assert_eq!(shielded.stats.policy_overrides, 1);
+    // Agent 0 crosses first (cells are row * 3 + col); agent 1 waits once, then follows.
+    assert_eq!(shielded.paths, vec![vec![3, 4, 5, 5], vec![1, 1, 4, 7]]);
+    assert_eq!(shielded.costs.unwrap().sum_of_loss, 5);
 }

@@ -188,7 +188,8 @@ pub struct Stats {
     pub policy_asked: u64,
     /// Of those, the answers of the external policy the search could not take as given (a move
     /// into a wall, or off every shortest path in tie-break mode) and replaced (see
-    /// [`crate::policy::Answer`]).
+    /// [`crate::policy::Answer`]), and the scored answers the collision shield of free mode
+    /// replaced.
     pub policy_overrides: u64,
     /// Number of sub-planners created (rM*, ODrM*).
     pub subplanners: u64,

@@ -13,6 +13,9 @@
 //!   [`PolicyMode::TieBreak`], only agents with more than one shortest move. Its answers are
 //!   checked for legality here, and in tie-break mode they may only re-rank shortest moves;
 //!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
+//! - the **collision shield** ([`PolicyMode::Free`] only): where scored answers of two uncoupled
+//!   agents meet (the same target, or a swap), the later agent takes its next-best scored move
+//!   that meets none (`Policy::shield`);
 //! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
 //!   (possible only in [`PolicyMode::Free`]) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
@@ -290,6 +293,12 @@ pub(crate) struct Policy<'a, 'p> {
     external: Option<&'p mut dyn IndividualPolicy>,
     avoid: avoid::Avoid,
     occ: StampMap,
+    /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
+    claim: StampMap,
+    next: Vec<Cell>,
+    asked_at: Vec<u32>,
+    /// Per asked agent, its answer's scores (base prior included), NaN where it gave none.
+    scored: Vec<[f32; 5]>,
     /// `(d_row, d_col)` within the gate radius, (0, 0) excluded.
     gate_offsets: Vec<(i32, i32)>,
     ask: Vec<u32>,
@@ -339,6 +348,10 @@ impl<'a, 'p> Policy<'a, 'p> {
             external,
             avoid,
             occ: StampMap::new(grid.num_cells()),
+            claim: StampMap::new(grid.num_cells()),
+            next: Vec::new(),
+            asked_at: Vec::new(),
+            scored: Vec::new(),
             gate_offsets,
             ask: Vec::new(),
             ask_at: Vec::new(),
@@ -390,7 +403,9 @@ impl<'a, 'p> Policy<'a, 'p> {
         r?;
         let mut departs = false;
         let tie_break = self.opts.mode == PolicyMode::TieBreak;
+        self.scored.clear();
         for ((&j, &k), &answer) in self.ask.iter().zip(&self.ask_at).zip(&self.answers) {
+            self.scored.push([f32::NAN; 5]);
             let (j, global) = (j as usize, agents[j as usize]);
             let from = cfg[j];
             let table = &self.tables[global as usize];
@@ -439,6 +454,7 @@ impl<'a, 'p> Policy<'a, 'p> {
                             scores[a as usize] += self.opts.base_prior as f32;
                         }
                     }
+                    *self.scored.last_mut().expect("pushed above") = scores;
                     let top = (1..5).fold(0, |b, a| if scores[a] > scores[b] { a } else { b });
                     let mut best: Option<(usize, f32)> = None;
                     for (a, &s) in scores.iter().enumerate() {
@@ -455,7 +471,78 @@ impl<'a, 'p> Policy<'a, 'p> {
                 departs |= !is_shortest(table, from, q);
             }
         }
+        if !tie_break && self.shield(cfg, need, out) {
+            departs = need
+                .iter()
+                .zip(out.iter())
+                .any(|(&j, &q)| !is_shortest(&self.tables[agents[j as usize] as usize], cfg[j as usize], q));
+        }
         Ok(departs)
+    }
+
+    /// The collision shield over the external policy's scored answers, in free mode; returns
+    /// whether it moved any. The agents of `need` are taken in order: those the external policy
+    /// was not asked about keep their base-policy moves; an asked agent whose move meets an
+    /// earlier one (the same target, or a swap with an agent whose move is known) takes instead
+    /// its best-scored legal move that meets none, where one exists. Such a conflict would
+    /// couple both agents in the successor at once. Answers without scores are left as given.
+    /// Not in tie-break mode, where the alternatives are only other shortest moves (measured in
+    /// docs/results.md, "The collision shield").
+    fn shield(&mut self, cfg: &[Cell], need: &[u32], out: &mut [Cell]) -> bool {
+        if self.scored.iter().all(|s| s[0].is_nan()) {
+            return false;
+        }
+        self.occ.clear();
+        for (j, &c) in cfg.iter().enumerate() {
+            self.occ.set(c, j as u32);
+        }
+        // `next`: each agent's move as known so far (`NO_CELL` for a coupled agent).
+        self.next.clear();
+        self.next.resize(cfg.len(), NO_CELL);
+        self.asked_at.clear();
+        self.asked_at.resize(need.len(), UNSET);
+        for (i, &k) in self.ask_at.iter().enumerate() {
+            self.asked_at[k] = i as u32;
+        }
+        self.claim.clear();
+        for (k, &j) in need.iter().enumerate() {
+            self.next[j as usize] = out[k];
+            if self.asked_at[k] == UNSET {
+                self.claim.set(out[k], j);
+            }
+        }
+        let mut moved = false;
+        for (k, &j) in need.iter().enumerate() {
+            let i = self.asked_at[k];
+            if i == UNSET {
+                continue;
+            }
+            let from = cfg[j as usize];
+            let (claim, occ, next) = (&self.claim, &self.occ, &self.next);
+            let clear = |q: Cell| {
+                let c = claim.get(q);
+                let o = occ.get(q);
+                (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
+            };
+            let scores = self.scored[i as usize];
+            if !scores[0].is_nan() && !clear(out[k]) {
+                let mut best: Option<(Cell, f32)> = None;
+                for (a, &s) in scores.iter().enumerate() {
+                    let q = self.grid.step(from, a);
+                    if q != NO_CELL && clear(q) && best.is_none_or(|(_, b)| s > b) {
+                        best = Some((q, s));
+                    }
+                }
+                if let Some((q, _)) = best {
+                    out[k] = q;
+                    self.next[j as usize] = q;
+                    self.stats.overrides += 1;
+                    moved = true;
+                }
+            }
+            self.claim.set(out[k], j);
+        }
+        moved
     }
 
     /// Fills `ask` / `ask_at` with the agents of `need` the external policy is asked about.
