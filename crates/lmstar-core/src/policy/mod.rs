@@ -296,7 +296,6 @@ pub(crate) struct Policy<'a, 'p> {
     /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
     claim: StampMap,
     next: Vec<Cell>,
-    asked_at: Vec<u32>,
     /// Per asked agent, its answer's scores (base prior included), NaN where it gave none.
     scored: Vec<[f32; 5]>,
     /// `(d_row, d_col)` within the gate radius, (0, 0) excluded.
@@ -350,7 +349,6 @@ impl<'a, 'p> Policy<'a, 'p> {
             occ: StampMap::new(grid.num_cells()),
             claim: StampMap::new(grid.num_cells()),
             next: Vec::new(),
-            asked_at: Vec::new(),
             scored: Vec::new(),
             gate_offsets,
             ask: Vec::new(),
@@ -472,10 +470,12 @@ impl<'a, 'p> Policy<'a, 'p> {
             }
         }
         if !tie_break && self.shield(cfg, need, out) {
-            departs = need
+            // Only asked agents can leave every shortest path (base-policy moves are shortest).
+            departs = self
+                .ask
                 .iter()
-                .zip(out.iter())
-                .any(|(&j, &q)| !is_shortest(&self.tables[agents[j as usize] as usize], cfg[j as usize], q));
+                .zip(&self.ask_at)
+                .any(|(&j, &k)| !is_shortest(&self.tables[agents[j as usize] as usize], cfg[j as usize], out[k]));
         }
         Ok(departs)
     }
@@ -499,24 +499,19 @@ impl<'a, 'p> Policy<'a, 'p> {
         // `next`: each agent's move as known so far (`NO_CELL` for a coupled agent).
         self.next.clear();
         self.next.resize(cfg.len(), NO_CELL);
-        self.asked_at.clear();
-        self.asked_at.resize(need.len(), UNSET);
-        for (i, &k) in self.ask_at.iter().enumerate() {
-            self.asked_at[k] = i as u32;
-        }
-        self.claim.clear();
         for (k, &j) in need.iter().enumerate() {
             self.next[j as usize] = out[k];
-            if self.asked_at[k] == UNSET {
+        }
+        // The agents not asked keep their moves: claimed first. `ask_at` ascends (`select`).
+        self.claim.clear();
+        let mut asked = self.ask_at.iter().peekable();
+        for (k, &j) in need.iter().enumerate() {
+            if asked.next_if_eq(&&k).is_none() {
                 self.claim.set(out[k], j);
             }
         }
         let mut moved = false;
-        for (k, &j) in need.iter().enumerate() {
-            let i = self.asked_at[k];
-            if i == UNSET {
-                continue;
-            }
+        for (i, (&j, &k)) in self.ask.iter().zip(&self.ask_at).enumerate() {
             let from = cfg[j as usize];
             let (claim, occ, next) = (&self.claim, &self.occ, &self.next);
             let clear = |q: Cell| {
@@ -524,7 +519,7 @@ impl<'a, 'p> Policy<'a, 'p> {
                 let o = occ.get(q);
                 (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
             };
-            let scores = self.scored[i as usize];
+            let scores = self.scored[i];
             if !scores[0].is_nan() && !clear(out[k]) {
                 let mut best: Option<(Cell, f32)> = None;
                 for (a, &s) in scores.iter().enumerate() {
