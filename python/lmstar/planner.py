@@ -273,9 +273,11 @@ def solve(
             (:data:`lmstar.learned.policy.DEFAULT_GATE_RADIUS`), ``0`` for a callable.
         fallback_slack: where the external policy leaves every shortest path (``free`` mode),
             the node is also expanded with the base policy once its ``f + fallback_slack`` is
-            the best open ``f`` (``None``: the core's default, 1.0; ``inf``: only when the open
-            list is empty). A callable's own ``fallback_slack`` attribute overrides it. The
-            search stays complete either way.
+            the best open ``f`` (``inf``: only when the open list is empty). ``None``: infinity
+            with the model, as in the paper's LM* (measured in docs/results.md, "The fallback
+            slack"), 1.0 with a callable, whose own ``fallback_slack`` attribute overrides it. A
+            policy that leads nowhere stalls the search with an infinite slack. The search stays
+            complete either way.
         avoid_horizon: for ``policy="avoid"`` and ``"model"`` (whose other agents take
             ``avoid``'s move): how many steps ``avoid`` looks ahead, ``1..32`` (``1``: its
             one-step penalty alone; ``None``: 5, docs/results.md "The look-ahead of

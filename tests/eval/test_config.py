@@ -154,6 +154,17 @@ def test_base_prior_rows():
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": -1.0}])
 
 
+def test_fallback_slack_rows():
+    c = tiny_config(planners=[{"planner": "lmstar", "policy_mode": "free", "fallback_slack": 1.0}])
+    (lm,) = c.planners
+    assert lm.label == "lmstar[policy=free][slack=1.0]"
+    assert lm.solve_kwargs()["fallback_slack"] == 1.0
+    with pytest.raises(lmstar.InvalidInputError, match="needs policy = 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "fallback_slack": 1.0}])
+    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "fallback_slack": -1.0}])
+
+
 def test_the_policy_profiles_parse():
     od = load_config(ROOT / "configs/eval/policies-odrmstar.toml")
     assert [p.label for p in od.planners] == ["odrmstar", "odrmstar+avoid", "lm-odrmstar", "lm-odrmstar[policy=free]"]

@@ -49,6 +49,27 @@ def test_the_opt_in_models_keep_the_rules(planner, model):
         assert (again.paths, again.expanded) == (f.paths, f.expanded)
 
 
+def test_the_learned_policy_falls_back_only_when_stuck_by_default():
+    """The learned policy's own fallback slack is infinite (the paper's LM*; docs/results.md,
+    "The fallback slack"): in free mode its search is the one with ``fallback_slack=inf``, and a
+    finite slack gives the base policy's expansions a say again."""
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+
+    def run(slack):
+        r = lmstar.solve(grid, starts, goals, planner="mstar", policy="model", model=MEAN3_MODEL,
+                         policy_mode="free", inflation=1.1, fallback_slack=slack)
+        assert_valid(grid, starts, goals, r)
+        return r
+
+    default, infinite, one = run(None), run(float("inf")), run(1.0)
+    assert (default.paths, default.generated) == (infinite.paths, infinite.generated)
+    # Here the model alone leads every agent home (49 nodes, nobody coupled); with slack 1 the
+    # deferred base-policy expansions couple agents and generate thousands of times more.
+    assert default.max_collision_set < one.max_collision_set
+    assert default.generated * 100 < one.generated
+
+
 @pytest.mark.parametrize("mode", ["tie-break", "free"])
 def test_a_base_prior_above_every_margin_is_avoids_search(mode):
     """``base_prior`` adds to the score of avoid's move: above any log-probability margin the

@@ -6,6 +6,9 @@
 //! built, and its content keys a cache of scores, so a local situation seen before costs no
 //! inference; the rest are run through the model in one batch. Scores are the model's
 //! log-probabilities plus `phi_prior` on `phi_i`'s action.
+//!
+//! Its completeness fallback waits for the open list to run dry by default
+//! ([`LEARNED_FALLBACK_SLACK`]), as in the paper's LM*.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -20,6 +23,16 @@ use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid};
 use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
+
+/// The learned policy's own [`super::PolicyOptions::fallback_slack`] (its
+/// [`IndividualPolicy::fallback_slack`]; [`LearnedPolicy::with_fallback_slack`] sets another):
+/// infinity, so that in free mode a node's base-policy expansion comes only once the open list
+/// runs dry, as in the paper's LM*. Measured against the slack 1 of other external policies
+/// ([`super::DEFAULT_FALLBACK_SLACK`]) with the shipped models: more instances solved and smaller
+/// collision sets at every inflation, at about the same cost (docs/results.md, "The fallback
+/// slack"). A policy that leads nowhere (a wait, a random one) can stall the search that way,
+/// which is why it is not the default for every external policy.
+pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
 ///
@@ -167,6 +180,7 @@ pub struct LearnedPolicy<'m> {
     grid: Arc<Grid>,
     tables: Vec<DistTable>,
     phi_prior: f32,
+    fallback_slack: f64,
     cache: HashMap<(u64, u64), [f32; 5]>,
     /// `(global agent, cell)` -> the key of the observation's channels 0-2 there.
     static_keys: HashMap<(u32, Cell), (u64, u64)>,
@@ -212,6 +226,7 @@ impl<'m> LearnedPolicy<'m> {
             grid,
             tables,
             phi_prior,
+            fallback_slack: LEARNED_FALLBACK_SLACK,
             cache: HashMap::new(),
             static_keys: HashMap::new(),
             cache_limit: 1 << 20,
@@ -224,6 +239,12 @@ impl<'m> LearnedPolicy<'m> {
 }
 
 impl LearnedPolicy<'_> {
+    /// The same policy with another fallback slack (`>= 0`; checked by the search).
+    pub fn with_fallback_slack(mut self, slack: f64) -> Self {
+        self.fallback_slack = slack;
+        self
+    }
+
     /// The cache key of local agent `j`'s observation, built from its content without building
     /// it: the agent-and-cell part (channels 0-2) is hashed once per agent and cell, the other
     /// agents' entries (channels 3-7) are summed as a multiset of mixed (index, value) pairs.
@@ -295,6 +316,10 @@ impl IndividualPolicy for LearnedPolicy<'_> {
             out[k] = Answer::Scores(s);
         }
         Ok(())
+    }
+
+    fn fallback_slack(&self) -> Option<f64> {
+        Some(self.fallback_slack)
     }
 }
 

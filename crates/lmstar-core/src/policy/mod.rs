@@ -15,7 +15,8 @@
 //!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
 //! - the **collision shield** ([`PolicyMode::Free`] only): where scored answers of two uncoupled
 //!   agents meet (the same target, or a swap), the later agent takes its next-best scored move
-//!   that meets none (`Policy::shield`);
+//!   that meets none; in M* and ODM* it also keeps out of a coupled agent's reach where it can
+//!   (`Policy::shield`);
 //! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
 //!   (possible only in [`PolicyMode::Free`]) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
@@ -36,7 +37,9 @@ use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid, NO_CELL};
 
-/// The default [`PolicyOptions::fallback_slack`].
+/// The default [`PolicyOptions::fallback_slack`], for an external policy that does not state its
+/// own ([`IndividualPolicy::fallback_slack`]; the learned policy does: `learned`'s
+/// `LEARNED_FALLBACK_SLACK`).
 pub const DEFAULT_FALLBACK_SLACK: f64 = 1.0;
 
 /// The largest accepted [`PolicyOptions::gate_radius`].
@@ -295,6 +298,11 @@ pub(crate) struct Policy<'a, 'p> {
     occ: StampMap,
     /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
     claim: StampMap,
+    /// The collision shield's scratch: cells a coupled agent reaches in one step.
+    reach: StampMap,
+    /// Whether a coupled agent tries every action (M*, ODM*), so that its reach is a certain
+    /// conflict (`avoid` and the shield keep out of it).
+    coupled_reach: bool,
     next: Vec<Cell>,
     /// Per asked agent, its answer's scores (base prior included), NaN where it gave none.
     scored: Vec<[f32; 5]>,
@@ -348,6 +356,8 @@ impl<'a, 'p> Policy<'a, 'p> {
             avoid,
             occ: StampMap::new(grid.num_cells()),
             claim: StampMap::new(grid.num_cells()),
+            reach: StampMap::new(grid.num_cells()),
+            coupled_reach: !recursive,
             next: Vec::new(),
             scored: Vec::new(),
             gate_offsets,
@@ -482,12 +492,13 @@ impl<'a, 'p> Policy<'a, 'p> {
 
     /// The collision shield over the external policy's scored answers, in free mode; returns
     /// whether it moved any. The agents of `need` are taken in order: those the external policy
-    /// was not asked about keep their base-policy moves; an asked agent whose move meets an
-    /// earlier one (the same target, or a swap with an agent whose move is known) takes instead
-    /// its best-scored legal move that meets none, where one exists. Such a conflict would
-    /// couple both agents in the successor at once. Answers without scores are left as given.
-    /// Not in tie-break mode, where the alternatives are only other shortest moves (measured in
-    /// docs/results.md, "The collision shield").
+    /// was not asked about keep their base-policy moves; an asked agent takes its best-scored
+    /// legal move that meets no earlier one (the same target, or a swap with an agent whose move
+    /// is known), and in M* and ODM* preferably one out of every coupled agent's reach (its cell
+    /// or a neighbour: the joint expansion tries each of its actions). Where no move meets none
+    /// it keeps its own. Either conflict would couple the agent in the successor at once.
+    /// Answers without scores are left as given. Not in tie-break mode, where the alternatives
+    /// are only other shortest moves (measured in docs/results.md, "The collision shield").
     fn shield(&mut self, cfg: &[Cell], need: &[u32], out: &mut [Cell]) -> bool {
         if self.scored.iter().all(|s| s[0].is_nan()) {
             return false;
@@ -510,25 +521,40 @@ impl<'a, 'p> Policy<'a, 'p> {
                 self.claim.set(out[k], j);
             }
         }
+        // In M* and ODM* a coupled agent tries every action: a move into its reach (its cell or a
+        // neighbour) meets it in one of the successors, and couples this agent at once.
+        self.reach.clear();
+        if self.coupled_reach {
+            for (j, &c) in cfg.iter().enumerate().filter(|&(j, _)| self.next[j] == NO_CELL) {
+                for &q in self.grid.moves(c).iter().filter(|&&q| q != NO_CELL) {
+                    self.reach.set(q, j as u32);
+                }
+            }
+        }
         let mut moved = false;
         for (i, (&j, &k)) in self.ask.iter().zip(&self.ask_at).enumerate() {
-            let from = cfg[j as usize];
-            let (claim, occ, next) = (&self.claim, &self.occ, &self.next);
-            let clear = |q: Cell| {
-                let c = claim.get(q);
-                let o = occ.get(q);
-                (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
-            };
             let scores = self.scored[i];
-            if !scores[0].is_nan() && !clear(out[k]) {
-                let mut best: Option<(Cell, f32)> = None;
+            let from = cfg[j as usize];
+            if !scores[0].is_nan() {
+                let (claim, occ, next, reach) = (&self.claim, &self.occ, &self.next, &self.reach);
+                let clear = |q: Cell| {
+                    let c = claim.get(q);
+                    let o = occ.get(q);
+                    (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
+                };
+                // The best-scored move that meets no known move, out of every coupled agent's
+                // reach where one is.
+                let mut best: Option<(Cell, bool, f32)> = None;
                 for (a, &s) in scores.iter().enumerate() {
                     let q = self.grid.step(from, a);
-                    if q != NO_CELL && clear(q) && best.is_none_or(|(_, b)| s > b) {
-                        best = Some((q, s));
+                    if q != NO_CELL && clear(q) {
+                        let out_of_reach = reach.get(q) == UNSET;
+                        if best.is_none_or(|(_, r, b)| (out_of_reach, s) > (r, b)) {
+                            best = Some((q, out_of_reach, s));
+                        }
                     }
                 }
-                if let Some((q, _)) = best {
+                if let Some((q, _, _)) = best.filter(|&(q, _, _)| q != out[k]) {
                     out[k] = q;
                     self.next[j as usize] = q;
                     self.stats.overrides += 1;
@@ -572,5 +598,41 @@ impl<'a, 'p> Policy<'a, 'p> {
             self.ask.push(j);
             self.ask_at.push(k);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Fixed scores per local agent.
+    struct Scores(Vec<[f32; 5]>);
+    impl IndividualPolicy for Scores {
+        fn answer(&mut self, _: &[u32], _: &[Cell], ask: &[u32], out: &mut [Answer]) -> Result<()> {
+            for (o, &j) in out.iter_mut().zip(ask) {
+                *o = Answer::Scores(self.0[j as usize]);
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_shield_keeps_scored_answers_out_of_a_coupled_agents_reach() {
+        // A 3 x 5 map with a wall in the middle row's centre. Agent 0 on (0, 0) heads for (2, 4);
+        // its scores prefer down to (1, 0), then right to (0, 1). Agent 1 waits on (2, 0), next to
+        // (1, 0).
+        let grid = Grid::new(3, 5, (0..15).map(|c| !matches!(c, 6..=8)).collect()).unwrap();
+        let tables = [DistTable::new(&grid, 14), DistTable::new(&grid, 10)];
+        let mut external = Scores(vec![[-2.0, -9.0, 0.0, -9.0, -1.0], [0.0, -9.0, -9.0, -9.0, -9.0]]);
+        let opts = PolicyOptions { mode: PolicyMode::Free, ..PolicyOptions::default() };
+        let mut move_of_0 = |need: &[u32], recursive: bool| {
+            let mut policy = Policy::new(&grid, &tables, &opts, Some(&mut external), recursive).unwrap();
+            let mut out = vec![NO_CELL; need.len()];
+            policy.moves(&[0, 1], &[0, 10], need, &mut out, false).unwrap();
+            (out[0], policy.stats.overrides)
+        };
+        assert_eq!(move_of_0(&[0, 1], false), (5, 0), "both uncoupled: the top-scored move");
+        assert_eq!(move_of_0(&[0], false), (1, 1), "agent 1 coupled in M*: out of its reach");
+        assert_eq!(move_of_0(&[0], true), (5, 0), "agent 1 coupled in rM*: it follows its group's policy");
     }
 }
