@@ -164,6 +164,8 @@ def test_ctrl_c_stops_a_long_search_at_once():
                                            (["--policy", "model", "--policy-mode", "tie-break", "--gate-radius", "0"],
                                             "odrmstar"),
                                            (["--planner", "lmstar", "--policy-mode", "free", "--base-prior", "2.5"],
+                                            "mstar"),
+                                           (["--planner", "lmstar", "--policy-mode", "free", "--fallback-slack", "1"],
                                             "mstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
@@ -180,6 +182,22 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
     check = lmstar_cli("validate", out)
     assert check.code == 0, check.err
+
+
+def test_the_fallback_slack_flag(lmstar_cli):
+    """--fallback-slack reaches the search (the learned policy's default is infinite) and is
+    refused without the model or when negative."""
+    runs = {}
+    for slack in (None, "inf", "1"):
+        flags = [] if slack is None else ["--fallback-slack", slack]
+        run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 20, "-e", "1.1", "--planner", "lmstar",
+                         "--policy-mode", "free", *flags, "--json")
+        assert run.code == 0, run.err
+        runs[slack] = json.loads(run.out)
+    assert runs[None]["generated"] == runs["inf"]["generated"] != runs["1"]["generated"]
+    for bad in (["--fallback-slack", "1"], ["--planner", "lmstar", "--fallback-slack", "-1"]):
+        run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, *bad)
+        assert run.code == 2 and "--fallback-slack" in run.err and "Traceback" not in run.err
 
 
 def test_demo_prints_odrmstar_avoid_and_lmstar_side_by_side(lmstar_cli):

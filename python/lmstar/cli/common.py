@@ -55,6 +55,14 @@ def nonnegative_float(text: str) -> float:
     return value
 
 
+def slack(text: str) -> float:
+    """A number >= 0, ``inf`` included (a fallback slack)."""
+    value = number(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0 or inf, got {text}")
+    return value
+
+
 def inflation(text: str) -> float:
     value = number(text)
     if not (value >= 1.0 and value != float("inf")):

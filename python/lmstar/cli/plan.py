@@ -20,7 +20,7 @@ from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, res
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
 from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_float,
-                     nonnegative_int, positive_float, positive_int, probability, result_map, seed)
+                     nonnegative_int, positive_float, positive_int, probability, result_map, seed, slack)
 
 __all__ = ["register"]
 
@@ -60,6 +60,10 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--base-prior", type=nonnegative_float, default=None, metavar="B",
                    help="for --policy model: add B to the model's log-probability of avoid's move, so the model "
                         "overrides avoid only where it is exp(B) times more confident (default: 0)")
+    p.add_argument("--fallback-slack", type=slack, default=None, metavar="S",
+                   help="for --policy model in free mode: a node whose model moves leave a shortest path is "
+                        "also expanded with the base policy once its f + S is the best open f (default: inf, "
+                        "only when the open list runs dry, as in the paper's LM*; a weak model may want 1)")
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
@@ -152,7 +156,7 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     planner, policy = resolve_planner(args.planner, args.policy)
     learned = policy == "model"
     for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius),
-                        ("--base-prior", args.base_prior)):
+                        ("--base-prior", args.base_prior), ("--fallback-slack", args.fallback_slack)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
     if args.avoid_horizon is not None and policy not in ("avoid", "model"):
@@ -167,7 +171,7 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius,
-                     base_prior=args.base_prior)
+                     base_prior=args.base_prior, fallback_slack=args.fallback_slack)
     if args.avoid_horizon is not None:
         extra["avoid_horizon"] = args.avoid_horizon
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,

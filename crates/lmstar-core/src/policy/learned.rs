@@ -30,8 +30,8 @@ use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 /// runs dry, as in the paper's LM*. Measured against the slack 1 of other external policies
 /// ([`super::DEFAULT_FALLBACK_SLACK`]) with the shipped models: more instances solved and smaller
 /// collision sets at every inflation, at about the same cost (docs/results.md, "The fallback
-/// slack"). A policy that leads nowhere (a wait, a random one) can stall the search that way,
-/// which is why it is not the default for every external policy.
+/// slack"). A policy that leads nowhere new (always up, random moves) can stall the search that
+/// way, which is why it is not the default for every external policy.
 pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
