@@ -30,7 +30,7 @@
 //! agents need a move, so the search stays deterministic. Measured against the one-step
 //! penalty alone (docs/results.md, "The look-ahead of `avoid`").
 
-use super::{is_shortest, StampMap, UNSET};
+use super::{is_shortest, mark_coupled_reach, StampMap, UNSET};
 use crate::dist::DistTable;
 use crate::grid::{Cell, Grid, NO_CELL};
 
@@ -136,11 +136,7 @@ impl Avoid {
             self.intent.set(p, if n == UNSET { 1 } else { n + 1 });
         }
         if self.coupled_reach {
-            for (j, &c) in cfg.iter().enumerate().filter(|&(j, _)| self.plan[j] == NO_CELL) {
-                for &q in grid.moves(c).iter().filter(|&&q| q != NO_CELL) {
-                    self.reach.set(q, j as u32);
-                }
-            }
+            mark_coupled_reach(grid, cfg, &self.plan, &mut self.reach);
         }
         for (o, &j) in out.iter_mut().zip(need) {
             let j = j as usize;

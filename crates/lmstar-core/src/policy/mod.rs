@@ -279,6 +279,16 @@ pub(crate) fn is_shortest(table: &DistTable, from: Cell, to: Cell) -> bool {
     d != UNREACHABLE && table.dist(to) == d - 1
 }
 
+/// Marks in `reach` the cells each coupled agent reaches in one step (stay included): the agents
+/// `j` with `next[j] == NO_CELL`, whose actions the joint expansion all tries.
+pub(crate) fn mark_coupled_reach(grid: &Grid, cfg: &[Cell], next: &[Cell], reach: &mut StampMap) {
+    for (j, &c) in cfg.iter().enumerate().filter(|&(j, _)| next[j] == NO_CELL) {
+        for &q in grid.moves(c).iter().filter(|&&q| q != NO_CELL) {
+            reach.set(q, j as u32);
+        }
+    }
+}
+
 /// Number of shortest moves from `from` (1 on the goal).
 #[inline]
 fn shortest_moves(grid: &Grid, table: &DistTable, from: Cell) -> usize {
@@ -300,9 +310,6 @@ pub(crate) struct Policy<'a, 'p> {
     claim: StampMap,
     /// The collision shield's scratch: cells a coupled agent reaches in one step.
     reach: StampMap,
-    /// Whether a coupled agent tries every action (M*, ODM*), so that its reach is a certain
-    /// conflict (`avoid` and the shield keep out of it).
-    coupled_reach: bool,
     next: Vec<Cell>,
     /// Per asked agent, its answer's scores (base prior included), NaN where it gave none.
     scored: Vec<[f32; 5]>,
@@ -357,7 +364,6 @@ impl<'a, 'p> Policy<'a, 'p> {
             occ: StampMap::new(grid.num_cells()),
             claim: StampMap::new(grid.num_cells()),
             reach: StampMap::new(grid.num_cells()),
-            coupled_reach: !recursive,
             next: Vec::new(),
             scored: Vec::new(),
             gate_offsets,
@@ -524,12 +530,8 @@ impl<'a, 'p> Policy<'a, 'p> {
         // In M* and ODM* a coupled agent tries every action: a move into its reach (its cell or a
         // neighbour) meets it in one of the successors, and couples this agent at once.
         self.reach.clear();
-        if self.coupled_reach {
-            for (j, &c) in cfg.iter().enumerate().filter(|&(j, _)| self.next[j] == NO_CELL) {
-                for &q in self.grid.moves(c).iter().filter(|&&q| q != NO_CELL) {
-                    self.reach.set(q, j as u32);
-                }
-            }
+        if self.avoid.coupled_reach {
+            mark_coupled_reach(self.grid, cfg, &self.next, &mut self.reach);
         }
         let mut moved = false;
         for (i, (&j, &k)) in self.ask.iter().zip(&self.ask_at).enumerate() {
@@ -542,6 +544,12 @@ impl<'a, 'p> Policy<'a, 'p> {
                     let o = occ.get(q);
                     (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
                 };
+                // The answer is the first best-scored legal move: if it is clear and out of
+                // reach, the choice below keeps it.
+                if clear(out[k]) && reach.get(out[k]) == UNSET {
+                    self.claim.set(out[k], j);
+                    continue;
+                }
                 // The best-scored move that meets no known move, out of every coupled agent's
                 // reach where one is.
                 let mut best: Option<(Cell, bool, f32)> = None;
