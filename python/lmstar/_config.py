@@ -101,6 +101,10 @@ def check_value(value: Any, hint: Any, key: str, file: str, meta: Optional[Mappi
         return check_value(value, inner[0], key, file, meta)
     if origin in (list, tuple):
         item = args[0]
+        if isinstance(value, list) and item is float:
+            for v in value:
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise config_error(file, key, f"must be an array of finite numbers, got {v!r} in {value!r}")
         if not isinstance(value, list) or not all(_scalar(v, item) for v in value):
             raise config_error(file, key, f"must be an array of {_PLURAL.get(item, item)}, got {describe(value)}")
         items = [_bounded(float(v) if item is float else v, key, file, meta) for v in value]
@@ -110,6 +114,8 @@ def check_value(value: Any, hint: Any, key: str, file: str, meta: Optional[Mappi
             raise config_error(file, key, f"must be a table, got {describe(value)}")
         return dict(value)
     if not _scalar(value, hint):
+        if hint is float and isinstance(value, float) and not math.isfinite(value):
+            raise config_error(file, key, f"must be a finite number, got {value!r}")
         raise config_error(file, key, f"must be {_KIND.get(hint, hint)}, got {describe(value)}")
     return _bounded(float(value) if hint is float else value, key, file, meta)
 

@@ -54,6 +54,10 @@ def test_planner_specs_and_labels():
     ({"time_limt": 3}, ["time_limt: ", "unknown key"]),
     ({"time_limit": "10"}, ["time_limit: ", "must be a number"]),
     ({"time_limit": 0}, ["time_limit: ", "> 0"]),
+    ({"time_limit": float("nan")}, ["time_limit: ", "must be a finite number, got nan"]),
+    ({"eps": [1.1, float("inf")]}, ["eps: ", "must be a finite number, got inf"]),
+    ({"planners": [{"planner": "lmstar", "policy_mode": "free", "fallback_slack": float("inf")}]},
+     ["planners[0].fallback_slack: ", "must be a finite number, got inf"]),
     ({"eps": [0.5]}, ["eps: ", ">= 1"]),
     ({"agents": "5..10"}, ["agents: ", "array"]),
     ({"agents": {"start": 5, "end": 10}}, ["agents.end: ", "unknown key"]),
@@ -273,3 +277,14 @@ def test_expansion_and_search_memory_limits():
             tiny_config(**bad)
     # their statuses are counted with the other limit rows and with the out-of-memory rows
     assert category("expansion_limit") == "limit" and category("memory_limit") == "memory"
+
+
+def test_config_arrays_of_numbers_must_be_finite():
+    from typing import List
+
+    from lmstar._config import check_value
+
+    assert check_value([1, 2.5], List[float], "k", "f.toml") == [1.0, 2.5]
+    for bad in (float("inf"), float("nan")):
+        with pytest.raises(lmstar.InvalidInputError, match=r"f\.toml: k: must be an array of finite numbers, got"):
+            check_value([1.0, bad], List[float], "k", "f.toml")
