@@ -76,6 +76,10 @@ _KIND = {int: "an integer", float: "a number", str: "a string", bool: "true or f
 _PLURAL = {int: "integers", float: "numbers", str: "strings", bool: "booleans"}
 
 
+def _non_finite(value: Any) -> bool:
+    return isinstance(value, float) and not math.isfinite(value)
+
+
 def _scalar(value: Any, hint: Any) -> bool:
     if hint is bool:
         return isinstance(value, bool)
@@ -101,11 +105,10 @@ def check_value(value: Any, hint: Any, key: str, file: str, meta: Optional[Mappi
         return check_value(value, inner[0], key, file, meta)
     if origin in (list, tuple):
         item = args[0]
-        if isinstance(value, list) and item is float:
-            for v in value:
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise config_error(file, key, f"must be an array of finite numbers, got {v!r} in {value!r}")
         if not isinstance(value, list) or not all(_scalar(v, item) for v in value):
+            bad = [v for v in value if _non_finite(v)] if isinstance(value, list) and item is float else []
+            if bad:
+                raise config_error(file, key, f"must be an array of finite numbers, got {bad[0]!r} in {value!r}")
             raise config_error(file, key, f"must be an array of {_PLURAL.get(item, item)}, got {describe(value)}")
         items = [_bounded(float(v) if item is float else v, key, file, meta) for v in value]
         return tuple(items) if origin is tuple else items
@@ -114,7 +117,7 @@ def check_value(value: Any, hint: Any, key: str, file: str, meta: Optional[Mappi
             raise config_error(file, key, f"must be a table, got {describe(value)}")
         return dict(value)
     if not _scalar(value, hint):
-        if hint is float and isinstance(value, float) and not math.isfinite(value):
+        if hint is float and _non_finite(value):
             raise config_error(file, key, f"must be a finite number, got {value!r}")
         raise config_error(file, key, f"must be {_KIND.get(hint, hint)}, got {describe(value)}")
     return _bounded(float(value) if hint is float else value, key, file, meta)

@@ -537,19 +537,16 @@ impl<'a, 'p> Policy<'a, 'p> {
         for (i, (&j, &k)) in self.ask.iter().zip(&self.ask_at).enumerate() {
             let scores = self.scored[i];
             let from = cfg[j as usize];
-            if !scores[0].is_nan() {
-                let (claim, occ, next, reach) = (&self.claim, &self.occ, &self.next, &self.reach);
-                let clear = |q: Cell| {
-                    let c = claim.get(q);
-                    let o = occ.get(q);
-                    (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
-                };
-                // The answer is the first best-scored legal move: if it is clear and out of
-                // reach, the choice below keeps it.
-                if clear(out[k]) && reach.get(out[k]) == UNSET {
-                    self.claim.set(out[k], j);
-                    continue;
-                }
+            let (claim, occ, next, reach) = (&self.claim, &self.occ, &self.next, &self.reach);
+            let clear = |q: Cell| {
+                let c = claim.get(q);
+                let o = occ.get(q);
+                (c == UNSET || c == j) && !(o != UNSET && o != j && next[o as usize] == from)
+            };
+            // Unscored answers stay; a scored one is the first best-scored legal move, which the
+            // choice below would keep where it is clear and out of reach.
+            let keep = scores[0].is_nan() || (clear(out[k]) && reach.get(out[k]) == UNSET);
+            if !keep {
                 // The best-scored move that meets no known move, out of every coupled agent's
                 // reach where one is.
                 let mut best: Option<(Cell, bool, f32)> = None;
