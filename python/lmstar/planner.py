@@ -257,8 +257,10 @@ def solve(
             callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
             take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;
             an unusable return value raises :class:`lmstar.PolicyError`.
-        model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path) or an
-            :class:`lmstar.learned.onnx.OnnxModel`; ``None`` is the model shipped in the package.
+        model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path), the
+            file name of a model shipped in the package (``"lmstar-local-avoid-mean3.onnx"``;
+            :func:`lmstar.learned.policy.shipped_models` lists them) or an
+            :class:`lmstar.learned.onnx.OnnxModel`; ``None`` is the default shipped model.
         phi_prior: for ``policy="model"``: the log-probability bonus of the optimal policy's
             action (``0``: the model's top action, the paper's LM*; ``None``: the default of
             :mod:`lmstar.learned.policy`).

@@ -166,7 +166,8 @@ def test_ctrl_c_stops_a_long_search_at_once():
                                            (["--planner", "lmstar", "--policy-mode", "free", "--base-prior", "2.5"],
                                             "mstar"),
                                            (["--planner", "lmstar", "--policy-mode", "free", "--fallback-slack", "1"],
-                                            "mstar")])
+                                            "mstar"),
+                                           (["--planner", "lmstar", "--model", "lmstar-local-avoid-mean3.onnx"], "mstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
     run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 6, "-e", "1.1", *args, "--json", "-o", out)

@@ -157,3 +157,26 @@ def test_lmstar_runs_without_torch():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("ok")
+
+
+def test_shipped_models_can_be_named_without_their_path(tmp_path, monkeypatch):
+    from lmstar.learned.policy import default_model_path, model_file, shipped_models
+
+    names = shipped_models()
+    assert "lmstar-local.onnx" in names and "lmstar-local-avoid-mean3.onnx" in names
+    monkeypatch.chdir(tmp_path)  # no such file here: the name means the shipped file
+    assert model_file("lmstar-local-avoid-mean3.onnx") == default_model_path().parent / "lmstar-local-avoid-mean3.onnx"
+    grid, starts, goals = next(small_instances(1, size=16, agents=6))
+    by_name = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy="model",
+                           model="lmstar-local-avoid-mean3.onnx")
+    by_path = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy="model",
+                           model=default_model_path().parent / "lmstar-local-avoid-mean3.onnx")
+    assert by_name.status == "solved" and by_name.paths == by_path.paths
+    # A file of that name in the working directory wins over the shipped one ...
+    (tmp_path / "lmstar-local.onnx").write_bytes(b"not a model")
+    assert model_file("lmstar-local.onnx").resolve() == tmp_path.joinpath("lmstar-local.onnx").resolve()
+    # ... and a missing file lists the names that do work.
+    with pytest.raises(lmstar.InvalidInputError, match="usable by name: .*lmstar-local-avoid-mean3.onnx"):
+        model_file("no-such-model.onnx")
+    with pytest.raises(lmstar.InvalidInputError, match="no such model file"):
+        model_file(tmp_path / "sub" / "lmstar-local-avoid-mean3.onnx")  # a path, not a bare name

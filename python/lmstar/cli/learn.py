@@ -126,7 +126,7 @@ def _register_accuracy(sub: Any) -> None:
                                    "set (by default its held-out maps, as the trainer splits them), on all and "
                                    "on interacting samples, with paired standard errors. Needs no torch.")
     p.add_argument("data_dir", metavar="DATA_DIR", help="expert data-set folder (lmstar data generate)")
-    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model, or the name of a shipped one (default: the shipped default model)")
     p.add_argument("--split", default="test", choices=SPLITS,
                    help="test: the held-out maps of the trainer's split (default); train: its training maps; "
                         "all: every map")

@@ -50,7 +50,8 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "shortest move that no other agent occupies, heads for or can reach while coupled, looking 5 steps "
                         "ahead; keeps every guarantee) or model (LM*: the learned model, asked about agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
-                   help="an exported model for --policy model (default: the model shipped with lmstar)")
+                   help="an exported model for --policy model, or the file name of a model shipped with lmstar, e.g. "
+                        "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped lmstar-local.onnx)")
     p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
                    help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
                         "bound) or free (waits and detours too, the paper's LM*) (default: tie-break)")
@@ -146,7 +147,7 @@ def register(sub: Any) -> None:
     _add_work_limits(p)
     p.add_argument("--lm-planner", default="odrmstar", choices=PLANNERS,
                    help="the M* variant LM* runs in (default: odrmstar)")
-    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model (default: the shipped one)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model, or the name of a shipped one (default: the shipped default model)")
     p.set_defaults(run=_cmd_demo)
 
 

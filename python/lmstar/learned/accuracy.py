@@ -68,13 +68,9 @@ def load_any_model(path: "str | Path | None" = None) -> Tuple[AnyModel, str]:
     """``(model, observation)`` for an exported model file (None: the shipped model): a
     :class:`NativeModel` for an agent-centred model (``"local"``), else an :class:`OnnxModel`
     (``"paper"``, or ``"local"`` when only ONNX Runtime can run it)."""
-    if path is None:
-        from .policy import default_model_path
+    from .policy import model_file
 
-        path = default_model_path()
-    path = Path(path)
-    if not path.is_file():
-        raise InvalidInputError(f"{path}: no such model file")
+    path = model_file(path)
     try:
         return NativeModel(str(path)), "local"
     except InvalidInputError:

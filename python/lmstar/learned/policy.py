@@ -40,7 +40,7 @@ import os
 import time
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -48,7 +48,7 @@ import numpy.typing as npt
 from .._lmstar import InvalidInputError, NativeModel, ObservationBuilder
 from .onnx import OnnxModel, log_probabilities
 
-__all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "model_file", "shipped_models", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
            "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR"]
 
 #: The model shipped inside the package (see docs/model-card.md).
@@ -70,9 +70,20 @@ _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
 _NATIVE: Dict[str, NativeModel] = {}
 
 
+def _models_dir() -> Path:
+    return Path(str(resources.files("lmstar") / "models"))
+
+
 def default_model_path() -> Path:
     """The path of the shipped model file."""
-    return Path(str(resources.files("lmstar") / "models" / DEFAULT_MODEL))
+    return _models_dir() / DEFAULT_MODEL
+
+
+def shipped_models() -> List[str]:
+    """The file names of the models shipped in the package (the default, ``DEFAULT_MODEL``, and
+    the opt-in ones of docs/model-card.md), sorted. Each can be passed by name as ``model=``."""
+    folder = _models_dir()
+    return sorted(p.name for p in folder.glob("*.onnx")) if folder.is_dir() else []
 
 
 def model_threads() -> int:
@@ -89,12 +100,24 @@ def model_threads() -> int:
     return value
 
 
-def _model_file(model: "str | Path | None") -> Path:
-    path = default_model_path() if model is None else Path(model)
-    if model is None and not path.is_file():
-        raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
-                                "pass model='path/to/model.onnx'")
-    return path
+def model_file(model: "str | Path | None") -> Path:
+    """The file of ``model``: None is the shipped default; a path to an existing file is that
+    file; a bare file name that is no file here but names a shipped model
+    (:func:`shipped_models`, e.g. ``"lmstar-local-avoid-mean3.onnx"``) is the shipped file. A
+    file that does not exist is an :class:`InvalidInputError` that lists the shipped names."""
+    if model is None:
+        path = default_model_path()
+        if not path.is_file():
+            raise InvalidInputError(f"the shipped model {path} is missing from this installation; "
+                                    "pass model='path/to/model.onnx'")
+        return path
+    path = Path(model)
+    if path.is_file():
+        return path
+    if path.name == os.fspath(model) and path.name in shipped_models():
+        return _models_dir() / path.name
+    names = ", ".join(shipped_models()) or "none in this installation"
+    raise InvalidInputError(f"{path}: no such model file (the shipped models, usable by name: {names})")
 
 
 def load_policy_model(model: ModelLike = None) -> Union[NativeModel, OnnxModel]:
@@ -103,13 +126,11 @@ def load_policy_model(model: ModelLike = None) -> Union[NativeModel, OnnxModel]:
     model (see the module docstring). Loaded models are kept per process."""
     if isinstance(model, (NativeModel, OnnxModel)):
         return model
-    path = _model_file(model)
-    key = str(path.resolve()) if path.exists() else str(path)
+    path = model_file(model)
+    key = str(path.resolve())
     if key in _NATIVE:
         return _NATIVE[key]
     if key not in {k for k, _ in _MODELS}:
-        if not path.is_file():
-            raise InvalidInputError(f"{path}: no such model file")
         try:
             _NATIVE[key] = NativeModel(str(path))
             return _NATIVE[key]
@@ -128,8 +149,8 @@ def load_model(model: ModelLike = None, threads: Optional[int] = None) -> OnnxMo
         raise InvalidInputError(f"{model.path} is an agent-centred model: it runs in the core, not in ONNX Runtime")
     if threads is None:
         threads = model_threads()
-    path = _model_file(model)
-    key = (str(path.resolve()) if path.exists() else str(path), threads)
+    path = model_file(model)
+    key = (str(path.resolve()), threads)
     if key not in _MODELS:
         _MODELS[key] = OnnxModel(path, threads=threads)
     return _MODELS[key]
