@@ -27,6 +27,21 @@ def test_the_paper_profile_is_the_papers_protocol():
     assert "lmstar" in [p.label for p in c.planners]
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "configs" / "eval").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_eval_config_parses_and_names_files_that_exist(path):
+    """Files under runs/ and data/ are what a user makes first (each config's comment says how);
+    every other model or test set a config names is in the repository."""
+    c = load_config(path)
+    assert c.planners and c.test_sets
+    made_first = ("runs/", "data/")
+    for spec in c.planners:
+        if spec.model is not None and not spec.model.startswith(made_first):
+            assert (ROOT / spec.model).is_file(), f"{path.name}: {spec.model}"
+    for t in c.test_sets:
+        if t.source != "movingai" and not t.source.startswith(made_first):
+            assert (ROOT / t.source).exists(), f"{path.name}: test set {t.name}: {t.source}"
+
+
 def test_the_quick_profile_is_the_m_star_family_and_lm_star_on_the_shipped_maps():
     c = load_config(ROOT / "configs/eval/quick.toml")
     assert [p.planner for p in c.planners if p.policy == "optimal"] == list(lmstar.PLANNERS)
