@@ -114,8 +114,9 @@ def model_file(model: "str | Path | None") -> Path:
     path = Path(model)
     if path.is_file():
         return path
-    if path.name == os.fspath(model) and path.name in shipped_models():
-        return _models_dir() / path.name
+    shipped = _models_dir() / path.name
+    if path.name == os.fspath(model) and shipped.suffix == ".onnx" and shipped.is_file():
+        return shipped
     names = ", ".join(shipped_models()) or "none in this installation"
     raise InvalidInputError(f"{path}: no such model file (the shipped models, usable by name: {names})")
 
