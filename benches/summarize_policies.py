@@ -1,6 +1,7 @@
 """Summary of a policy sweep (configs/eval/policies-*.toml) for docs/results.md.
 
     python benches/summarize_policies.py docs/results/policies-odrmstar/results.jsonl [--base odrmstar]
+    python benches/summarize_policies.py RESULTS.jsonl --with docs/results/policies-odrmstar/results.jsonl
 
 Per (test set, eps): instances solved in total by every planner row, the N at which a row solves
 fewer instances than the base row, and over the instances both solved (against the base): the
@@ -21,8 +22,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results")
     ap.add_argument("--base", default=None, help="the base row's label (default: the first label)")
+    ap.add_argument("--with", dest="more", action="append", default=[], metavar="RESULTS",
+                    help="another sweep's results.jsonl whose rows join these (its labels first); repeatable")
     args = ap.parse_args()
-    rows = [json.loads(line) for line in open(args.results) if line.strip()]
+    rows = [json.loads(line) for path in args.more + [args.results] for line in open(path) if line.strip()]
     labels: List[str] = []
     for r in rows:
         if r["label"] not in labels:

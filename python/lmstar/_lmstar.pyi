@@ -75,6 +75,7 @@ class _SolveOutputBase(TypedDict):
     memory_bytes: int
     planner: str
     inflation: float
+    race_winner: Optional[str]
 
 class _SolveOutput(_SolveOutputBase, total=False):
     """What :func:`solve` returns: the fields of ``lmstar.SolveResult`` that the core knows
@@ -116,6 +117,7 @@ def solve(
     memory_limit: Optional[int] = None,
     avoid_horizon: Optional[int] = None,
     base_prior: float = 0.0,
+    race: Optional[int] = None,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -125,7 +127,9 @@ def solve(
     ``tie-break``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; infinity with a
     ``model``), ``avoid_horizon`` (steps ``avoid``
     looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base
-    policy's move in scored answers, >= 0) are the policy rules.
+    policy's move in scored answers, >= 0) are the policy rules. ``race`` (``k >= 1``) races
+    the plain planner against the policy search at one expansion in ``k + 1``; the result's
+    ``race_winner`` is then ``"policy"`` or ``"base"``.
     """
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:

@@ -118,6 +118,9 @@ class SolveResult:
     ``policy_mode``, ``gate_radius`` and ``base_prior`` are the rules it ran
     under.
 
+    ``race_winner`` is ``"policy"`` or ``"base"`` for a run with ``race=`` (which of the two
+    searches returned the result; the work counts are both searches'), else ``None``.
+
     ``coupled`` (solved results only) lists, per time step of ``paths``, the agents in the
     collision set of the search node the step came from: the agents M* had coupled there
     (``lmstar.viz`` draws them).
@@ -170,6 +173,7 @@ class SolveResult:
     gate_radius: Optional[int] = None
     base_prior: Optional[float] = None
     proven_bound: Optional[float] = None
+    race_winner: Optional[str] = None
     anytime: bool = False
     improvements: Tuple[Tuple[float, int, float], ...] = ()
 
@@ -219,6 +223,7 @@ def solve(
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
+    race: Optional[int] = None,
     learn_heuristic: bool = True,
     anytime: bool = False,
     schedule: Optional[Sequence[float]] = None,
@@ -240,7 +245,7 @@ def solve(
             back-propagation and in later sub-planner queries included, all sub-planners
             together: ``expanded``), so it bounds the work where ``node_limit`` bounds the graph
             (``None``: none). Running out is the status ``"expansion_limit"``; ``expanded``
-            ends at the limit (one more at most with an external policy in ``free`` mode).
+            ends at the limit at most.
         memory_limit: limit in bytes on the search graph's memory as ``memory_bytes`` counts it
             (all sub-planners together); the default, :data:`DEFAULT_MEMORY_LIMIT`, is half the
             machine's physical memory; ``None`` or ``math.inf``: no limit. The search stops with
@@ -289,6 +294,14 @@ def solve(
             taken, so the model overrides ``avoid`` only where it is ``exp(base_prior)`` times
             more confident (``None`` or ``0``: the scores as given; docs/results.md, "A prior on
             ``avoid``'s move").
+        race: for a policy other than ``"optimal"``: race the plain planner (``phi_i``, no
+            policy) against the policy search, ``k`` expansions of the policy search to one of
+            the plain one, taking turns by expansion counts (deterministic, one core), and
+            return whichever finds a solution first (``race_winner`` says which). It bounds the
+            heavy tail of a policy's tie choices: the run expands at most ``k + 1`` times what
+            the plain planner alone needs, and ``(k + 1) / k`` times what the policy alone
+            needs; the node, expansion and memory limits are split ``k : 1``. ``None``: no race
+            (docs/results.md, "The race").
         learn_heuristic: at ``inflation == 1``, the recursive variants' sub-planners raise the
             heuristic of the nodes a sub-query expanded to what that query proved (still
             admissible); it changes the expanded and generated counts, never the cost (see
@@ -310,7 +323,8 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, base_prior=base_prior, learn_heuristic=learn_heuristic)
+                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race,
+                                  learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
 
@@ -342,6 +356,7 @@ def solve_once(
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
+    race: Optional[int] = None,
     learn_heuristic: bool = True,
 ) -> SolveResult:
     """One search: :func:`solve` without ``anytime`` (same arguments)."""
@@ -405,6 +420,12 @@ def solve_once(
                 or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
         avoid_horizon = int(avoid_horizon)
+    if race is not None:
+        if kind == "optimal":
+            raise InvalidInputError("race= races a policy against the plain planner; policy 'optimal' is the plain one")
+        if isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 1:
+            raise InvalidInputError(f"race must be an integer >= 1 or None, got {race!r}")
+        race = int(race)
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
@@ -429,6 +450,7 @@ def solve_once(
         learn_heuristic=bool(learn_heuristic),
         avoid_horizon=avoid_horizon,
         base_prior=base_prior or 0.0,
+        race=race,
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:

@@ -81,6 +81,8 @@ def test_bad_inflation(lmstar_cli, eps):
     (["--planner", "lmstar", "--policy", "optimal"], "takes no policy 'optimal'"),
     (["--planner", "lmstar", "--policy", "avoid"], "takes no policy 'avoid'"),
     (["--avoid-horizon", "3"], "--avoid-horizon"),
+    (["--race", "3"], "--race"),
+    (["--policy", "avoid", "--race", "0"], "--race"),
     (["--policy", "avoid", "--avoid-horizon", "40"], "avoid_horizon"),
     (["--base-prior", "2"], "--base-prior"),
     (["--policy", "model", "--base-prior", "-1"], "--base-prior"),

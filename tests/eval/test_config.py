@@ -161,8 +161,19 @@ def test_avoid_horizon_rows():
             tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_horizon": bad}])
 
 
+def test_race_rows():
+    c = tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 4},
+                              {"planner": "odrmstar", "policy": "model", "race": 1}])
+    avoid, lm = c.planners
+    assert (avoid.label, avoid.solve_kwargs()) == ("odrmstar+avoid[race=4]",
+                                                   {"planner": "odrmstar", "policy": "avoid", "race": 4})
+    assert lm.label == "lm-odrmstar[race=1]"
+    with pytest.raises(lmstar.InvalidInputError, match="race needs policy = 'avoid' or 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "race": 2}])
+    with pytest.raises(lmstar.InvalidInputError, match="race"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 0}])
 
-def test_base_prior_rows():
+
     c = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": 3.0}])
     (lm,) = c.planners
     assert lm.label == "lm-odrmstar[base=3.0]"

@@ -105,6 +105,7 @@ fn output_to_py<'py>(
     d.set_item("memory_bytes", s.memory_bytes)?;
     d.set_item("planner", opts.planner.name())?;
     d.set_item("inflation", opts.inflation)?;
+    d.set_item("race_winner", out.race_winner.map(|w| w.as_str()))?;
     if let Some(l) = learned {
         d.set_item("predictions", l.predictions)?;
         d.set_item("cache_hits", l.cache_hits)?;
@@ -128,15 +129,17 @@ fn output_to_py<'py>(
 /// nodes, expansions or memory is a status, not an error. `expansion_limit` and `memory_limit`
 /// (bytes of the search graph, as `memory_bytes` counts it) are lmstar-core's
 /// `SolveOptions::expansion_limit` / `memory_limit`; `None` is no limit here (`lmstar.solve`
-/// defaults the memory limit to half the physical memory).
+/// defaults the memory limit to half the physical memory). `race` is
+/// `SolveOptions::race` (`None`: no race), and the result's `race_winner` says which search won.
 #[pyfunction]
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0),
+                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, race=None),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
-                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0)"
+                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, \
+                      race=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -160,6 +163,7 @@ pub fn solve<'py>(
     memory_limit: Option<&Bound<'py, PyAny>>,
     avoid_horizon: Option<i64>,
     base_prior: f64,
+    race: Option<i64>,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -191,6 +195,16 @@ pub fn solve<'py>(
         cancel: Some(Arc::new(AtomicBool::new(false))),
         policy: policy_opts,
         learn_heuristic,
+        race_slice: lmstar_core::mstar::RACE_SLICE,
+        race: match race {
+            None => None,
+            Some(k) => Some(
+                u32::try_from(k)
+                    .ok()
+                    .filter(|&k| k > 0)
+                    .ok_or_else(|| invalid(format!("race must be a positive integer or None, got {k}")))?,
+            ),
+        },
     };
     if !(inflation.is_finite() && inflation >= 1.0) {
         return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));

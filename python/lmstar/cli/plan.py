@@ -68,6 +68,10 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
+    p.add_argument("--race", type=positive_int, default=None, metavar="K",
+                   help="for --policy avoid and model: race the plain planner against the policy search, K "
+                        "expansions of the policy search to 1 of the plain one, and return the first solution "
+                        "(deterministic; at most K+1 times the plain planner's work; default: no race)")
 
 
 def _add_work_limits(p: argparse.ArgumentParser) -> None:
@@ -162,6 +166,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
     if args.avoid_horizon is not None and policy not in ("avoid", "model"):
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
+    if args.race is not None and policy not in ("avoid", "model"):
+        raise UsageError("--race is used with --policy avoid or model (or --planner lmstar)")
     return planner, policy
 
 
@@ -175,6 +181,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
                      base_prior=args.base_prior, fallback_slack=args.fallback_slack)
     if args.avoid_horizon is not None:
         extra["avoid_horizon"] = args.avoid_horizon
+    if args.race is not None:
+        extra["race"] = args.race
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
                    node_limit=args.node_limit, expansion_limit=args.expansion_limit,
                    memory_limit=args.memory_limit, policy=policy, anytime=args.anytime, **extra)

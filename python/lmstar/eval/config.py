@@ -55,6 +55,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "base_prior": (float, {"minimum": 0.0}, ("model",), "base"),
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
+    "race": (int, {"minimum": 1}, ("avoid", "model"), "race"),
 }
 
 
@@ -72,7 +73,7 @@ class PlannerSpec:
     model: Optional[str] = None
     label: str = ""
     #: The policy rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``, ``base_prior``,
-    #: ``fallback_slack``, ``avoid_horizon``), as sorted pairs.
+    #: ``fallback_slack``, ``avoid_horizon``, ``race``), as sorted pairs.
     options: Tuple[Tuple[str, Any], ...] = ()
     #: Anytime M* (:mod:`lmstar.anytime`): the row's eps is the schedule's last inflation.
     anytime: bool = False

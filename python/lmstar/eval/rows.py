@@ -70,6 +70,7 @@ class EvalRow:
     proven_bound: Optional[float] = _f("measure")
     improvements: Optional[List[List[float]]] = _f("measure")
     anytime: Optional[bool] = _f("measure")
+    race_winner: Optional[str] = _f("measure")
     wall_s: Optional[float] = _f("run")
     time_limit: Optional[float] = _f("run")
     node_limit: Optional[int] = _f("run")

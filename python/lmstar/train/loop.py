@@ -192,7 +192,8 @@ def _set_rng_state(tensors: Dict[str, torch.Tensor], extra: Dict[str, Any]) -> N
         torch.cuda.set_rng_state_all(cuda)
     if "numpy" in extra:
         n = extra["numpy"]
-        np.random.set_state((n[0], np.asarray(n[1], dtype=np.uint32), *n[2:]))
+        state: Any = (n[0], np.asarray(n[1], dtype=np.uint32), *n[2:])  # numpy's legacy 5-tuple
+        np.random.set_state(state)
     if "python" in extra:
         p = extra["python"]
         random.setstate((p[0], tuple(p[1]), p[2]))

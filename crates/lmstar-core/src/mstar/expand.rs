@@ -72,7 +72,7 @@ impl Ctx<'_, '_> {
             // expansion in the fallback heap (see `search`), so that running out of nodes never
             // claims infeasibility that M* would not.
             if p.seq == seq_before {
-                self.stats.expanded += 1;
+                self.count_expansion()?;
                 base_only = true;
                 continue;
             }

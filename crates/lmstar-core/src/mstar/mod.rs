@@ -7,6 +7,7 @@
 
 mod cset;
 mod expand;
+mod race;
 mod search;
 mod store;
 mod subplan;
@@ -18,8 +19,9 @@ use std::time::Duration;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, NO_CELL};
 use crate::instance::Instance;
-use crate::policy::{IndividualPolicy, PolicyOptions};
+use crate::policy::{BasePolicy, IndividualPolicy, PolicyOptions};
 use crate::solution::{self, Costs};
+pub use race::{RaceWinner, RACE_SLICE};
 
 /// Which member of the M* family to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -86,9 +88,9 @@ pub struct SolveOptions {
     /// Limit on the number of expansions (every one counted, re-expansions after
     /// back-propagation and in later sub-planner queries included, all sub-planners together:
     /// [`Stats::expanded`]); `None` for none. The search stops with
-    /// [`Status::ExpansionLimit`] before an expansion that would pass the limit, so
-    /// `expanded <= expansion_limit`, except that the completeness fallback's immediate
-    /// base-policy re-expansion of a node (external policies in free mode only) may add one.
+    /// [`Status::ExpansionLimit`] before an expansion that would pass the limit (the
+    /// completeness fallback's immediate base-policy re-expansion of a node included), so
+    /// `expanded <= expansion_limit`.
     pub expansion_limit: Option<u64>,
     /// Limit on the memory of the search graph in bytes, as [`Stats::memory_bytes`] counts it
     /// (node arenas, hash indexes, back-propagation edges, open lists and collision-set tables
@@ -115,6 +117,18 @@ pub struct SolveOptions {
     /// `inflation == 1` either way; ignored by M* and ODM* and for `inflation > 1`. Default
     /// `true`.
     pub learn_heuristic: bool,
+    /// Race the plain planner (`phi_i`, no external policy) against this search, `Some(k)`:
+    /// the plain search runs `race_slice` expansions after every `k * race_slice` of this
+    /// one, on a second thread but never at the same time, and the first to find a solution
+    /// (or prove infeasibility) returns it (see the `race` module, and docs/results.md, "The
+    /// race"). A raced run expands at most `(k + 1) / k` times what this search alone needs and
+    /// at most `k + 1` times what the plain planner alone needs; both keep the cost bound in
+    /// the modes that keep it. The node, expansion and memory limits are split between the two
+    /// in the ratio `k : 1`. Ignored where the policy is already the plain one (`phi_i`, no
+    /// external policy). `None`: no race.
+    pub race: Option<u32>,
+    /// The plain search's turn in a race, in expansions (default [`RACE_SLICE`]; `>= 1`).
+    pub race_slice: u64,
 }
 
 impl Default for SolveOptions {
@@ -129,6 +143,8 @@ impl Default for SolveOptions {
             cancel: None,
             policy: PolicyOptions::default(),
             learn_heuristic: true,
+            race: None,
+            race_slice: RACE_SLICE,
         }
     }
 }
@@ -222,8 +238,12 @@ pub struct SolveOutput {
     /// search node it came from: the agents M* had coupled there (empty unless solved; for the
     /// recursive variants the union of the node's groups).
     pub coupled: Vec<Vec<u32>>,
-    /// Search statistics.
+    /// Search statistics. In a race ([`SolveOptions::race`]) the work (`expanded`,
+    /// `generated`, `memory_bytes`, `runtime_s` and the policy's counts) is that of both
+    /// searches, the rest the winner's.
     pub stats: Stats,
+    /// In a race, which search returned the result (`None` without one).
+    pub race_winner: Option<RaceWinner>,
 }
 
 /// Solves `instance` with the chosen M* variant. `policy` is an external individual policy
@@ -244,6 +264,9 @@ pub fn solve(
             opts.inflation
         )));
     }
+    if opts.race == Some(0) || opts.race_slice == 0 {
+        return Err(CoreError::InvalidArgument("race and race_slice must be positive (1 or more)".into()));
+    }
     if opts.memory_limit == Some(0) || opts.expansion_limit == Some(0) {
         return Err(CoreError::InvalidArgument("memory and expansion limits must be positive".into()));
     }
@@ -254,7 +277,14 @@ pub fn solve(
     }
     opts.policy.check()?;
     let tables = instance.dist_tables();
-    let raw = search::run(instance, &tables, opts, policy)?;
+    let plain = policy.is_none() && opts.policy.base == BasePolicy::Optimal;
+    let (raw, race_winner) = match opts.race {
+        Some(k) if !plain => {
+            let (raw, winner) = race::run(instance, &tables, opts, policy, k)?;
+            (raw, Some(winner))
+        }
+        _ => (search::run(instance, &tables, opts, policy)?, None),
+    };
     let soc_lb = solution::soc_lb_from_tables(instance, &tables);
     let (paths, costs) = match &raw.joint_path {
         Some(configs) => {
@@ -274,5 +304,6 @@ pub fn solve(
         search_cost: raw.search_cost,
         coupled: raw.coupled,
         stats: raw.stats,
+        race_winner,
     })
 }

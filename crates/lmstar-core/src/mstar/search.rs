@@ -29,6 +29,7 @@ use rustc_hash::FxHashMap;
 
 use super::cset::{CsetId, CsetTable, EMPTY};
 use super::expand::Scratch;
+use super::race::Turn;
 use super::store::{Node, Store, CACHED, CELL_MASK, INF, INTERMEDIATE, IN_OPEN, NONE};
 use super::{SolveOptions, Stats, Status};
 use crate::dist::{DistTable, UNREACHABLE};
@@ -47,6 +48,8 @@ pub(crate) struct RawOutput {
     /// Per time step of the solution, the agents in the collision set of its node.
     pub coupled: Vec<Vec<u32>>,
     pub stats: Stats,
+    /// The search lost a race ([`super::race`]) and stopped; its status is then a placeholder.
+    pub lost: bool,
 }
 
 /// Why a search stopped early.
@@ -56,6 +59,8 @@ pub(super) enum Abort {
     NodeLimit,
     ExpansionLimit,
     MemoryLimit,
+    /// The other search of a race won ([`super::race`]).
+    Lost,
     Error(CoreError),
 }
 
@@ -212,6 +217,9 @@ pub(super) struct Ctx<'a, 'p> {
     pub path: Vec<u32>,
     bp_stack: Vec<(u32, CsetId)>,
     bp_preds: Vec<u32>,
+    /// In a race ([`super::race`]): the baton, and the expansions left in this search's turn.
+    turn: Option<Turn<'a>>,
+    turn_left: u64,
 }
 
 impl Ctx<'_, '_> {
@@ -300,11 +308,20 @@ impl Ctx<'_, '_> {
 
     /// Counts one expansion, or stops at the expansion limit.
     #[inline]
-    fn count_expansion(&mut self) -> SResult<()> {
+    pub(super) fn count_expansion(&mut self) -> SResult<()> {
         if self.stats.expanded >= self.expansion_limit {
             return Err(Abort::ExpansionLimit);
         }
         self.stats.expanded += 1;
+        if let Some(t) = &self.turn {
+            self.turn_left -= 1;
+            if self.turn_left == 0 {
+                self.turn_left = t.slice;
+                if !t.baton.pass(t.side) {
+                    return Err(Abort::Lost);
+                }
+            }
+        }
         Ok(())
     }
 
@@ -537,7 +554,19 @@ pub(crate) fn run(
     opts: &SolveOptions,
     external: Option<&mut dyn IndividualPolicy>,
 ) -> Result<RawOutput> {
-    let t0 = Instant::now();
+    run_turns(instance, tables, opts, external, None, Instant::now())
+}
+
+/// [`run`] as one search of a race ([`super::race`]) when `turn` is given, with its time limit
+/// counted from `t0`. A search that loses the race stops and says so ([`RawOutput::lost`]).
+pub(super) fn run_turns(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    external: Option<&mut dyn IndividualPolicy>,
+    turn: Option<Turn<'_>>,
+    t0: Instant,
+) -> Result<RawOutput> {
     let grid = instance.grid();
     let n = instance.num_agents();
     let policy = Policy::new(grid, tables, &opts.policy, external, opts.planner.recursive())?;
@@ -566,11 +595,14 @@ pub(crate) fn run(
         path: Vec::new(),
         bp_stack: Vec::new(),
         bp_preds: Vec::new(),
+        turn_left: turn.as_ref().map_or(0, |t| t.slice),
+        turn,
     };
     let all: Vec<u32> = (0..n as u32).collect();
     let mut top = Planner::new(all, instance.goals(), !opts.planner.recursive(), true);
     let outcome = ctx.search(&mut top, instance.starts());
     let mut coupled = Vec::new();
+    let lost = matches!(outcome, Err(Abort::Lost));
     let (status, joint_path, search_cost) = match outcome {
         Ok(QueryEnd::Goal(end)) | Ok(QueryEnd::Cached(end)) => {
             let mut path = Vec::new();
@@ -588,7 +620,7 @@ pub(crate) fn run(
             (Status::Solved, Some(path.iter().map(|&x| top.store.config(x).to_vec()).collect()), Some(cost))
         }
         Ok(QueryEnd::Exhausted) => (Status::Infeasible, None, None),
-        Err(Abort::Timeout) => (Status::Timeout, None, None),
+        Err(Abort::Timeout | Abort::Lost) => (Status::Timeout, None, None),
         Err(Abort::NodeLimit) => (Status::NodeLimit, None, None),
         Err(Abort::ExpansionLimit) => (Status::ExpansionLimit, None, None),
         Err(Abort::MemoryLimit) => (Status::MemoryLimit, None, None),
@@ -604,5 +636,5 @@ pub(crate) fn run(
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();
     stats.runtime_s = t0.elapsed().as_secs_f64();
-    Ok(RawOutput { status, joint_path, search_cost, coupled, stats })
+    Ok(RawOutput { status, joint_path, search_cost, coupled, stats, lost })
 }

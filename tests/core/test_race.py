@@ -1,0 +1,90 @@
+"""The race (``race=``): a policy search against the plain planner, from Python and the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lmstar
+from lmstar.planner import proven_bound
+from tests.helpers import assert_valid, brute_force_sum_of_loss
+from tests.core.test_avoid import PLANNERS, tiny_instances
+
+
+def demo_instance(n: int):
+    return lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                lmstar.data_path("random-32-32-20-random-1.scen"), n)
+
+
+def test_a_raced_run_keeps_optimality_and_the_bound():
+    for grid, starts, goals in tiny_instances(4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for planner in PLANNERS:
+            for policy in ("avoid", "model"):
+                r = lmstar.solve(grid, starts, goals, planner=planner, policy=policy, race=1)
+                assert_valid(grid, starts, goals, r)
+                assert r.sum_of_loss == opt and r.race_winner in ("policy", "base")
+                r = lmstar.solve(grid, starts, goals, planner=planner, policy=policy, race=2, inflation=1.5)
+                assert_valid(grid, starts, goals, r)
+                assert r.sum_of_loss <= 1.5 * opt
+
+
+def test_the_raced_result_is_one_of_the_two_searches_own():
+    grid, starts, goals = demo_instance(20)
+    alone = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1)
+    plain = lmstar.solve(grid, starts, goals, inflation=1.1)
+    raced = [lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=4) for _ in range(2)]
+    assert raced[0].paths == raced[1].paths and raced[0].expanded == raced[1].expanded  # deterministic
+    won = {"policy": alone, "base": plain}[raced[0].race_winner]
+    assert raced[0].paths == won.paths and raced[0].max_collision_set == won.max_collision_set
+    # Both searches' work counts, at most one turn of the loser's beyond its share.
+    assert won.expanded <= raced[0].expanded <= alone.expanded + plain.expanded
+    assert alone.race_winner is None and plain.race_winner is None
+    row = raced[0].to_dict()
+    assert row["race_winner"] == raced[0].race_winner
+
+
+def test_the_race_rescues_avoid_where_its_tie_choices_stall():
+    # docs/results.md, "The race": ODrM* solves this in 5,320 expansions; ODrM* + avoid alone
+    # times out after millions. Raced at equal turns, the plain search wins within its first turn.
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
+                                               lmstar.data_path("room-32-32-4-random-1.scen"), 35)
+    plain = lmstar.solve(grid, starts, goals, inflation=1.1)
+    alone = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, expansion_limit=200_000)
+    assert alone.status == "expansion_limit" and plain.expanded < 10_000
+    r = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=1, time_limit=60)
+    assert r.race_winner == "base" and r.paths == plain.paths
+    assert_valid(grid, starts, goals, r)
+    assert r.proven_bound is not None and r.proven_bound <= 1.1
+    assert plain.expanded < r.expanded <= 2 * plain.expanded + 8192
+
+
+def test_a_waiting_callable_keeps_its_free_mode_result():
+    def prefer_wait(agents, positions, need):
+        return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
+
+    grid, starts, goals = demo_instance(16)
+    r = lmstar.solve(grid, starts, goals, policy=prefer_wait, fallback_slack=float("inf"), inflation=1.1, race=1)
+    assert_valid(grid, starts, goals, r)
+    assert r.race_winner in ("policy", "base") and r.policy_queries > 0
+    # Free mode: only the lower-bound ratio is claimed, not eps, whichever search won.
+    assert r.proven_bound == proven_bound(r.sum_of_loss, r.soc_lb, None)
+
+
+def test_bad_races_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    for bad in (0, -1, True, 2.5, "4"):
+        with pytest.raises(lmstar.InvalidInputError, match="race must be an integer >= 1"):
+            lmstar.solve(grid, starts, goals, policy="avoid", race=bad)
+    with pytest.raises(lmstar.InvalidInputError, match="race= races a policy"):
+        lmstar.solve(grid, starts, goals, race=2)
+
+
+def test_the_cli_races(lmstar_cli):
+    import json
+
+    out = lmstar_cli("solve", "-m", lmstar.data_path("random-32-32-20.map"), "-i",
+                     lmstar.data_path("random-32-32-20-random-1.scen"), "-N", "10", "-e", "1.1",
+                     "--policy", "avoid", "--race", "3", "--json")
+    assert out.code == 0, out.err
+    assert json.loads(out.out)["race_winner"] in ("policy", "base")
