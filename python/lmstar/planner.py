@@ -119,7 +119,8 @@ class SolveResult:
     under.
 
     ``race_winner`` is ``"policy"`` or ``"base"`` for a run with ``race=`` (which of the two
-    searches returned the result; the work counts are both searches'), else ``None``.
+    searches returned the result; the work counts are both searches'), else ``None``; also
+    ``None`` when both searches stopped on a limit.
 
     ``coupled`` (solved results only) lists, per time step of ``paths``, the agents in the
     collision set of the search node the step came from: the agents M* had coupled there

@@ -3,6 +3,8 @@
 //! one that finishes first in the interleaved order), within the work bounds the option states,
 //! and deterministic; limits are split, errors and cancels pass through, and the bound stays.
 
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Duration;
 
 use lmstar_core::mstar::{solve, PlannerKind, RaceWinner, SolveOptions, SolveOutput, Status};
@@ -52,6 +54,17 @@ impl IndividualPolicy for FailsLater {
         for (o, &j) in out.iter_mut().zip(ask) {
             *o = Answer::Cell(c[j as usize]);
         }
+        Ok(())
+    }
+}
+
+/// Answers like [`FailsLater`], but panics instead of failing.
+struct PanicsLater(usize);
+impl IndividualPolicy for PanicsLater {
+    fn answer(&mut self, p: &[u32], c: &[Cell], ask: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
+        assert!(self.0 > 0, "the policy panics");
+        FailsLater(self.0).answer(p, c, ask, out)?;
+        self.0 -= 1;
         Ok(())
     }
 }
@@ -177,9 +190,22 @@ fn limits_are_split_and_errors_and_timeouts_pass_through() {
     assert!(matches!(&err, Err(CoreError::Policy(m)) if m == "model crashed"), "{:?}", err.map(|o| o.status));
     // Both time out: the race reports the timeout.
     let big = benchmark_instance(60);
-    let short =
-        SolveOptions { time_limit: Some(Duration::from_millis(200)), ..opts(PlannerKind::MStar, 1.0, free, Some(2)) };
+    let short = SolveOptions {
+        time_limit: Some(Duration::from_millis(200)),
+        ..opts(PlannerKind::MStar, 1.0, free.clone(), Some(2))
+    };
     let out = solve(&big, &short, Some(&mut PreferWait)).unwrap();
-    assert_eq!(out.status, Status::Timeout);
+    assert_eq!((out.status, out.race_winner), (Status::Timeout, None));
     assert!(out.stats.runtime_s < 5.0, "{}", out.stats.runtime_s);
+    // A policy that panics after the plain search has started (past the first turn): the
+    // plain search stops, and the panic reaches the caller instead of a hang.
+    let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        solve(&big, &opts(PlannerKind::ODRMStar, 1.1, free, Some(1)), Some(&mut PanicsLater(2 * SLICE as usize)))
+    }));
+    assert!(panicked.is_err());
+    // A cancel reaches both searches: the race reports it, as a single search does.
+    let cancel = Some(Arc::new(AtomicBool::new(true)));
+    let cancelled = SolveOptions { cancel, ..opts(PlannerKind::ODRMStar, 1.1, avoid(), Some(1)) };
+    let err = solve(&big, &cancelled, None);
+    assert!(matches!(err, Err(CoreError::Cancelled)), "{:?}", err.map(|o| o.status));
 }

@@ -242,7 +242,8 @@ pub struct SolveOutput {
     /// `generated`, `memory_bytes`, `runtime_s` and the policy's counts) is that of both
     /// searches, the rest the winner's.
     pub stats: Stats,
-    /// In a race, which search returned the result (`None` without one).
+    /// In a race, which search returned the result: the first to find a solution or prove
+    /// infeasibility (`None` without a race, or when both stopped on a limit).
     pub race_winner: Option<RaceWinner>,
 }
 
@@ -279,10 +280,7 @@ pub fn solve(
     let tables = instance.dist_tables();
     let plain = policy.is_none() && opts.policy.base == BasePolicy::Optimal;
     let (raw, race_winner) = match opts.race {
-        Some(k) if !plain => {
-            let (raw, winner) = race::run(instance, &tables, opts, policy, k)?;
-            (raw, Some(winner))
-        }
+        Some(k) if !plain => race::run(instance, &tables, opts, policy, k)?,
         _ => (search::run(instance, &tables, opts, policy)?, None),
     };
     let soc_lb = solution::soc_lb_from_tables(instance, &tables);

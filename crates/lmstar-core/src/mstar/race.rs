@@ -10,7 +10,8 @@
 //! uses one core and the turns fall on expansion counts, not on time: the same input gives the
 //! same winner every time. The first search to end with an answer (a solution, or proven
 //! infeasibility) wins, and the other stops. A search that stops on a limit leaves the other to
-//! run alone.
+//! run alone. The plain search's thread starts only when the policy search ends its first turn,
+//! so a race that the policy search wins in that turn costs nothing over the search alone.
 //!
 //! So a raced run expands at most `(k + 1) / k` times what the policy search alone needs, and at
 //! most `k + 1` times what the plain planner alone needs. Both searches keep M*'s cost bound in
@@ -71,6 +72,19 @@ pub(super) struct Turn<'a> {
     pub baton: &'a Baton,
     pub side: usize,
     pub slice: u64,
+    /// Starts the other side's thread if it has not started (the policy side only): a policy
+    /// search that ends within its first turn runs no second thread.
+    pub start_other: Option<&'a dyn Fn()>,
+}
+
+impl Turn<'_> {
+    /// Ends this turn ([`Baton::pass`]), starting the other side first if need be.
+    pub fn pass(&self) -> bool {
+        if let Some(start) = self.start_other {
+            start();
+        }
+        self.baton.pass(self.side)
+    }
 }
 
 impl Baton {
@@ -117,6 +131,18 @@ impl Baton {
     }
 }
 
+/// Ends `side`'s part if its search panics, so that the other side stops instead of waiting
+/// for a turn that never comes (the panic then reaches the caller through the join).
+struct PanicGuard<'a>(&'a Baton, usize);
+
+impl Drop for PanicGuard<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.finish(self.1, true);
+        }
+    }
+}
+
 /// Whether a search's end is an answer that ends the race: a solution, proven infeasibility,
 /// or an error (which the race returns); not a limit, a cancel or the loss of the race.
 fn answers(out: &Result<RawOutput>) -> bool {
@@ -149,7 +175,7 @@ pub(crate) fn run(
     opts: &SolveOptions,
     external: Option<&mut dyn IndividualPolicy>,
     k: u32,
-) -> Result<(RawOutput, RaceWinner)> {
+) -> Result<(RawOutput, Option<RaceWinner>)> {
     let t0 = std::time::Instant::now();
     let (node_p, node_b) = split(opts.node_limit, k);
     let (exp_p, exp_b) = split(opts.expansion_limit, k);
@@ -165,40 +191,62 @@ pub(crate) fn run(
         ..opts.clone()
     };
     let baton = Baton::default();
+    // The plain side: waits for its first turn, which a quick policy search may never give.
+    let run_base = || {
+        let _guard = PanicGuard(&baton, 1);
+        let out = if baton.start(1) {
+            let turn = Turn { baton: &baton, side: 1, slice: opts.race_slice, start_other: None };
+            search::run_turns(instance, tables, &base_opts, None, Some(turn), t0)
+        } else {
+            Err(CoreError::Cancelled)
+        };
+        baton.finish(1, answers(&out));
+        out
+    };
     let (policy_out, base_out) = std::thread::scope(|scope| {
-        let base = scope.spawn(|| {
-            // Waits for its first turn, which a quick policy search may never give.
-            let out = if baton.start(1) {
-                let turn = Turn { baton: &baton, side: 1, slice: opts.race_slice };
-                search::run_turns(instance, tables, &base_opts, None, Some(turn), t0)
-            } else {
-                Err(CoreError::Cancelled)
-            };
-            baton.finish(1, answers(&out));
-            out
-        });
-        let turn = Turn { baton: &baton, side: 0, slice: opts.race_slice.saturating_mul(u64::from(k)) };
+        // Its thread starts at the policy side's first pass of the baton.
+        let base = Mutex::new(None);
+        let start_base = || {
+            let mut handle = base.lock().unwrap_or_else(|e| e.into_inner());
+            if handle.is_none() {
+                *handle = Some(scope.spawn(run_base));
+            }
+        };
+        let slice = opts.race_slice.saturating_mul(u64::from(k));
+        let turn = Turn { baton: &baton, side: 0, slice, start_other: Some(&start_base) };
+        let guard = PanicGuard(&baton, 0);
         let out = search::run_turns(instance, tables, &policy_opts, external, Some(turn), t0);
+        drop(guard);
         baton.finish(0, answers(&out));
-        let base_out = base.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let handle = base.into_inner().unwrap_or_else(|e| e.into_inner());
+        let base_out = match handle {
+            Some(h) => h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+            // Never started: a policy search that ended on a limit leaves the plain one to run
+            // alone (here, with no thread); one that answered leaves it nothing to do.
+            None => run_base(),
+        };
         (out, base_out)
     });
     let won = baton.lock().won;
     let (winner, mut out, other) = match won {
-        Some(1) => (RaceWinner::Base, base_out?, policy_out),
-        _ => (RaceWinner::Policy, policy_out?, base_out),
+        Some(1) => (Some(RaceWinner::Base), base_out?, policy_out),
+        Some(_) => (Some(RaceWinner::Policy), policy_out?, base_out),
+        // No answer. A user's cancel reaches both searches, and a side that stopped on a limit
+        // before the other was cancelled does not hide it: the race reports the cancel, like a
+        // single search. An answer found before the cancel was seen is kept, as there.
+        None if base_out.as_ref().is_err_and(|e| matches!(e, CoreError::Cancelled)) => {
+            return Err(CoreError::Cancelled)
+        }
+        // Both stopped on limits: the policy search's stop is reported, with no winner.
+        None => (None, policy_out?, base_out),
     };
-    // A user's cancel reaches both searches; the race then reports it like a single search.
-    if opts.cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
-        return Err(CoreError::Cancelled);
-    }
     // The work of both searches counts; the graph statistics are the winner's.
     if let Ok(o) = &other {
         let s = &mut out.stats;
         s.expanded += o.stats.expanded;
         s.generated += o.stats.generated;
         s.memory_bytes += o.stats.memory_bytes;
-        if winner == RaceWinner::Base {
+        if winner == Some(RaceWinner::Base) {
             s.policy_time_s = o.stats.policy_time_s;
             s.policy_queries = o.stats.policy_queries;
             s.policy_asked = o.stats.policy_asked;

@@ -317,7 +317,7 @@ impl Ctx<'_, '_> {
             self.turn_left -= 1;
             if self.turn_left == 0 {
                 self.turn_left = t.slice;
-                if !t.baton.pass(t.side) {
+                if !t.pass() {
                     return Err(Abort::Lost);
                 }
             }
