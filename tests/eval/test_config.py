@@ -230,6 +230,31 @@ def test_the_policy_profiles_parse():
     assert [t.name for t in od.test_sets] == ["movingai", "order-1", "order-2"]
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "configs" / "eval").glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_config_loads_and_resolves(path, monkeypatch):
+    """Each config under configs/eval parses, names a distinct label per planner row, and
+    resolves its test sets to instances (the commands in docs/results.md run them as they are),
+    except folders under data/, which a user writes first (docs/data.md)."""
+    monkeypatch.chdir(ROOT)  # test-set folders are taken from the working directory
+    c = load_config(path)
+    labels = [p.label for p in c.planners]
+    assert labels and len(set(labels)) == len(labels), labels
+    assert c.name == path.stem
+    for t in c.test_sets:
+        if t.source != "movingai" and Path(t.source).parts[0] == "data":
+            continue
+        assert resolve_test_set(t), (path.name, t.name)
+
+
+def test_the_race_profiles_parse():
+    one = load_config(ROOT / "configs/eval/race-odrmstar.toml")
+    assert [p.label for p in one.planners] == [
+        "odrmstar", "odrmstar+avoid", "lm-odrmstar", "odrmstar+avoid[race=1]", "lm-odrmstar[race=1]"]
+    three = load_config(ROOT / "configs/eval/race3-odrmstar.toml")
+    assert [p.label for p in three.planners] == ["odrmstar", "odrmstar+avoid[race=3]", "lm-odrmstar[race=3]"]
+    assert three.test_sets == one.test_sets and three.eps == one.eps == (1.1, 10.0)
+
+
 def test_the_agent_order_sweeps_run_the_same_agents_in_other_orders():
     """configs/eval/orders-*.toml: the committed order folders (benches/agent_orders.py) hold
     every shipped 32 x 32 scenario with the same agents at every N of the sweep, reordered."""
