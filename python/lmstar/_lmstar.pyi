@@ -118,6 +118,7 @@ def solve(
     avoid_horizon: Optional[int] = None,
     base_prior: float = 0.0,
     race: Optional[int] = None,
+    race_parallel: bool = False,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -128,7 +129,8 @@ def solve(
     ``model``), ``avoid_horizon`` (steps ``avoid``
     looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base
     policy's move in scored answers, >= 0) are the policy rules. ``race`` (``k >= 1``) races
-    the plain planner against the policy search at one expansion in ``k + 1``; the result's
+    the plain planner against the policy search at one expansion in ``k + 1`` (by turns, or at
+    once on two cores with ``race_parallel``, to the same result); the result's
     ``race_winner`` is then ``"policy"`` or ``"base"``.
     """
 

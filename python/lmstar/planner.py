@@ -225,6 +225,7 @@ def solve(
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
     race: Optional[int] = None,
+    race_parallel: bool = False,
     learn_heuristic: bool = True,
     anytime: bool = False,
     schedule: Optional[Sequence[float]] = None,
@@ -303,6 +304,11 @@ def solve(
             the plain planner alone needs, and ``(k + 1) / k`` times what the policy alone
             needs; the node, expansion and memory limits are split ``k : 1``. ``None``: no race
             (docs/results.md, "The race").
+        race_parallel: for ``race``: run the two searches at once, on two cores, instead of by
+            turns on one. The same turns decide, so the winner, its solution and the work
+            counted are those of the serial race; the wall time falls from about the sum of the
+            two searches' times to the winning turn to about the slower one's (docs/results.md,
+            "The race on two cores").
         learn_heuristic: at ``inflation == 1``, the recursive variants' sub-planners raise the
             heuristic of the nodes a sub-query expanded to what that query proved (still
             admissible); it changes the expanded and generated counts, never the cost (see
@@ -324,7 +330,7 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race,
+                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race, race_parallel=race_parallel,
                                   learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
@@ -358,6 +364,7 @@ def solve_once(
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
     race: Optional[int] = None,
+    race_parallel: bool = False,
     learn_heuristic: bool = True,
 ) -> SolveResult:
     """One search: :func:`solve` without ``anytime`` (same arguments)."""
@@ -427,6 +434,10 @@ def solve_once(
         if isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 1:
             raise InvalidInputError(f"race must be an integer >= 1 or None, got {race!r}")
         race = int(race)
+    if not isinstance(race_parallel, (bool, np.bool_)):
+        raise InvalidInputError(f"race_parallel must be True or False, got {race_parallel!r}")
+    if race_parallel and race is None:
+        raise InvalidInputError("race_parallel= runs a race's two searches at once; it needs race=k")
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
@@ -452,6 +463,7 @@ def solve_once(
         avoid_horizon=avoid_horizon,
         base_prior=base_prior or 0.0,
         race=race,
+        race_parallel=bool(race_parallel),
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:

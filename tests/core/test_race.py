@@ -59,6 +59,23 @@ def test_the_race_rescues_avoid_where_its_tie_choices_stall():
     assert plain.expanded < r.expanded <= 2 * plain.expanded + 8192
 
 
+def test_a_parallel_race_gives_the_serial_races_result():
+    # Both modes let the same turns decide: the same winner, paths and counted work, whichever
+    # side wins (the room instance is won by the plain search, the demo one by the policy).
+    room = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
+                                lmstar.data_path("room-32-32-4-random-1.scen"), 35)
+    winners = set()
+    for grid, starts, goals in (demo_instance(20), room):
+        for k in (1, 4):
+            serial, parallel = (lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=k,
+                                             race_parallel=p, time_limit=60) for p in (False, True))
+            assert_valid(grid, starts, goals, parallel)
+            fields = ("status", "paths", "race_winner", "expanded", "generated", "max_collision_set", "memory_bytes")
+            assert [getattr(parallel, f) for f in fields] == [getattr(serial, f) for f in fields]
+            winners.add(serial.race_winner)
+    assert winners == {"policy", "base"}
+
+
 def test_a_waiting_callable_keeps_its_free_mode_result():
     def prefer_wait(agents, positions, need):
         return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
@@ -78,6 +95,10 @@ def test_bad_races_are_invalid_input():
             lmstar.solve(grid, starts, goals, policy="avoid", race=bad)
     with pytest.raises(lmstar.InvalidInputError, match="race= races a policy"):
         lmstar.solve(grid, starts, goals, race=2)
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel= .* needs race=k"):
+        lmstar.solve(grid, starts, goals, policy="avoid", race_parallel=True)
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel must be True or False"):
+        lmstar.solve(grid, starts, goals, policy="avoid", race=1, race_parallel="yes")  # type: ignore[arg-type]
 
 
 def test_the_cli_races(lmstar_cli):
@@ -88,3 +109,14 @@ def test_the_cli_races(lmstar_cli):
                      "--policy", "avoid", "--race", "3", "--json")
     assert out.code == 0, out.err
     assert json.loads(out.out)["race_winner"] in ("policy", "base")
+    parallel = lmstar_cli("solve", "-m", lmstar.data_path("random-32-32-20.map"), "-i",
+                          lmstar.data_path("random-32-32-20-random-1.scen"), "-N", "10", "-e", "1.1",
+                          "--policy", "avoid", "--race", "3", "--race-parallel", "--json")
+    assert parallel.code == 0, parallel.err
+    serial, both = json.loads(out.out), json.loads(parallel.out)
+    assert (both["paths"], both["expanded"], both["race_winner"]) == (serial["paths"], serial["expanded"],
+                                                                      serial["race_winner"])
+    bad = lmstar_cli("solve", "-m", lmstar.data_path("random-32-32-20.map"), "-i",
+                     lmstar.data_path("random-32-32-20-random-1.scen"), "-N", "10", "--policy", "avoid",
+                     "--race-parallel")
+    assert bad.code == 2 and "--race-parallel is used with --race K" in bad.err

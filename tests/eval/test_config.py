@@ -172,6 +172,13 @@ def test_race_rows():
         tiny_config(planners=[{"planner": "odrmstar", "race": 2}])
     with pytest.raises(lmstar.InvalidInputError, match="race"):
         tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 0}])
+    (par,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 1, "race_parallel": True}]).planners
+    assert par.label == "lm-odrmstar[race=1][parallel=True]"
+    assert par.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "race": 1, "race_parallel": True}
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel needs race = k"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race_parallel": True}])
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 1, "race_parallel": 1}])
 
 
     c = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": 3.0}])

@@ -141,6 +141,62 @@ fn the_raced_result_is_the_winners_own_within_the_work_bound() {
     assert!(winners[0] > 0 && winners[1] > 0, "both sides must win somewhere: {winners:?}");
 }
 
+/// The fields of a result that a race must give the same in both of its modes.
+fn race_output(o: &SolveOutput) -> impl PartialEq + std::fmt::Debug + '_ {
+    let s = &o.stats;
+    let work = (s.expanded, s.generated, s.memory_bytes, s.max_collision_set, s.policy_queries, s.policy_asked);
+    (o.status, &o.paths, o.race_winner, work, s.policy_overrides, s.subplanners)
+}
+
+/// Runs the race in both modes (with [`PreferWait`] as the policy if `prefer_wait`) and checks
+/// that they agree; the winner (None on a timeout).
+fn both_modes(
+    inst: &lmstar_core::Instance,
+    planner: PlannerKind,
+    eps: f64,
+    policy: &PolicyOptions,
+    k: u32,
+    prefer_wait: bool,
+) -> Option<RaceWinner> {
+    let what = format!("{planner:?} eps {eps} k {k} {:?}", policy.mode);
+    let serial = opts(planner, eps, policy.clone(), Some(k));
+    let parallel = SolveOptions { race_parallel: true, ..serial.clone() };
+    let run = |o: &SolveOptions| match prefer_wait {
+        true => solve(inst, o, Some(&mut PreferWait)).unwrap(),
+        false => solve(inst, o, None).unwrap(),
+    };
+    let (a, b) = (run(&serial), run(&parallel));
+    if a.status == Status::Timeout || b.status == Status::Timeout {
+        return None; // not deterministic
+    }
+    assert_eq!(race_output(&a), race_output(&b), "{what}");
+    a.race_winner
+}
+
+#[test]
+fn a_parallel_race_gives_the_serial_races_result() {
+    let mut winners = Vec::new();
+    for (n, eps) in [(10, 1.0), (10, 1.1), (20, 1.1), (30, 1.1)] {
+        let inst = benchmark_instance(n);
+        for planner in PlannerKind::ALL {
+            if !planner.recursive() && n > 20 {
+                continue;
+            }
+            for k in [1, 4] {
+                winners.push(both_modes(&inst, planner, eps, &avoid(), k, false));
+            }
+        }
+    }
+    let free = PolicyOptions { mode: PolicyMode::Free, fallback_slack: f64::INFINITY, ..PolicyOptions::default() };
+    let inst = benchmark_instance(16);
+    for planner in PlannerKind::ALL {
+        winners.push(both_modes(&inst, planner, 1.1, &free, 1, true));
+    }
+    for side in [RaceWinner::Policy, RaceWinner::Base] {
+        assert!(winners.contains(&Some(side)), "{side:?} must win somewhere: {winners:?}");
+    }
+}
+
 #[test]
 fn a_race_keeps_the_bound_and_optimality() {
     for (c, case) in random_cases(120, 5).iter().enumerate() {
@@ -176,6 +232,17 @@ fn a_plain_policy_runs_no_race_and_bad_shares_are_errors() {
 
 #[test]
 fn limits_are_split_and_errors_and_timeouts_pass_through() {
+    limits_errors_and_timeouts(false);
+}
+
+#[test]
+fn a_parallel_race_splits_limits_and_passes_errors_and_timeouts() {
+    limits_errors_and_timeouts(true);
+}
+
+fn limits_errors_and_timeouts(parallel: bool) {
+    let opts =
+        |planner, eps, policy, race| SolveOptions { race_parallel: parallel, ..opts(planner, eps, policy, race) };
     let inst = benchmark_instance(12);
     let free = PolicyOptions { base: BasePolicy::Avoid, mode: PolicyMode::Free, ..PolicyOptions::default() };
     // Both searches stop on their share of the expansion limit: the total stays within it.

@@ -130,16 +130,18 @@ fn output_to_py<'py>(
 /// (bytes of the search graph, as `memory_bytes` counts it) are lmstar-core's
 /// `SolveOptions::expansion_limit` / `memory_limit`; `None` is no limit here (`lmstar.solve`
 /// defaults the memory limit to half the physical memory). `race` is
-/// `SolveOptions::race` (`None`: no race), and the result's `race_winner` says which search won.
+/// `SolveOptions::race` (`None`: no race) and `race_parallel` `SolveOptions::race_parallel`;
+/// the result's `race_winner` says which search won.
 #[pyfunction]
 #[pyo3(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, race=None),
+                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, race=None,
+                 race_parallel=false),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
                       learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, \
-                      race=None)"
+                      race=None, race_parallel=False)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -164,6 +166,7 @@ pub fn solve<'py>(
     avoid_horizon: Option<i64>,
     base_prior: f64,
     race: Option<i64>,
+    race_parallel: bool,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -196,6 +199,7 @@ pub fn solve<'py>(
         policy: policy_opts,
         learn_heuristic,
         race_slice: lmstar_core::mstar::RACE_SLICE,
+        race_parallel,
         race: match race {
             None => None,
             Some(k) => Some(

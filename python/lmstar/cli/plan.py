@@ -72,6 +72,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                    help="for --policy avoid and model: race the plain planner against the policy search, K "
                         "expansions of the policy search to 1 of the plain one, and return the first solution "
                         "(deterministic; at most K+1 times the plain planner's work; default: no race)")
+    p.add_argument("--race-parallel", action="store_true",
+                   help="for --race: run the two searches at once on two cores instead of by turns on one "
+                        "(the same winner and solution; the wall time of the slower side, not of both)")
 
 
 def _add_work_limits(p: argparse.ArgumentParser) -> None:
@@ -168,6 +171,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
     if args.race is not None and policy not in ("avoid", "model"):
         raise UsageError("--race is used with --policy avoid or model (or --planner lmstar)")
+    if args.race_parallel and args.race is None:
+        raise UsageError("--race-parallel is used with --race K")
     return planner, policy
 
 
@@ -183,6 +188,7 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
         extra["avoid_horizon"] = args.avoid_horizon
     if args.race is not None:
         extra["race"] = args.race
+        extra["race_parallel"] = args.race_parallel
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
                    node_limit=args.node_limit, expansion_limit=args.expansion_limit,
                    memory_limit=args.memory_limit, policy=policy, anytime=args.anytime, **extra)

@@ -56,6 +56,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
     "race": (int, {"minimum": 1}, ("avoid", "model"), "race"),
+    "race_parallel": (bool, {}, ("avoid", "model"), "parallel"),
 }
 
 
@@ -249,6 +250,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         if policy not in policies:
             raise _fail(path, f"{key}.{name}", f"{name} needs policy = " + " or ".join(f"'{p}'" for p in policies))
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
+    if "race_parallel" in t and "race" not in t:
+        raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:
         label = _string(path, t["label"], f"{key}.label")

@@ -129,6 +129,12 @@ pub struct SolveOptions {
     pub race: Option<u32>,
     /// The plain search's turn in a race, in expansions (default [`RACE_SLICE`]; `>= 1`).
     pub race_slice: u64,
+    /// Run the two searches of a race at once, on two cores, instead of by turns on one
+    /// (default `false`). The winner, its solution and the work counted are the serial race's
+    /// (the same turns decide); the wall time is about the slower side's time to the winning
+    /// turn rather than the sum of both sides' (see the `race` module). Each side has the whole
+    /// time limit.
+    pub race_parallel: bool,
 }
 
 impl Default for SolveOptions {
@@ -145,6 +151,7 @@ impl Default for SolveOptions {
             learn_heuristic: true,
             race: None,
             race_slice: RACE_SLICE,
+            race_parallel: false,
         }
     }
 }

@@ -6,12 +6,22 @@
 //! a loss of orders of magnitude: the search's cost is heavy-tailed in its tie choices
 //! (docs/results.md, "The race"). The race bounds the loss. The two searches take turns:
 //! `k * S` expansions of the policy search, then `S` of the plain one (`S`:
-//! [`SolveOptions::race_slice`]), and so on, each on its own thread but never both at once (a baton passes between them), so the run
-//! uses one core and the turns fall on expansion counts, not on time: the same input gives the
-//! same winner every time. The first search to end with an answer (a solution, or proven
-//! infeasibility) wins, and the other stops. A search that stops on a limit leaves the other to
-//! run alone. The plain search's thread starts only when the policy search ends its first turn,
-//! so a race that the policy search wins in that turn costs nothing over the search alone.
+//! [`SolveOptions::race_slice`]), and so on, each on its own thread but never both at once (a
+//! baton passes between them), so the run uses one core and the turns fall on expansion
+//! counts, not on time: the same input gives the same winner every time. The first search to
+//! end with an answer (a solution, or proven infeasibility) wins, and the other stops. A search
+//! that stops on a limit leaves the other to run alone. The plain search's thread starts only
+//! when the policy search ends its first turn, so a race that the policy search wins in that
+//! turn costs nothing over the search alone.
+//!
+//! With [`SolveOptions::race_parallel`] the two searches run at once, on two cores. The turns
+//! still decide: the winner is the search that ends with an answer in the earlier turn of the
+//! serial order, so it, its solution and the work counted are the serial race's, whatever the
+//! threads' timing (short of a time limit). The policy search waits, at the end of each turn,
+//! until the plain one has ended as many turns, so it never runs past the point where the
+//! serial race would stop it; the plain search may run ahead, and its work past that point is
+//! not counted. The wall time is then about the slower search's time to the winning turn,
+//! where the serial race takes the sum of both.
 //!
 //! So a raced run expands at most `(k + 1) / k` times what the policy search alone needs, and at
 //! most `k + 1` times what the plain planner alone needs. Both searches keep M*'s cost bound in
@@ -19,7 +29,7 @@
 
 use std::sync::{Condvar, Mutex};
 
-use super::search::{self, RawOutput};
+use super::search::{self, RawOutput, Work};
 use super::{SolveOptions, Status};
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
@@ -51,20 +61,56 @@ impl RaceWinner {
     }
 }
 
-/// Side 0 is the policy search, side 1 the plain one.
+/// Side 0 is the policy search, side 1 the plain one. The turns are numbered in the order the
+/// serial race runs them: the policy side's turn `t` is turn `2t` of the race, the plain
+/// side's turn `t` is turn `2t + 1`.
 #[derive(Default)]
 struct State {
+    /// Whose turn it is (the serial race only).
     turn: usize,
     finished: [bool; 2],
-    /// The side that ended with an answer first.
-    won: Option<usize>,
+    /// The turns each side has ended.
+    passed: [u64; 2],
+    /// The race turn in which a side ended with an answer.
+    answered: [Option<u64>; 2],
 }
 
-/// Hands the turn between the two searches of a race.
+impl State {
+    /// The race turn that `side` is in (or would start next).
+    fn index(&self, side: usize) -> u64 {
+        2 * self.passed[side] + side as u64
+    }
+
+    /// Whether the other side ended with an answer in an earlier race turn than `side`'s: then
+    /// `side` has lost and stops.
+    fn beaten(&self, side: usize) -> bool {
+        self.answered[1 - side].is_some_and(|at| at < self.index(side))
+    }
+
+    /// The side that answered in the earliest race turn.
+    fn winner(&self) -> Option<usize> {
+        match self.answered {
+            [Some(p), Some(b)] => Some(usize::from(b < p)),
+            [Some(_), None] => Some(0),
+            [None, Some(_)] => Some(1),
+            [None, None] => None,
+        }
+    }
+}
+
+/// Hands the turns between the two searches of a race.
+///
+/// Serial (the default), the searches never run at once: one waits while the other runs its
+/// turn. Parallel ([`SolveOptions::race_parallel`]), they run at once, and the winner is still
+/// the side that answers in the earliest race turn, so it is the serial race's winner. The
+/// policy side starts its turn `t` only when the plain side has ended its turn `t - 1`, so it
+/// never runs past the point where the serial race would stop it; the plain side runs ahead
+/// freely, and what it does past that point is not counted ([`RawOutput::turns`]).
 #[derive(Default)]
 pub(super) struct Baton {
     state: Mutex<State>,
     wake: Condvar,
+    parallel: bool,
 }
 
 /// What a search of a race holds: the baton, its side and the length of its turn.
@@ -88,17 +134,28 @@ impl Turn<'_> {
 }
 
 impl Baton {
+    fn new(parallel: bool) -> Self {
+        Baton { parallel, ..Baton::default() }
+    }
+
     fn lock(&self) -> std::sync::MutexGuard<'_, State> {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Waits until it is `side`'s turn or the other side has ended; `false` if the other side
-    /// has won (`side` should stop).
+    /// Whether `side` may start the turn it is at: serial, when the turn is its own; parallel,
+    /// the plain side always, the policy side once the plain side has ended as many turns as
+    /// it has. Either way, once the other side has ended.
+    fn may_run(&self, st: &State, side: usize) -> bool {
+        st.finished[1 - side] || if self.parallel { side == 1 || st.passed[1] >= st.passed[0] } else { st.turn == side }
+    }
+
+    /// Waits until `side` may run its turn; `false` if the other side has won (`side` should
+    /// stop).
     fn wait(&self, side: usize, mut st: std::sync::MutexGuard<'_, State>) -> bool {
-        while st.turn != side && !st.finished[1 - side] {
+        while !self.may_run(&st, side) {
             st = self.wake.wait(st).unwrap_or_else(|e| e.into_inner());
         }
-        st.won.is_none_or(|w| w == side)
+        !st.beaten(side)
     }
 
     /// Waits for `side`'s first turn; `false` if the other side won before it.
@@ -107,14 +164,15 @@ impl Baton {
         self.wait(side, st)
     }
 
-    /// Ends `side`'s turn: passes it to the other side (unless that one has ended) and waits
-    /// for it to come back; `false` if the other side won meanwhile.
+    /// Ends `side`'s turn and waits until it may run the next (serial: passes the turn to the
+    /// other side, unless that one has ended, and waits for it to come back); `false` if the
+    /// other side has won meanwhile.
     pub fn pass(&self, side: usize) -> bool {
         let mut st = self.lock();
-        if st.finished[1 - side] {
-            return st.won.is_none_or(|w| w == side);
+        st.passed[side] += 1;
+        if !self.parallel && !st.finished[1 - side] {
+            st.turn = 1 - side;
         }
-        st.turn = 1 - side;
         self.wake.notify_all();
         self.wait(side, st)
     }
@@ -123,8 +181,8 @@ impl Baton {
     fn finish(&self, side: usize, answered: bool) {
         let mut st = self.lock();
         st.finished[side] = true;
-        if answered && st.won.is_none() {
-            st.won = Some(side);
+        if answered {
+            st.answered[side] = Some(st.index(side));
         }
         st.turn = 1 - side;
         self.wake.notify_all();
@@ -150,6 +208,24 @@ fn answers(out: &Result<RawOutput>) -> bool {
         Ok(raw) => !raw.lost && matches!(raw.status, Status::Solved | Status::Infeasible),
         Err(CoreError::Cancelled) => false,
         Err(_) => true,
+    }
+}
+
+/// A search's work at its end.
+fn final_work(o: &RawOutput) -> Work {
+    Work { expanded: o.stats.expanded, generated: o.stats.generated, memory_bytes: o.stats.memory_bytes }
+}
+
+/// The work of `side`'s search in the race turns before turn `at` (the winner's): all of it if
+/// it ended in one of them, else its work by the end of its last turn before `at`, where the
+/// serial race stops it (a parallel plain side may have run on).
+fn work_before(o: &RawOutput, side: usize, at: u64) -> Work {
+    // The number of the side's turns t with 2t + side < at.
+    let turns = (at + 1).saturating_sub(side as u64) / 2;
+    match turns {
+        _ if (o.turns.len() as u64) < turns => final_work(o),
+        0 => Work::default(),
+        t => o.turns[t as usize - 1],
     }
 }
 
@@ -190,7 +266,7 @@ pub(crate) fn run(
         policy: PolicyOptions::default(),
         ..opts.clone()
     };
-    let baton = Baton::default();
+    let baton = Baton::new(opts.race_parallel);
     // The plain side: waits for its first turn, which a quick policy search may never give.
     let run_base = || {
         let _guard = PanicGuard(&baton, 1);
@@ -227,7 +303,11 @@ pub(crate) fn run(
         };
         (out, base_out)
     });
-    let won = baton.lock().won;
+    let (won, won_at) = {
+        let st = baton.lock();
+        let won = st.winner();
+        (won, won.and_then(|w| st.answered[w]))
+    };
     let (winner, mut out, other) = match won {
         Some(1) => (Some(RaceWinner::Base), base_out?, policy_out),
         Some(_) => (Some(RaceWinner::Policy), policy_out?, base_out),
@@ -240,12 +320,18 @@ pub(crate) fn run(
         // Both stopped on limits: the policy search's stop is reported, with no winner.
         None => (None, policy_out?, base_out),
     };
-    // The work of both searches counts; the graph statistics are the winner's.
+    // The work of both searches counts, the loser's up to where the serial race stops it; the
+    // graph statistics are the winner's.
     if let Ok(o) = &other {
+        let loser = match winner {
+            Some(RaceWinner::Base) => 0,
+            _ => 1,
+        };
+        let work = won_at.map_or_else(|| final_work(o), |at| work_before(o, loser, at));
         let s = &mut out.stats;
-        s.expanded += o.stats.expanded;
-        s.generated += o.stats.generated;
-        s.memory_bytes += o.stats.memory_bytes;
+        s.expanded += work.expanded;
+        s.generated += work.generated;
+        s.memory_bytes += work.memory_bytes;
         if winner == Some(RaceWinner::Base) {
             s.policy_time_s = o.stats.policy_time_s;
             s.policy_queries = o.stats.policy_queries;
@@ -259,7 +345,44 @@ pub(crate) fn run(
 
 #[cfg(test)]
 mod tests {
-    use super::split;
+    use super::{split, work_before, RawOutput, Work};
+    use crate::mstar::{Stats, Status};
+
+    fn work(e: u64) -> Work {
+        Work { expanded: e, generated: 2 * e, memory_bytes: 3 * e }
+    }
+
+    /// A search that ended `turns.len()` turns in, with `end` expansions.
+    fn output(turns: &[u64], end: u64) -> RawOutput {
+        let stats = Stats { expanded: end, generated: 2 * end, memory_bytes: 3 * end, ..Stats::default() };
+        let turns = turns.iter().map(|&e| work(e)).collect();
+        RawOutput {
+            status: Status::Timeout,
+            joint_path: None,
+            search_cost: None,
+            coupled: vec![],
+            stats,
+            lost: true,
+            turns,
+        }
+    }
+
+    #[test]
+    fn a_loser_counts_its_turns_before_the_winning_one() {
+        // The plain side (1) ran 4 turns of 10 and 5 more expansions; its turn t is race turn
+        // 2t + 1. The policy side won in race turn 4 (its third): the plain side's first two
+        // turns (race turns 1 and 3) count, not what it ran on.
+        let plain = output(&[10, 20, 30, 40], 45);
+        assert_eq!(work_before(&plain, 1, 4), work(20));
+        assert_eq!(work_before(&plain, 1, 0), Work::default());
+        // Won after its end: all of its work counts.
+        assert_eq!(work_before(&plain, 1, 12), work(45));
+        // The policy side (0) ended its turns 0 and 1 (race turns 0 and 2) and lost to the plain
+        // side in race turn 3: both count, and it did not run on.
+        let policy = output(&[8, 16], 16);
+        assert_eq!(work_before(&policy, 0, 3), work(16));
+        assert_eq!(work_before(&policy, 0, 1), work(8));
+    }
 
     #[test]
     fn limits_split_in_the_ratio_of_the_turns() {

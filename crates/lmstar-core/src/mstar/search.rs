@@ -50,6 +50,17 @@ pub(crate) struct RawOutput {
     pub stats: Stats,
     /// The search lost a race ([`super::race`]) and stopped; its status is then a placeholder.
     pub lost: bool,
+    /// In a race: the work done by the end of each of its turns (empty otherwise).
+    pub turns: Vec<Work>,
+}
+
+/// A search's work by the end of one of its turns in a race ([`super::race`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Work {
+    pub expanded: u64,
+    pub generated: u64,
+    /// The memory the search had accounted for ([`SolveOptions::memory_limit`]).
+    pub memory_bytes: u64,
 }
 
 /// Why a search stopped early.
@@ -220,6 +231,8 @@ pub(super) struct Ctx<'a, 'p> {
     /// In a race ([`super::race`]): the baton, and the expansions left in this search's turn.
     turn: Option<Turn<'a>>,
     turn_left: u64,
+    /// The work done by the end of each turn ([`RawOutput::turns`]).
+    turns: Vec<Work>,
 }
 
 impl Ctx<'_, '_> {
@@ -317,6 +330,8 @@ impl Ctx<'_, '_> {
             self.turn_left -= 1;
             if self.turn_left == 0 {
                 self.turn_left = t.slice;
+                let s = &self.stats;
+                self.turns.push(Work { expanded: s.expanded, generated: s.generated, memory_bytes: self.memory_used });
                 if !t.pass() {
                     return Err(Abort::Lost);
                 }
@@ -597,6 +612,7 @@ pub(super) fn run_turns(
         bp_preds: Vec::new(),
         turn_left: turn.as_ref().map_or(0, |t| t.slice),
         turn,
+        turns: Vec::new(),
     };
     let all: Vec<u32> = (0..n as u32).collect();
     let mut top = Planner::new(all, instance.goals(), !opts.planner.recursive(), true);
@@ -636,5 +652,5 @@ pub(super) fn run_turns(
         ctx.conflict_counts.iter().enumerate().filter(|(_, &c)| c > 0).map(|(i, &c)| (i as Cell, c)).collect();
     stats.memory_bytes = top.bytes() + ctx.planners.iter().flatten().map(|p| p.bytes()).sum::<u64>();
     stats.runtime_s = t0.elapsed().as_secs_f64();
-    Ok(RawOutput { status, joint_path, search_cost, coupled, stats, lost })
+    Ok(RawOutput { status, joint_path, search_cost, coupled, stats, lost, turns: ctx.turns })
 }
