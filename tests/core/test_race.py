@@ -86,6 +86,11 @@ def test_a_waiting_callable_keeps_its_free_mode_result():
     assert r.race_winner in ("policy", "base") and r.policy_queries > 0
     # Free mode: only the lower-bound ratio is claimed, not eps, whichever search won.
     assert r.proven_bound == proven_bound(r.sum_of_loss, r.soc_lb, None)
+    # A Python callable on the policy side of a two-core race: the same result, no deadlock.
+    both = lmstar.solve(grid, starts, goals, policy=prefer_wait, fallback_slack=float("inf"), inflation=1.1, race=1,
+                        race_parallel=True)
+    assert (both.paths, both.race_winner, both.expanded, both.policy_queries) == (r.paths, r.race_winner, r.expanded,
+                                                                                  r.policy_queries)
 
 
 def test_bad_races_are_invalid_input():
