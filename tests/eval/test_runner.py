@@ -309,3 +309,16 @@ def test_the_worker_passes_the_expansion_and_memory_limits():
     assert row["status"] == "memory_limit" and row["memory_bytes"] <= (2 << 20) * 1.02
     row = measure({**task, "expansion_limit": 700, "memory_limit": 0, "solve_kwargs": {"planner": "odrmstar"}})
     assert row["status"] == "expansion_limit" and row["expanded"] == 700
+
+
+def test_a_sweep_notes_two_core_races_that_share_cores(monkeypatch):
+    from lmstar.eval.runner import _core_notes
+
+    config = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "policy": "avoid", "race": 1,
+                                                "race_parallel": True}])
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    (note,) = _core_notes(config, 4, None)
+    assert "odrmstar+avoid[race=1][parallel=True] race on two cores" in note and "--workers 2" in note
+    assert _core_notes(config, 2, None) == []  # two workers of two cores each fit
+    assert _core_notes(config, 4, "ray://head:10001") == []  # a cluster places its own tasks
+    assert _core_notes(tiny_config(planners=["odrmstar"]), 4, None) == []

@@ -246,6 +246,17 @@ def _run_on_ray(address: str, config: EvalConfig, solve_fn: Optional[SolveFn],
             ray.cancel(ref, force=True)
 
 
+def _core_notes(config: EvalConfig, workers: int, ray_address: Optional[str]) -> List[str]:
+    """A note when rows that race on two cores (``race_parallel``) would share this machine's
+    cores with the other workers, which slows them and every row beside them."""
+    cores = os.cpu_count() or 1
+    parallel = [p.label for p in config.planners if dict(p.options).get("race_parallel")]
+    if not parallel or ray_address or 2 * workers <= cores:
+        return []
+    return [f"{', '.join(parallel)} race on two cores each; {workers} workers on {cores} cores share them "
+            f"(--workers {max(1, cores // 2)} gives each its two)"]
+
+
 def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = None, resume: bool = False,
               progress: bool = True, solve_fn: Optional[SolveFn] = None, check: bool = True,
               force_append: bool = False, ray_address: Optional[str] = None) -> SweepSummary:
@@ -271,6 +282,7 @@ def run_sweep(config: EvalConfig, out_dir: Path, *, workers: Optional[int] = Non
     legacy = not (out_dir / CONFIGS_NAME).is_file() and not force_append
     done, notes = _load_done(results, resume, config, check_time_limit=legacy)
     notes += _record_config(out_dir, config, bool(done), force_append)
+    notes += _core_notes(config, workers, ray_address)
     summary = SweepSummary(results, notes=notes)
     common = _common_fields(config, workers, machine_info())
     chains = _chains(instances, config.stop_after_failure)
