@@ -330,8 +330,8 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race, race_parallel=race_parallel,
-                                  learn_heuristic=learn_heuristic)
+                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race,
+                                  race_parallel=race_parallel, learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
 
