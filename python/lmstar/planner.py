@@ -51,8 +51,14 @@ POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
 MAX_AVOID_HORIZON: int = _lmstar.MAX_AVOID_HORIZON
 
 #: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
-#: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*).
-POLICY_MODES: Tuple[str, ...] = ("tie-break", "free")
+#: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*),
+#: ``bounded`` any legal move while the cost bound leaves room (the bound stays;
+#: docs/architecture.md, "Individual policies").
+POLICY_MODES: Tuple[str, ...] = ("tie-break", "free", "bounded")
+
+#: The modes in which an external policy keeps M*'s guarantees (cost within ``eps`` of the
+#: optimum, optimal at ``eps = 1``).
+BOUND_MODES: Tuple[str, ...] = ("tie-break", "bounded")
 
 #: A callable individual policy: ``policy(agents, positions, need) -> actions``.
 #: ``agents`` is ``int64 (n,)`` global agent ids, ``positions`` ``int64 (n, 2)`` their
@@ -274,7 +280,9 @@ def solve(
         policy_mode: for the model or a callable: ``"tie-break"`` (only shortest moves; the
             cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move; where
             two agents' best-scored moves meet, the later one takes its next-best move that meets
-            none, docs/results.md "The collision shield");
+            none, docs/results.md "The collision shield") or ``"bounded"`` (any legal move, as
+            ``"free"``, with the completeness fallback keyed ``eps * (g + h)`` so that the cost
+            bound and optimality at ``eps = 1`` stay; ``fallback_slack`` is not used);
             ``None``: the model's default (:data:`lmstar.learned.policy.DEFAULT_MODE`), ``"free"``
             for a callable.
         gate_radius: for the model or a callable: ask it only about agents with another agent
@@ -416,6 +424,9 @@ def solve_once(
         policy_mode = "free" if policy_mode is None else policy_mode
         if policy_mode not in POLICY_MODES:
             raise InvalidInputError(f"policy_mode must be one of {', '.join(POLICY_MODES)}, got {policy_mode!r}")
+        if policy_mode == "bounded" and fallback_slack is not None:
+            raise InvalidInputError("fallback_slack= is not used in policy_mode='bounded', whose fallback is keyed "
+                                    "eps * (g + h) to keep the bound")
         if gate_radius is not None and (isinstance(gate_radius, bool) or not isinstance(gate_radius, (int, np.integer))
                                         or gate_radius < 0):
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
@@ -471,7 +482,7 @@ def solve_once(
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
     if raw["status"] == "solved":
-        keeps_bound = callable_policy is None and native is None or policy_mode == "tie-break"
+        keeps_bound = callable_policy is None and native is None or policy_mode in BOUND_MODES
         extra["proven_bound"] = proven_bound(raw["sum_of_loss"], raw["soc_lb"], inflation if keeps_bound else None)
     return SolveResult(**raw, **extra)
 

@@ -167,6 +167,7 @@ def test_ctrl_c_stops_a_long_search_at_once():
                                             "mstar"),
                                            (["--planner", "lmstar", "--policy-mode", "free", "--fallback-slack", "1"],
                                             "mstar"),
+                                           (["--policy", "model", "--policy-mode", "bounded"], "odrmstar"),
                                            (["--planner", "lmstar", "--model", "lmstar-local-avoid-mean3.onnx"], "mstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
@@ -178,6 +179,9 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     assert 0 < d["predictions"] <= d["policy_asked"] <= d["policy_queries"]
     if "--gate-radius" in args:
         assert (d["policy_mode"], d["gate_radius"]) == ("tie-break", None)
+    if "bounded" in args:  # free moves, the eps bound kept
+        assert d["policy_mode"] == "bounded" and d["sum_of_loss"] <= 1.1 * d["soc_lb"]
+        assert d["proven_bound"] is not None and d["proven_bound"] <= 1.1
     assert d["base_prior"] == (2.5 if "--base-prior" in args else 0.0)
     grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 6)
     assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
@@ -196,7 +200,8 @@ def test_the_fallback_slack_flag(lmstar_cli):
         assert run.code == 0, run.err
         runs[slack] = json.loads(run.out)
     assert runs[None]["generated"] == runs["inf"]["generated"] != runs["1"]["generated"]
-    for bad in (["--fallback-slack", "1"], ["--planner", "lmstar", "--fallback-slack", "-1"]):
+    for bad in (["--fallback-slack", "1"], ["--planner", "lmstar", "--fallback-slack", "-1"],
+                ["--planner", "lmstar", "--policy-mode", "bounded", "--fallback-slack", "1"]):
         run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, *bad)
         assert run.code == 2 and "--fallback-slack" in run.err and "Traceback" not in run.err
 

@@ -96,6 +96,30 @@ def test_tie_break_mode_keeps_optimality_with_an_adversarial_callable():
             assert 0 <= r.policy_asked <= r.policy_queries
 
 
+def test_bounded_mode_keeps_the_bound_with_an_adversarial_callable():
+    """Bounded mode lets a callable wait and detour, yet keeps optimality at eps 1 and the eps
+    bound above it (its deferred base-policy expansions are keyed eps * (g + h))."""
+    def prefer_wait(agents, positions, need):
+        return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
+
+    above = free_over = 0
+    for grid, starts, goals in tiny_instances(4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for planner in PLANNERS:
+            for eps in (1.0, 1.5, 3.0):
+                r = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, policy=prefer_wait,
+                                 policy_mode="bounded")
+                assert_valid(grid, starts, goals, r)
+                assert r.policy_mode == "bounded" and r.proven_bound is not None
+                assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
+                above += r.sum_of_loss > opt
+                free = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, policy=prefer_wait,
+                                    policy_mode="free", fallback_slack=float("inf"))
+                free_over += free.sum_of_loss > eps * opt
+    assert above > 0  # the waits cost something somewhere, within the bound
+    assert free_over > 0  # where free mode, with the same callable, breaks it
+
+
 def test_the_gate_limits_what_the_callable_is_asked():
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                                                lmstar.data_path("random-32-32-20-random-1.scen"), 15)
@@ -123,6 +147,8 @@ def test_bad_policy_rules_are_invalid_input():
         lmstar.solve(grid, starts, goals, policy="avoid", policy_mode="free")
     with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
         lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), fallback_slack=-1.0)
+    with pytest.raises(lmstar.InvalidInputError, match="not used in policy_mode='bounded'"):
+        lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), policy_mode="bounded", fallback_slack=1.0)
 
 
 def test_cli_solve_with_avoid(lmstar_cli, tmp_path):

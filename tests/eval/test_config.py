@@ -145,6 +145,11 @@ def test_policy_rows_avoid_and_lm_star_rules():
         tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "gate_radius": 2}])
     with pytest.raises(lmstar.InvalidInputError, match="tie-break"):
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "loose"}])
+    bounded = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "bounded"}]).planners[0]
+    assert bounded.label == "lm-odrmstar[policy=bounded]"
+    assert bounded.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "policy_mode": "bounded"}
+    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack is not used with policy_mode = 'bounded'"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "bounded", "fallback_slack": 1.0}])
 
 
 def test_avoid_horizon_rows():

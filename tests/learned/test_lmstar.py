@@ -54,6 +54,25 @@ def test_every_lmstar_solution_is_valid(planner, eps):
                          policy_mode="free")
         assert f.policy_mode == "free"
         assert_valid(grid, starts, goals, f)
+        # Bounded mode may wait and detour too, within the bound.
+        b = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model",
+                         policy_mode="bounded")
+        assert b.policy_mode == "bounded" and b.proven_bound is not None
+        assert_valid(grid, starts, goals, b)
+        assert b.sum_of_loss <= eps * opt and (eps > 1.0 or b.sum_of_loss == opt)
+
+
+def test_bounded_mode_solves_a_frontier_instance_within_the_bound():
+    """room-32-32-4-random-2 with 25 agents at eps 1.1: tie-break LM*(ODrM*) needs millions of
+    expansions (docs/results.md), bounded mode a few thousand, with its cost within the bound."""
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
+                                               lmstar.data_path("room-32-32-4-random-2.scen"), 25)
+    b = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1,
+                     expansion_limit=100_000)
+    assert b.status == "solved" and b.proven_bound is not None and b.proven_bound <= 1.1
+    assert_valid(grid, starts, goals, b)
+    t = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1, expansion_limit=100_000)
+    assert t.status == "expansion_limit"
 
 
 def test_planner_lmstar_is_mstar_with_the_model():

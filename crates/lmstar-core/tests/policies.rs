@@ -157,6 +157,48 @@ fn tie_break_mode_keeps_the_guarantee_with_adversarial_policies() {
 }
 
 #[test]
+fn bounded_mode_keeps_the_guarantee_with_adversarial_policies() {
+    // Free moves (waits, detours, random moves), yet optimal at eps 1 and within eps above it,
+    // in every variant: the deferred base-policy expansion is keyed eps * (g + h).
+    let mut waited = 0;
+    for (k, case) in random_cases(28, 13).iter().enumerate() {
+        let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
+        let inst = case.instance();
+        for planner in PlannerKind::ALL {
+            for eps in [1.0, 1.1, 1.5, 10.0] {
+                let o = opts(planner, eps, external(PolicyMode::Bounded, None));
+                let mut policies: Vec<Box<dyn IndividualPolicy>> = vec![
+                    Box::new(Wait),
+                    Box::new(WaitWithSlack(f64::INFINITY)),
+                    Box::new(PreferWait),
+                    Box::new(RandomScores(Lcg(k as u64))),
+                    Box::new(RandomMoves(Lcg(k as u64), Arc::new(inst.grid().clone()))),
+                ];
+                for (i, policy) in policies.iter_mut().enumerate() {
+                    let out = solve(&inst, &o, Some(policy.as_mut())).unwrap();
+                    let what = format!("case {k} {planner:?} eps {eps} policy {i}");
+                    if eps == 1.0 {
+                        check_optimal(&inst, want, &out, &what);
+                        continue;
+                    }
+                    let Some(opt) = want else {
+                        assert_eq!(out.status, Status::Infeasible, "{what}");
+                        continue;
+                    };
+                    assert_eq!(out.status, Status::Solved, "{what}");
+                    assert!(validate(&inst, &out.paths).is_valid(), "{what}");
+                    let cost = out.costs.as_ref().unwrap().sum_of_loss;
+                    assert!(cost as f64 <= eps * opt as f64 + 1e-9, "{what}: {cost} > {eps} * {opt}");
+                    waited += usize::from(cost > opt);
+                }
+            }
+        }
+    }
+    // The stream must hold runs where the policy's moves cost something, within the bound.
+    assert!(waited > 20, "only {waited} bounded runs returned a solution above the optimum");
+}
+
+#[test]
 fn poor_policies_in_free_mode_still_solve_what_mstar_solves() {
     for (k, case) in random_cases(150, 5).iter().enumerate() {
         let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);

@@ -54,7 +54,8 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped lmstar-local.onnx)")
     p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
                    help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
-                        "bound) or free (waits and detours too, the paper's LM*) (default: tie-break)")
+                        "bound), free (waits and detours too, the paper's LM*) or bounded (waits and detours "
+                        "while the eps bound leaves room; keeps it) (default: tie-break)")
     p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
                    help="for --policy model: ask the model only about agents with another agent "
                         "within R steps; 0 asks about every agent (default: 2)")
@@ -173,6 +174,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
         raise UsageError("--race is used with --policy avoid or model (or --planner lmstar)")
     if args.race_parallel and args.race is None:
         raise UsageError("--race-parallel is used with --race K")
+    if args.policy_mode == "bounded" and args.fallback_slack is not None:
+        raise UsageError("--fallback-slack is not used with --policy-mode bounded (its fallback keeps the eps bound)")
     return planner, policy
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import LMSTAR, MAX_AVOID_HORIZON, PLANNERS, resolve_planner
+from ..planner import LMSTAR, MAX_AVOID_HORIZON, PLANNERS, POLICY_MODES, resolve_planner
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
@@ -49,7 +49,7 @@ _POLICIES = ("optimal", "avoid", "model")
 #: The policy rules a planner row may set: name -> (type, bounds, the policies it applies to,
 #: its word in the row's label).
 _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
-    "policy_mode": (str, {"choices": ("tie-break", "free")}, ("model",), "policy"),
+    "policy_mode": (str, {"choices": POLICY_MODES}, ("model",), "policy"),
     "gate_radius": (int, {"minimum": 0}, ("model",), "gate"),
     "phi_prior": (float, {"minimum": 0.0}, ("model",), "phi"),
     "base_prior": (float, {"minimum": 0.0}, ("model",), "base"),
@@ -252,6 +252,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
     if "race_parallel" in t and "race" not in t:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k")
+    if t.get("policy_mode") == "bounded" and "fallback_slack" in t:
+        raise _fail(path, f"{key}.fallback_slack", "fallback_slack is not used with policy_mode = 'bounded'")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:
         label = _string(path, t["label"], f"{key}.label")

@@ -344,7 +344,17 @@ impl Ctx<'_, '_> {
     pub(super) fn push_fallback(&self, p: &mut Planner, v: u32) {
         let node = p.store.nodes[v];
         p.seq += 1;
-        p.fallback.push(HeapEntry::new(self.f_of(&node), node.h, v, p.seq));
+        p.fallback.push(HeapEntry::new(self.fallback_key(&node), node.h, v, p.seq));
+    }
+
+    /// The key of node `v`'s deferred base-policy expansion: its `f`, or in bounded mode
+    /// `eps * (g + h)`, which is at most `eps` times the cost of any solution through it.
+    fn fallback_key(&self, node: &Node) -> f64 {
+        if self.policy.bounded_fallback() && !node.has(CACHED) {
+            self.eps * (node.g as f64 + node.h as f64)
+        } else {
+            self.f_of(node)
+        }
     }
 
     /// Sum of the planner's agents' distances at an (encoded) configuration.
@@ -513,20 +523,22 @@ impl Ctx<'_, '_> {
         self.push(p, r)?;
         loop {
             // A node where the policy left a shortest path waits in the fallback heap for its
-            // base-policy expansion, keyed by its f plus the policy's slack: it comes first once that
-            // key is below the best open f, and in any case before the search gives up, so the
-            // search covers at least M*'s graph.
+            // base-policy expansion, keyed by its f plus the policy's slack (bounded mode: by
+            // eps * (g + h), no slack): it comes first once that key is below the best open f,
+            // and in any case before the search gives up, so the search covers at least M*'s
+            // graph.
+            let slack = if self.policy.bounded_fallback() { 0.0 } else { self.policy.fallback_slack() };
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
                 (_, None) => false,
                 (None, Some(_)) => true,
-                (Some(o), Some(fb)) => fb.f() + self.policy.fallback_slack() < o.f(),
+                (Some(o), Some(fb)) => fb.f() + slack < o.f(),
             };
             let popped = if fallback_first { None } else { p.heap.pop() };
             let Some(e) = popped else {
                 let Some(fb) = p.fallback.pop() else { break };
                 let id = fb.node();
                 let node = p.store.nodes[id];
-                if node.epoch != p.epoch || self.f_of(&node).to_bits() != fb.f {
+                if node.epoch != p.epoch || self.fallback_key(&node).to_bits() != fb.f {
                     continue;
                 }
                 self.count_expansion()?;

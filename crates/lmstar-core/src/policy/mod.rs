@@ -13,17 +13,20 @@
 //!   [`PolicyMode::TieBreak`], only agents with more than one shortest move. Its answers are
 //!   checked for legality here, and in tie-break mode they may only re-rank shortest moves;
 //!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
-//! - the **collision shield** ([`PolicyMode::Free`] only): where scored answers of two uncoupled
-//!   agents meet (the same target, or a swap), the later agent takes its next-best scored move
-//!   that meets none; in M* and ODM* it also keeps out of a coupled agent's reach where it can
+//! - the **collision shield** ([`PolicyMode::Free`] and [`PolicyMode::Bounded`]): where scored
+//!   answers of two uncoupled agents meet (the same target, or a swap), the later agent takes
+//!   its next-best scored move that meets none; in M* and ODM* it also keeps out of a coupled agent's reach where it can
 //!   (`Policy::shield`);
 //! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
-//!   (possible only in [`PolicyMode::Free`]) is also expanded with the base policy once its
+//!   (possible only in free and bounded mode) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
-//!   [`DEFAULT_FALLBACK_SLACK`]), so the search stays complete whatever the external policy does.
+//!   [`DEFAULT_FALLBACK_SLACK`]), so the search stays complete whatever the external policy does;
+//!   in [`PolicyMode::Bounded`] once its `eps * (g + h)` is, which keeps the cost bound.
 //!
 //! Base policies and tie-break mode choose only shortest moves, so M*'s guarantees stay: cost
-//! within `eps` of the optimum, optimal at `eps = 1`.
+//! within `eps` of the optimum, optimal at `eps = 1`. Bounded mode keeps them too: an open node
+//! on an optimal route, or its deferred expansion, always has a key of at most `eps` times the
+//! optimum, so the goal popped first costs no more.
 
 pub mod avoid;
 #[cfg(feature = "onnx")]
@@ -88,17 +91,24 @@ pub enum PolicyMode {
     TieBreak,
     /// Any legal move, waits and detours included (the paper's LM*; the cost bound is lost).
     Free,
+    /// Any legal move, as [`PolicyMode::Free`], with the completeness fallback keyed so that the
+    /// cost bound stays: a node's deferred base-policy expansion is keyed `eps * (g + h)` (no
+    /// slack at `eps = 1`), so the search never ends on a goal above `eps` times the optimum.
+    /// The model may wait and detour while the bound leaves room (`(eps - 1) * g` above the
+    /// node's key), and `PolicyOptions::fallback_slack` is not used.
+    Bounded,
 }
 
 impl PolicyMode {
-    /// Parses `tie-break` or `free`.
+    /// Parses `tie-break`, `free` or `bounded`.
     pub fn from_name(name: &str) -> Result<PolicyMode> {
         match name {
             "tie-break" => Ok(PolicyMode::TieBreak),
             "free" => Ok(PolicyMode::Free),
-            other => {
-                Err(CoreError::InvalidArgument(format!("unknown policy mode '{other}' (expected tie-break or free)")))
-            }
+            "bounded" => Ok(PolicyMode::Bounded),
+            other => Err(CoreError::InvalidArgument(format!(
+                "unknown policy mode '{other}' (expected tie-break, free or bounded)"
+            ))),
         }
     }
     /// The name accepted by [`PolicyMode::from_name`].
@@ -106,7 +116,13 @@ impl PolicyMode {
         match self {
             PolicyMode::TieBreak => "tie-break",
             PolicyMode::Free => "free",
+            PolicyMode::Bounded => "bounded",
         }
+    }
+    /// Whether M*'s guarantees stay with an external policy in this mode: cost within `eps` of
+    /// the optimum, optimal at `eps = 1` (`tie-break` and `bounded`).
+    pub fn keeps_bound(self) -> bool {
+        self != PolicyMode::Free
     }
 }
 
@@ -374,9 +390,14 @@ impl<'a, 'p> Policy<'a, 'p> {
         })
     }
 
-    /// The slack of the completeness fallback.
+    /// The slack of the completeness fallback (not used in [`PolicyMode::Bounded`]).
     pub(crate) fn fallback_slack(&self) -> f64 {
         self.opts.fallback_slack
+    }
+
+    /// Whether the completeness fallback is keyed to keep the cost bound ([`PolicyMode::Bounded`]).
+    pub(crate) fn bounded_fallback(&self) -> bool {
+        self.opts.mode == PolicyMode::Bounded
     }
 
     /// Writes into `out[k]` the next cell of local agent `need[k]` (`out.len() == need.len()`).
