@@ -15,8 +15,8 @@
 //!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
 //! - the **collision shield** ([`PolicyMode::Free`] and [`PolicyMode::Bounded`]): where scored
 //!   answers of two uncoupled agents meet (the same target, or a swap), the later agent takes
-//!   its next-best scored move that meets none; in M* and ODM* it also keeps out of a coupled agent's reach where it can
-//!   (`Policy::shield`);
+//!   its next-best scored move that meets none; in M* and ODM* it also keeps out of a coupled
+//!   agent's reach where it can (`Policy::shield`);
 //! - the **completeness fallback**: a node where some uncoupled agent leaves every shortest path
 //!   (possible only in free and bounded mode) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
@@ -118,11 +118,6 @@ impl PolicyMode {
             PolicyMode::Free => "free",
             PolicyMode::Bounded => "bounded",
         }
-    }
-    /// Whether M*'s guarantees stay with an external policy in this mode: cost within `eps` of
-    /// the optimum, optimal at `eps = 1` (`tie-break` and `bounded`).
-    pub fn keeps_bound(self) -> bool {
-        self != PolicyMode::Free
     }
 }
 
