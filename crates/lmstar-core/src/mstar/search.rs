@@ -521,13 +521,13 @@ impl Ctx<'_, '_> {
             self.stats.max_collision_set = self.stats.max_collision_set.max(p.csets.max_group(p.store.nodes[r].cset));
         }
         self.push(p, r)?;
+        let slack = if self.policy.bounded_fallback() { 0.0 } else { self.policy.fallback_slack() };
         loop {
             // A node where the policy left a shortest path waits in the fallback heap for its
             // base-policy expansion, keyed by its f plus the policy's slack (bounded mode: by
             // eps * (g + h), no slack): it comes first once that key is below the best open f,
             // and in any case before the search gives up, so the search covers at least M*'s
             // graph.
-            let slack = if self.policy.bounded_fallback() { 0.0 } else { self.policy.fallback_slack() };
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
                 (_, None) => false,
                 (None, Some(_)) => true,
