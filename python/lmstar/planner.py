@@ -281,16 +281,17 @@ def solve(
             cost bound and optimality at ``eps = 1`` stay) or ``"free"`` (any legal move; where
             two agents' best-scored moves meet, the later one takes its next-best move that meets
             none, docs/results.md "The collision shield") or ``"bounded"`` (any legal move, as
-            ``"free"``, with the completeness fallback keyed ``eps * (g + h)`` so that the cost
-            bound and optimality at ``eps = 1`` stay; ``fallback_slack`` is not used);
+            ``"free"``, with the completeness fallback keyed ``min(f + fallback_slack,
+            eps * (g + h))`` so that the cost bound and optimality at ``eps = 1`` stay);
             ``None``: the model's default (:data:`lmstar.learned.policy.DEFAULT_MODE`), ``"free"``
             for a callable.
         gate_radius: for the model or a callable: ask it only about agents with another agent
             within this many steps; ``0`` asks about every agent; ``None``: the model's default
             (:data:`lmstar.learned.policy.DEFAULT_GATE_RADIUS`), ``0`` for a callable.
-        fallback_slack: where the external policy leaves every shortest path (``free`` mode),
-            the node is also expanded with the base policy once its ``f + fallback_slack`` is
-            the best open ``f`` (``inf``: only when the open list is empty). ``None``: infinity
+        fallback_slack: where the external policy leaves every shortest path (``free`` and
+            ``bounded`` mode), the node is also expanded with the base policy once its
+            ``f + fallback_slack`` is the best open ``f`` (``inf``: only when the open list is
+            empty; ``bounded`` mode caps the key at ``eps * (g + h)``). ``None``: infinity
             with the model, as in the paper's LM* (measured in docs/results.md, "The fallback
             slack"), 1.0 with a callable, whose own ``fallback_slack`` attribute overrides it. A
             policy that leads nowhere stalls the search with an infinite slack. The search stays
@@ -424,9 +425,6 @@ def solve_once(
         policy_mode = "free" if policy_mode is None else policy_mode
         if policy_mode not in POLICY_MODES:
             raise InvalidInputError(f"policy_mode must be one of {', '.join(POLICY_MODES)}, got {policy_mode!r}")
-        if policy_mode == "bounded" and fallback_slack is not None:
-            raise InvalidInputError("fallback_slack= is not used in policy_mode='bounded', whose fallback is keyed "
-                                    "eps * (g + h) to keep the bound")
         if gate_radius is not None and (isinstance(gate_radius, bool) or not isinstance(gate_radius, (int, np.integer))
                                         or gate_radius < 0):
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")

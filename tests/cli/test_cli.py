@@ -190,8 +190,8 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
 
 
 def test_the_fallback_slack_flag(lmstar_cli):
-    """--fallback-slack reaches the search (the learned policy's default is infinite) and is
-    refused without the model or when negative."""
+    """--fallback-slack reaches the search in free and bounded mode (the learned policy's default
+    is infinite) and is refused without the model or when negative."""
     runs = {}
     for slack in (None, "inf", "1"):
         flags = [] if slack is None else ["--fallback-slack", slack]
@@ -200,8 +200,17 @@ def test_the_fallback_slack_flag(lmstar_cli):
         assert run.code == 0, run.err
         runs[slack] = json.loads(run.out)
     assert runs[None]["generated"] == runs["inf"]["generated"] != runs["1"]["generated"]
-    for bad in (["--fallback-slack", "1"], ["--planner", "lmstar", "--fallback-slack", "-1"],
-                ["--planner", "lmstar", "--policy-mode", "bounded", "--fallback-slack", "1"]):
+    # In bounded mode the slack is capped at eps * (g + h): it changes the search, not the bound.
+    bounded = {}
+    for slack in (None, "0"):
+        flags = [] if slack is None else ["--fallback-slack", slack]
+        run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 20, "-e", "1.1", "--planner", "lmstar",
+                         "--policy-mode", "bounded", *flags, "--json")
+        assert run.code == 0, run.err
+        bounded[slack] = json.loads(run.out)
+        assert bounded[slack]["status"] == "solved" and bounded[slack]["proven_bound"] <= 1.1
+    assert bounded[None]["generated"] != bounded["0"]["generated"]
+    for bad in (["--fallback-slack", "1"], ["--planner", "lmstar", "--fallback-slack", "-1"]):
         run = lmstar_cli("solve", "-m", RANDOM_MAP, "-i", RANDOM_SCEN, "-N", 4, *bad)
         assert run.code == 2 and "--fallback-slack" in run.err and "Traceback" not in run.err
 

@@ -98,7 +98,8 @@ def test_tie_break_mode_keeps_optimality_with_an_adversarial_callable():
 
 def test_bounded_mode_keeps_the_bound_with_an_adversarial_callable():
     """Bounded mode lets a callable wait and detour, yet keeps optimality at eps 1 and the eps
-    bound above it (its deferred base-policy expansions are keyed eps * (g + h))."""
+    bound above it, whatever the slack (its deferred base-policy expansions are keyed
+    min(f + fallback_slack, eps * (g + h)); None: the callable's default slack, 1)."""
     def prefer_wait(agents, positions, need):
         return np.tile([10.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
 
@@ -107,12 +108,13 @@ def test_bounded_mode_keeps_the_bound_with_an_adversarial_callable():
         opt = brute_force_sum_of_loss(grid, starts, goals)
         for planner in PLANNERS:
             for eps in (1.0, 1.5, 3.0):
-                r = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, policy=prefer_wait,
-                                 policy_mode="bounded")
-                assert_valid(grid, starts, goals, r)
-                assert r.policy_mode == "bounded" and r.proven_bound is not None
-                assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
-                above += r.sum_of_loss > opt
+                for slack in (None, 0.0, float("inf")):
+                    r = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, policy=prefer_wait,
+                                     policy_mode="bounded", fallback_slack=slack)
+                    assert_valid(grid, starts, goals, r)
+                    assert r.policy_mode == "bounded" and r.proven_bound is not None
+                    assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
+                    above += r.sum_of_loss > opt
                 free = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, policy=prefer_wait,
                                     policy_mode="free", fallback_slack=float("inf"))
                 free_over += free.sum_of_loss > eps * opt
@@ -147,8 +149,6 @@ def test_bad_policy_rules_are_invalid_input():
         lmstar.solve(grid, starts, goals, policy="avoid", policy_mode="free")
     with pytest.raises(lmstar.InvalidInputError, match="fallback_slack"):
         lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), fallback_slack=-1.0)
-    with pytest.raises(lmstar.InvalidInputError, match="not used in policy_mode='bounded'"):
-        lmstar.solve(grid, starts, goals, policy=lambda a, p, n: [0] * len(n), policy_mode="bounded", fallback_slack=1.0)
 
 
 def test_cli_solve_with_avoid(lmstar_cli, tmp_path):

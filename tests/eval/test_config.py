@@ -148,8 +148,11 @@ def test_policy_rows_avoid_and_lm_star_rules():
     bounded = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "bounded"}]).planners[0]
     assert bounded.label == "lm-odrmstar[policy=bounded]"
     assert bounded.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "policy_mode": "bounded"}
-    with pytest.raises(lmstar.InvalidInputError, match="fallback_slack is not used with policy_mode = 'bounded'"):
-        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "bounded", "fallback_slack": 1.0}])
+    capped = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "policy_mode": "bounded",
+                                    "fallback_slack": 20.0}]).planners[0]
+    assert capped.label == "lm-odrmstar[policy=bounded][slack=20.0]"
+    assert capped.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "policy_mode": "bounded",
+                                     "fallback_slack": 20.0}
 
 
 def test_avoid_horizon_rows():

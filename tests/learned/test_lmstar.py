@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,6 +74,20 @@ def test_bounded_mode_solves_a_frontier_instance_within_the_bound():
     assert_valid(grid, starts, goals, b)
     t = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1, expansion_limit=100_000)
     assert t.status == "expansion_limit"
+
+
+def test_a_capped_bounded_fallback_solves_where_the_uncapped_one_stalls():
+    """unseen-000 with 55 agents at eps 1.1 (docs/results.md, "Bounded mode"): ODrM* needs a few
+    thousand expansions; bounded mode with the learned policy's infinite slack stalls (the key
+    eps * (g + h) leaves the model room to wait), with slack 20 (key min(f + 20, eps * (g + h)))
+    it solves within the bound."""
+    unseen = Path(__file__).resolve().parents[2] / "docs" / "results" / "lmstar" / "unseen"
+    grid, starts, goals = lmstar.load_instance(unseen / "unseen-000.map", unseen / "unseen-000.scen", 55)
+    kw = dict(planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1, expansion_limit=100_000)
+    capped = lmstar.solve(grid, starts, goals, fallback_slack=20.0, **kw)
+    assert capped.status == "solved" and capped.proven_bound is not None and capped.proven_bound <= 1.1
+    assert_valid(grid, starts, goals, capped)
+    assert lmstar.solve(grid, starts, goals, **kw).status == "expansion_limit"
 
 
 def test_planner_lmstar_is_mstar_with_the_model():

@@ -159,14 +159,17 @@ fn tie_break_mode_keeps_the_guarantee_with_adversarial_policies() {
 #[test]
 fn bounded_mode_keeps_the_guarantee_with_adversarial_policies() {
     // Free moves (waits, detours, random moves), yet optimal at eps 1 and within eps above it,
-    // in every variant: the deferred base-policy expansion is keyed eps * (g + h).
+    // in every variant: the deferred base-policy expansion is keyed min(f + slack, eps * (g + h)),
+    // here with slack 0, 1, 3 and infinity (one per case; WaitWithSlack always brings its own
+    // infinite one).
     let mut waited = 0;
     for (k, case) in random_cases(28, 13).iter().enumerate() {
         let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
         let inst = case.instance();
+        let slack = [0.0, 1.0, 3.0, f64::INFINITY][k % 4];
         for planner in PlannerKind::ALL {
             for eps in [1.0, 1.1, 1.5, 10.0] {
-                let o = opts(planner, eps, external(PolicyMode::Bounded, None));
+                let o = opts(planner, eps, PolicyOptions { fallback_slack: slack, ..external(PolicyMode::Bounded, None) });
                 let mut policies: Vec<Box<dyn IndividualPolicy>> = vec![
                     Box::new(Wait),
                     Box::new(WaitWithSlack(f64::INFINITY)),
@@ -176,7 +179,7 @@ fn bounded_mode_keeps_the_guarantee_with_adversarial_policies() {
                 ];
                 for (i, policy) in policies.iter_mut().enumerate() {
                     let out = solve(&inst, &o, Some(policy.as_mut())).unwrap();
-                    let what = format!("case {k} {planner:?} eps {eps} policy {i}");
+                    let what = format!("case {k} {planner:?} eps {eps} slack {slack} policy {i}");
                     if eps == 1.0 {
                         check_optimal(&inst, want, &out, &what);
                         continue;

@@ -63,9 +63,10 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                    help="for --policy model: add B to the model's log-probability of avoid's move, so the model "
                         "overrides avoid only where it is exp(B) times more confident (default: 0)")
     p.add_argument("--fallback-slack", type=slack, default=None, metavar="S",
-                   help="for --policy model in free mode: a node whose model moves leave a shortest path is "
-                        "also expanded with the base policy once its f + S is the best open f (default: inf, "
-                        "only when the open list runs dry, as in the paper's LM*; a weak model may want 1)")
+                   help="for --policy model in free and bounded mode: a node whose model moves leave a shortest "
+                        "path is also expanded with the base policy once its f + S is the best open f (bounded: "
+                        "once min(f + S, eps * (g + h)) is) (default: inf, only when the open list runs dry, as "
+                        "in the paper's LM*; a weak model may want 1)")
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
@@ -174,8 +175,6 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
         raise UsageError("--race is used with --policy avoid or model (or --planner lmstar)")
     if args.race_parallel and args.race is None:
         raise UsageError("--race-parallel is used with --race K")
-    if args.policy_mode == "bounded" and args.fallback_slack is not None:
-        raise UsageError("--fallback-slack is not used with --policy-mode bounded (its fallback keeps the eps bound)")
     return planner, policy
 
 

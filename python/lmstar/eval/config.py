@@ -252,8 +252,6 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
     if "race_parallel" in t and "race" not in t:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k")
-    if t.get("policy_mode") == "bounded" and "fallback_slack" in t:
-        raise _fail(path, f"{key}.fallback_slack", "fallback_slack is not used with policy_mode = 'bounded'")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:
         label = _string(path, t["label"], f"{key}.label")

@@ -29,9 +29,10 @@ policy's move. In ``tie-break`` mode (:data:`DEFAULT_MODE`) the model only re-ra
 shortest moves, so it is asked only where there is more than one and M*'s cost bound stays; in
 ``free`` mode it may wait or detour, and the search's completeness fallback (the base policy
 where the model leaves every shortest path, after ``fallback_slack``) keeps LM* complete; in
-``bounded`` mode it may wait or detour too, and the fallback, queued at ``eps * (g + h)``, keeps
-the cost bound (docs/architecture.md, "Individual policies"). The
-rules live in the core (lmstar-core's ``policy`` module, docs/architecture.md).
+``bounded`` mode it may wait or detour too, and the fallback, queued at
+``min(f + fallback_slack, eps * (g + h))``, keeps the cost bound (docs/architecture.md,
+"Individual policies"). The rules live in the core (lmstar-core's ``policy`` module,
+docs/architecture.md).
 
 No torch is imported here. Coordinates are ``(row, col)``.
 """

@@ -348,10 +348,12 @@ impl Ctx<'_, '_> {
     }
 
     /// The key of node `v`'s deferred base-policy expansion: its `f`, or in bounded mode
-    /// `eps * (g + h)`, which is at most `eps` times the cost of any solution through it.
+    /// `min(f + fallback_slack, eps * (g + h))`, which is at most `eps` times the cost of any
+    /// solution through it (the slack applies there itself, the query loop adds none).
     fn fallback_key(&self, node: &Node) -> f64 {
         if self.policy.bounded_fallback() && !node.has(CACHED) {
-            self.eps * (node.g as f64 + node.h as f64)
+            let bound = self.eps * (node.g as f64 + node.h as f64);
+            bound.min(self.f_of(node) + self.policy.fallback_slack())
         } else {
             self.f_of(node)
         }
@@ -525,7 +527,8 @@ impl Ctx<'_, '_> {
         loop {
             // A node where the policy left a shortest path waits in the fallback heap for its
             // base-policy expansion, keyed by its f plus the policy's slack (bounded mode: by
-            // eps * (g + h), no slack): it comes first once that key is below the best open f,
+            // min(f + slack, eps * (g + h)), no slack added here): it comes first once that key
+            // is below the best open f,
             // and in any case before the search gives up, so the search covers at least M*'s
             // graph.
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {

@@ -21,7 +21,8 @@
 //!   (possible only in free and bounded mode) is also expanded with the base policy once its
 //!   `f + fallback_slack` is the best open `f` ([`PolicyOptions::fallback_slack`], default
 //!   [`DEFAULT_FALLBACK_SLACK`]), so the search stays complete whatever the external policy does;
-//!   in [`PolicyMode::Bounded`] once its `eps * (g + h)` is, which keeps the cost bound.
+//!   in [`PolicyMode::Bounded`] once `min(f + fallback_slack, eps * (g + h))` is, which keeps the
+//!   cost bound.
 //!
 //! Base policies and tie-break mode choose only shortest moves, so M*'s guarantees stay: cost
 //! within `eps` of the optimum, optimal at `eps = 1`. Bounded mode keeps them too: an open node
@@ -92,10 +93,10 @@ pub enum PolicyMode {
     /// Any legal move, waits and detours included (the paper's LM*; the cost bound is lost).
     Free,
     /// Any legal move, as [`PolicyMode::Free`], with the completeness fallback keyed so that the
-    /// cost bound stays: a node's deferred base-policy expansion is keyed `eps * (g + h)` (no
-    /// slack at `eps = 1`), so the search never ends on a goal above `eps` times the optimum.
-    /// The model may wait and detour while the bound leaves room (`(eps - 1) * g` above the
-    /// node's key), and `PolicyOptions::fallback_slack` is not used.
+    /// cost bound stays: a node's deferred base-policy expansion is keyed
+    /// `min(f + fallback_slack, eps * (g + h))` (no slack at `eps = 1`), so the search never ends
+    /// on a goal above `eps` times the optimum. The model may wait and detour while the bound
+    /// leaves room: `min(fallback_slack, (eps - 1) * g)` above the node's `f`.
     Bounded,
 }
 
@@ -134,7 +135,8 @@ pub struct PolicyOptions {
     /// How much above a node's `f` its deferred base-policy expansion is keyed (see the module
     /// documentation): `0` explores the base policy's successors as soon as the node's `f` is
     /// the best, infinity only once the open list is empty. Any value keeps the search complete.
-    /// An external policy's [`IndividualPolicy::fallback_slack`] overrides it.
+    /// In [`PolicyMode::Bounded`] the key is capped at `eps * (g + h)`, so any value keeps the
+    /// cost bound too. An external policy's [`IndividualPolicy::fallback_slack`] overrides it.
     pub fallback_slack: f64,
     /// How many steps `avoid` looks ahead ([`avoid`]): 1 is its one-step penalty alone.
     pub avoid_horizon: u32,
@@ -385,7 +387,7 @@ impl<'a, 'p> Policy<'a, 'p> {
         })
     }
 
-    /// The slack of the completeness fallback (not used in [`PolicyMode::Bounded`]).
+    /// The slack of the completeness fallback (capped at `(eps - 1) * g` in [`PolicyMode::Bounded`]).
     pub(crate) fn fallback_slack(&self) -> f64 {
         self.opts.fallback_slack
     }
