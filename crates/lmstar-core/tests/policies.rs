@@ -169,7 +169,8 @@ fn bounded_mode_keeps_the_guarantee_with_adversarial_policies() {
         let slack = [0.0, 1.0, 3.0, f64::INFINITY][k % 4];
         for planner in PlannerKind::ALL {
             for eps in [1.0, 1.1, 1.5, 10.0] {
-                let o = opts(planner, eps, PolicyOptions { fallback_slack: slack, ..external(PolicyMode::Bounded, None) });
+                let o =
+                    opts(planner, eps, PolicyOptions { fallback_slack: slack, ..external(PolicyMode::Bounded, None) });
                 let mut policies: Vec<Box<dyn IndividualPolicy>> = vec![
                     Box::new(Wait),
                     Box::new(WaitWithSlack(f64::INFINITY)),
