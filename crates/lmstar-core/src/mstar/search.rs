@@ -527,10 +527,9 @@ impl Ctx<'_, '_> {
         loop {
             // A node where the policy left a shortest path waits in the fallback heap for its
             // base-policy expansion, keyed by its f plus the policy's slack (bounded mode: by
-            // min(f + slack, eps * (g + h)), no slack added here): it comes first once that key
-            // is below the best open f,
-            // and in any case before the search gives up, so the search covers at least M*'s
-            // graph.
+            // min(f + slack, eps * (g + h)), no slack added here). It comes first once that key
+            // is below the best open f, and in any case before the search gives up, so the
+            // search covers at least M*'s graph.
             let fallback_first = match (p.heap.peek(), p.fallback.peek()) {
                 (_, None) => false,
                 (None, Some(_)) => true,

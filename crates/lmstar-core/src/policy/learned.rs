@@ -31,7 +31,9 @@ use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 /// ([`super::DEFAULT_FALLBACK_SLACK`]) with the shipped models: more instances solved and smaller
 /// collision sets at every inflation, at about the same cost (docs/results.md, "The fallback
 /// slack"). A policy that leads nowhere new (always up, random moves) can stall the search that
-/// way, which is why it is not the default for every external policy.
+/// way, which is why it is not the default for every external policy. In bounded mode it leaves
+/// the key at `eps * (g + h)`; a finite slack such as 20 caps it lower, which solved more under
+/// ODrM* (docs/results.md, "Bounded mode").
 pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
