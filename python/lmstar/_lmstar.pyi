@@ -123,8 +123,8 @@ def solve(
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
-    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal`` or
-    ``avoid``) answers every query the callable is not asked; ``policy_mode`` (``free``,
+    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal``,
+    ``avoid`` or ``paths``) answers every query the callable is not asked; ``policy_mode`` (``free``,
     ``tie-break`` or ``bounded``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; infinity with a
     ``model``), ``avoid_horizon`` (steps ``avoid``
     looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base

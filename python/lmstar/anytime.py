@@ -37,7 +37,7 @@ from dataclasses import replace
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from ._lmstar import InvalidInputError
-from .planner import BOUND_MODES, SolveResult, proven_bound, solve_once
+from .planner import BOUND_MODES, NATIVE_POLICIES, SolveResult, proven_bound, solve_once
 
 __all__ = ["DEFAULT_SCHEDULE", "FIRST_SLICE", "iter_anytime", "schedule_for", "solve_anytime"]
 
@@ -65,7 +65,7 @@ def schedule_for(inflation: float, schedule: Optional[Sequence[float]] = None) -
 
 
 def _keeps_bound(result: SolveResult) -> bool:
-    return result.policy in ("optimal", "avoid") or result.policy_mode in BOUND_MODES
+    return result.policy in NATIVE_POLICIES or result.policy_mode in BOUND_MODES
 
 
 def iter_anytime(grid: Any, starts: Any, goals: Any, *, inflation: float = 1.0, time_limit: Optional[float] = 60.0,

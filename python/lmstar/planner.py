@@ -18,7 +18,7 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["DEFAULT_MEMORY_LIMIT", "LMSTAR", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
+__all__ = ["DEFAULT_MEMORY_LIMIT", "LMSTAR", "NATIVE_POLICIES", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
@@ -44,8 +44,11 @@ def resolve_planner(planner: str, policy: Any = None) -> Tuple[str, Any]:
     return "mstar", "model"
 
 
-#: The named individual policies (a callable is the fourth kind).
-POLICIES: Tuple[str, ...] = ("optimal", "avoid", "model")
+#: The named individual policies (a callable is the fifth kind).
+POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths", "model")
+
+#: The native policies: they choose only shortest moves, so M*'s guarantees stay.
+NATIVE_POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths")
 
 #: The largest look-ahead ``avoid_horizon`` accepts (the core's).
 MAX_AVOID_HORIZON: int = _lmstar.MAX_AVOID_HORIZON
@@ -110,7 +113,8 @@ class SolveResult:
     costs), ``sum_of_loss`` (the M* objective: staying on the goal is free) and ``makespan``
     are ``None`` unless solved; ``soc_lb`` (sum of individual shortest-path lengths) is always
     known. ``conflict_cells`` lists ``(row, col, count)`` of the cells where conflicts were
-    detected. ``policy`` is ``"optimal"``, ``"avoid"``, ``"model"`` (LM*) or ``"callable"``.
+    detected. ``policy`` is ``"optimal"``, ``"avoid"``, ``"paths"``, ``"model"`` (LM*) or
+    ``"callable"``.
     With an external policy (the model, a callable): ``policy_queries`` counts the agent moves
     asked of the policy, ``policy_asked`` those passed to the external policy (the rest were
     answered by the base policy: gated out, or a single shortest move in tie-break mode),
@@ -265,7 +269,10 @@ def solve(
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
             whose target no other agent occupies, heads for or (M*, ODM*) can reach in one step
             from a collision set, and whose next 5 steps meet the fewest of the other agents'
-            projected paths, where there is a choice; keeps every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
+            projected paths, where there is a choice; keeps every guarantee), ``"paths"`` (each
+            agent's next cell on one of its shortest paths, chosen before the search to meet
+            the other agents' chosen paths least; a fixed function of its own cell, like
+            ``phi_i``; keeps every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
             asked only about agents near another, the others take ``avoid``'s move) or a
             callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
             take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;
@@ -390,8 +397,8 @@ def solve_once(
         if policy != "model" and (model is not None or phi_prior is not None):
             raise InvalidInputError("model= and phi_prior= are only used with policy='model' (LM*)")
         kind = policy
-        if policy == "avoid":
-            base = "avoid"
+        if policy in ("avoid", "paths"):
+            base = policy
         elif policy == "model":
             from .learned.policy import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
                                   ModelPolicy, load_policy_model)

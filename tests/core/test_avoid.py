@@ -1,4 +1,5 @@
-"""The collision-aware optimal policy ``avoid`` and the policy rules (mode, gate) from Python."""
+"""The collision-aware optimal policies ``avoid`` and ``paths`` and the policy rules (mode, gate)
+from Python."""
 
 from __future__ import annotations
 
@@ -18,17 +19,18 @@ def tiny_instances(count: int, size: int = 5, agents: int = 3):
         yield grid, [tuple(s) for s in starts], [tuple(g) for g in goals]
 
 
+@pytest.mark.parametrize("policy", ["avoid", "paths"])
 @pytest.mark.parametrize("planner", PLANNERS)
-def test_avoid_is_optimal_at_eps_one_and_within_the_bound(planner):
+def test_avoid_and_paths_are_optimal_at_eps_one_and_within_the_bound(planner, policy):
     for grid, starts, goals in tiny_instances(6):
         opt = brute_force_sum_of_loss(grid, starts, goals)
         assert opt is not None
-        r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid")
-        assert r.policy == "avoid"
+        r = lmstar.solve(grid, starts, goals, planner=planner, policy=policy)
+        assert r.policy == policy
         assert_valid(grid, starts, goals, r)
         assert r.sum_of_loss == opt
         for eps in (1.5, 10.0):
-            r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid", inflation=eps)
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy=policy, inflation=eps)
             assert_valid(grid, starts, goals, r)
             assert r.sum_of_loss <= eps * opt
 
@@ -43,6 +45,17 @@ def test_avoid_is_deterministic_and_cuts_coupling_on_the_demo_instance():
     # Measured on this instance (docs/benchmarks.md): 10 -> 7 and 106 k -> 42 k nodes.
     assert a.max_collision_set < phi.max_collision_set and a.generated < phi.generated
     assert a.policy_queries == 0 and a.policy_time_s == 0.0  # native: no external policy
+
+
+def test_paths_is_deterministic_and_differs_from_phi_on_the_demo_instance():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    a, b = (lmstar.solve(grid, starts, goals, policy="paths", inflation=1.1) for _ in range(2))
+    assert a.paths == b.paths and (a.expanded, a.generated) == (b.expanded, b.generated)
+    assert_valid(grid, starts, goals, a)
+    phi = lmstar.solve(grid, starts, goals, inflation=1.1)
+    assert (a.expanded, a.generated) != (phi.expanded, phi.generated)
+    assert a.policy == "paths" and a.policy_queries == 0 and a.policy_time_s == 0.0
 
 
 @pytest.mark.parametrize("planner", ["mstar", "odrmstar"])
@@ -161,5 +174,7 @@ def test_cli_solve_with_avoid(lmstar_cli, tmp_path):
     assert d["policy"] == "avoid" and d["status"] == "solved" and d["policy_queries"] == 0
     table = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "avoid", "-e", 1.1)
     assert "ODrM* + avoid" in table.out
+    paths = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "paths", "-e", 1.1)
+    assert paths.code == 0 and "ODrM* + paths" in paths.out, paths.err
     bad = lmstar_cli("solve", "-m", m, "-i", s, "-N", 10, "--policy", "avoid", "--gate-radius", 2)
     assert bad.code == 2 and "--gate-radius is used with --policy model" in bad.err

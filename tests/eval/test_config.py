@@ -171,12 +171,15 @@ def test_avoid_horizon_rows():
 
 def test_race_rows():
     c = tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 4},
-                              {"planner": "odrmstar", "policy": "model", "race": 1}])
-    avoid, lm = c.planners
+                              {"planner": "odrmstar", "policy": "model", "race": 1},
+                              {"planner": "odrmstar", "policy": "paths", "race": 1}])
+    avoid, lm, paths = c.planners
     assert (avoid.label, avoid.solve_kwargs()) == ("odrmstar+avoid[race=4]",
                                                    {"planner": "odrmstar", "policy": "avoid", "race": 4})
     assert lm.label == "lm-odrmstar[race=1]"
-    with pytest.raises(lmstar.InvalidInputError, match="race needs policy = 'avoid' or 'model'"):
+    assert (paths.label, paths.solve_kwargs()) == ("odrmstar+paths[race=1]",
+                                                   {"planner": "odrmstar", "policy": "paths", "race": 1})
+    with pytest.raises(lmstar.InvalidInputError, match="race needs policy = 'avoid' or 'paths' or 'model'"):
         tiny_config(planners=[{"planner": "odrmstar", "race": 2}])
     with pytest.raises(lmstar.InvalidInputError, match="race"):
         tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 0}])

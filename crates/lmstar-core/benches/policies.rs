@@ -1,12 +1,14 @@
-//! `avoid` against `phi_i` (the optimal policy): the same planner, eps and instances, side by
-//! side, on the shipped 32 x 32 MovingAI maps (every scenario, N = 5..60 in steps of 5).
+//! The native base policies against `phi_i` (the optimal policy): the same planner, eps and
+//! instances, side by side, on the shipped 32 x 32 MovingAI maps (every scenario, N = 5..60 in
+//! steps of 5).
 //!
 //! `cargo bench -p lmstar-core --bench policies [-- --limit SECONDS] [--planners odrmstar,mstar]
-//! [--eps 1.1,10]` (defaults: 10 s, ODrM* and M*, eps 1.1 and 10). Each scenario follows the
-//! chain protocol per policy (after its first failure at N, larger N count as failures).
-//! Every solution is validated. Reports, per planner and eps: instances solved per N and in
-//! total, and over the instances both policies solved the ratios avoid / optimal of nodes
-//! generated, nodes expanded, runtime, the mean max collision set and the cost.
+//! [--eps 1.1,10] [--policies avoid,paths]` (defaults: 10 s, ODrM* and M*, eps 1.1 and 10,
+//! `avoid` and `paths`). Each scenario follows the chain protocol per policy (after its first
+//! failure at N, larger N count as failures). Every solution is validated. Reports, per planner
+//! and eps: instances solved per N and in total, and for each policy, over the instances it and
+//! `optimal` both solved, the ratios policy / optimal of nodes generated, nodes expanded, runtime,
+//! the mean max collision set and the cost.
 
 use std::time::Duration;
 
@@ -46,13 +48,21 @@ fn main() {
     let epss: Vec<f64> =
         arg(&args, "--eps").unwrap_or("1.1,10").split(',').map(|e| e.parse().expect("--eps")).collect();
     let ns: Vec<usize> = (5..=60).step_by(5).collect();
-    let policies = [BasePolicy::Optimal, BasePolicy::Avoid];
-    println!("avoid vs optimal, time limit {limit} s, maps: {}\n", MAPS.map(|m| m.0).join(", "));
+    let policies: Vec<BasePolicy> = std::iter::once(Ok(BasePolicy::Optimal))
+        .chain(arg(&args, "--policies").unwrap_or("avoid,paths").split(',').map(BasePolicy::from_name))
+        .collect::<Result<_, _>>()
+        .expect("--policies");
+    let names: Vec<&str> = policies.iter().map(|p| p.name()).collect();
+    println!(
+        "{} against optimal, time limit {limit} s, maps: {}\n",
+        names[1..].join(", "),
+        MAPS.map(|m| m.0).join(", ")
+    );
     for &planner in &planners {
         for &eps in &epss {
             // runs[policy][instance]: None if not solved.
-            let mut runs: Vec<Vec<Option<Run>>> = vec![Vec::new(), Vec::new()];
-            let mut per_n = vec![vec![0usize; ns.len()]; 2];
+            let mut runs: Vec<Vec<Option<Run>>> = vec![Vec::new(); policies.len()];
+            let mut per_n = vec![vec![0usize; ns.len()]; policies.len()];
             let mut total = 0usize;
             for (map, scens) in MAPS {
                 for scen in 1..=scens {
@@ -106,21 +116,24 @@ fn main() {
                 }
                 println!(" {} |", per_n[pi].iter().sum::<usize>());
             }
-            let both: Vec<(Run, Run)> =
-                runs[0].iter().zip(&runs[1]).filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
-            let ratio = |f: &dyn Fn(&Run) -> f64| median(both.iter().map(|(a, b)| f(b) / f(a).max(1e-9)).collect());
-            let mean = |f: &dyn Fn(&(Run, Run)) -> f64| both.iter().map(f).sum::<f64>() / both.len().max(1) as f64;
-            println!(
-                "\nboth solved: {}; median avoid/optimal: generated {:.3}, expanded {:.3}, runtime {:.3}; mean max collision set {:.2} -> {:.2} ({:+.1} %); mean sum of loss ratio {:.4}\n",
-                both.len(),
-                ratio(&|r| r.0 as f64),
-                ratio(&|r| r.1 as f64),
-                ratio(&|r| r.2),
-                mean(&|(a, _)| a.3 as f64),
-                mean(&|(_, b)| b.3 as f64),
-                100.0 * (mean(&|(_, b)| b.3 as f64) / mean(&|(a, _)| a.3 as f64).max(1e-9) - 1.0),
-                mean(&|(a, b)| b.4 as f64 / a.4 as f64),
-            );
+            println!();
+            for (pi, name) in names.iter().enumerate().skip(1) {
+                let both: Vec<(Run, Run)> =
+                    runs[0].iter().zip(&runs[pi]).filter_map(|(a, b)| Some(((*a)?, (*b)?))).collect();
+                let ratio = |f: &dyn Fn(&Run) -> f64| median(both.iter().map(|(a, b)| f(b) / f(a).max(1e-9)).collect());
+                let mean = |f: &dyn Fn(&(Run, Run)) -> f64| both.iter().map(f).sum::<f64>() / both.len().max(1) as f64;
+                println!(
+                    "{name}: both solved: {}; median {name}/optimal: generated {:.3}, expanded {:.3}, runtime {:.3}; mean max collision set {:.2} -> {:.2} ({:+.1} %); mean sum of loss ratio {:.4}\n",
+                    both.len(),
+                    ratio(&|r| r.0 as f64),
+                    ratio(&|r| r.1 as f64),
+                    ratio(&|r| r.2),
+                    mean(&|(a, _)| a.3 as f64),
+                    mean(&|(_, b)| b.3 as f64),
+                    100.0 * (mean(&|(_, b)| b.3 as f64) / mean(&|(a, _)| a.3 as f64).max(1e-9) - 1.0),
+                    mean(&|(a, b)| b.4 as f64 / a.4 as f64),
+                );
+            }
         }
     }
 }

@@ -98,35 +98,40 @@ fn check_optimal(inst: &Instance, want: Option<u64>, out: &SolveOutput, what: &s
 }
 
 #[test]
-fn avoid_is_optimal_at_eps_one_in_every_variant() {
+fn avoid_and_paths_are_optimal_at_eps_one_in_every_variant() {
     let cases = random_cases(320, 7);
-    let mut differs = 0;
-    for (k, case) in cases.iter().enumerate() {
-        let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
-        let inst = case.instance();
-        for planner in PlannerKind::ALL {
-            let out = solve(&inst, &opts(planner, 1.0, base(BasePolicy::Avoid)), None).unwrap();
-            check_optimal(&inst, want, &out, &format!("case {k} {planner:?} avoid"));
-            let phi = solve(&inst, &opts(planner, 1.0, base(BasePolicy::Optimal)), None).unwrap();
-            differs += usize::from(phi.paths != out.paths || phi.stats.expanded != out.stats.expanded);
+    for policy in [BasePolicy::Avoid, BasePolicy::Paths] {
+        let mut differs = 0;
+        for (k, case) in cases.iter().enumerate() {
+            let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
+            let inst = case.instance();
+            for planner in PlannerKind::ALL {
+                let out = solve(&inst, &opts(planner, 1.0, base(policy)), None).unwrap();
+                check_optimal(&inst, want, &out, &format!("case {k} {planner:?} {policy:?}"));
+                let phi = solve(&inst, &opts(planner, 1.0, base(BasePolicy::Optimal)), None).unwrap();
+                differs += usize::from(phi.paths != out.paths || phi.stats.expanded != out.stats.expanded);
+            }
         }
+        // The stream must contain instances where the policy chooses differently from phi_i.
+        assert!(differs > 50, "{policy:?} differed from phi_i in only {differs} runs");
     }
-    // The stream must contain instances where avoid chooses differently from phi_i.
-    assert!(differs > 50, "avoid differed from phi_i in only {differs} runs");
 }
 
 #[test]
-fn avoid_stays_within_the_inflation_bound() {
+fn avoid_and_paths_stay_within_the_inflation_bound() {
     for (k, case) in random_cases(200, 11).iter().enumerate() {
         let Some(opt) = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals) else { continue };
         let inst = case.instance();
-        for planner in PlannerKind::ALL {
+        for (planner, policy) in
+            PlannerKind::ALL.into_iter().flat_map(|p| [(p, BasePolicy::Avoid), (p, BasePolicy::Paths)])
+        {
             for eps in [1.1, 1.5, 10.0] {
-                let out = solve(&inst, &opts(planner, eps, base(BasePolicy::Avoid)), None).unwrap();
-                assert_eq!(out.status, Status::Solved, "case {k} {planner:?} eps {eps}");
-                assert!(validate(&inst, &out.paths).is_valid(), "case {k} {planner:?} eps {eps}");
+                let out = solve(&inst, &opts(planner, eps, base(policy)), None).unwrap();
+                let what = format!("case {k} {planner:?} {policy:?} eps {eps}");
+                assert_eq!(out.status, Status::Solved, "{what}");
+                assert!(validate(&inst, &out.paths).is_valid(), "{what}");
                 let cost = out.costs.unwrap().sum_of_loss as f64;
-                assert!(cost <= eps * opt as f64 + 1e-9, "case {k} {planner:?} eps {eps}: {cost} > {eps} * {opt}");
+                assert!(cost <= eps * opt as f64 + 1e-9, "{what}: {cost} > {eps} * {opt}");
             }
         }
     }
@@ -208,7 +213,7 @@ fn poor_policies_in_free_mode_still_solve_what_mstar_solves() {
         let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
         let inst = case.instance();
         for planner in PlannerKind::ALL {
-            for b in [BasePolicy::Optimal, BasePolicy::Avoid] {
+            for b in [BasePolicy::Optimal, BasePolicy::Avoid, BasePolicy::Paths] {
                 let o = opts(planner, 1.0, PolicyOptions { base: b, ..PolicyOptions::default() });
                 let grid = Arc::new(inst.grid().clone());
                 let mut policies: Vec<Box<dyn IndividualPolicy>> = vec![
@@ -326,24 +331,26 @@ fn the_gate_asks_only_about_agents_near_another() {
 }
 
 #[test]
-fn avoid_is_phi_for_an_agent_alone_and_deterministic() {
+fn avoid_and_paths_are_phi_for_an_agent_alone_and_deterministic() {
     let inst = benchmark_instance(20);
-    for planner in PlannerKind::ALL {
-        let o = opts(planner, 1.1, base(BasePolicy::Avoid));
-        let a = solve(&inst, &o, None).unwrap();
-        let b = solve(&inst, &o, None).unwrap();
-        assert_eq!(a.status, Status::Solved, "{planner:?}");
-        assert_eq!(a.paths, b.paths, "{planner:?}");
-        assert_eq!(
-            (a.stats.expanded, a.stats.generated, a.stats.conflicts),
-            (b.stats.expanded, b.stats.generated, b.stats.conflicts)
-        );
-        assert!(validate(&inst, &a.paths).is_valid());
+    for policy in [BasePolicy::Avoid, BasePolicy::Paths] {
+        for planner in PlannerKind::ALL {
+            let o = opts(planner, 1.1, base(policy));
+            let a = solve(&inst, &o, None).unwrap();
+            let b = solve(&inst, &o, None).unwrap();
+            assert_eq!(a.status, Status::Solved, "{planner:?} {policy:?}");
+            assert_eq!(a.paths, b.paths, "{planner:?} {policy:?}");
+            assert_eq!(
+                (a.stats.expanded, a.stats.generated, a.stats.conflicts),
+                (b.stats.expanded, b.stats.generated, b.stats.conflicts)
+            );
+            assert!(validate(&inst, &a.paths).is_valid());
+        }
+        let one = inst.first_agents(1).unwrap();
+        let a = solve(&one, &opts(PlannerKind::MStar, 1.0, base(policy)), None).unwrap();
+        let b = solve(&one, &opts(PlannerKind::MStar, 1.0, base(BasePolicy::Optimal)), None).unwrap();
+        assert_eq!(a.paths, b.paths, "{policy:?}");
     }
-    let one = inst.first_agents(1).unwrap();
-    let a = solve(&one, &opts(PlannerKind::MStar, 1.0, base(BasePolicy::Avoid)), None).unwrap();
-    let b = solve(&one, &opts(PlannerKind::MStar, 1.0, base(BasePolicy::Optimal)), None).unwrap();
-    assert_eq!(a.paths, b.paths);
 }
 
 /// Fails after a number of calls, or answers with an illegal move.

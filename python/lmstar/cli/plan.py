@@ -48,7 +48,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
                         "shortest move that no other agent occupies, heads for or can reach while coupled, looking 5 steps "
-                        "ahead; keeps every guarantee) or model (LM*: the learned model, asked about agents near another)")
+                        "ahead; keeps every guarantee), paths (each agent's shortest path chosen before the search to "
+                        "meet the others' least; keeps every guarantee) or model (LM*: the learned model, asked about "
+                        "agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
                    help="an exported model for --policy model, or the file name of a model shipped with lmstar, e.g. "
                         "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped lmstar-local.onnx)")
@@ -171,8 +173,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
     if args.avoid_horizon is not None and policy not in ("avoid", "model"):
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
-    if args.race is not None and policy not in ("avoid", "model"):
-        raise UsageError("--race is used with --policy avoid or model (or --planner lmstar)")
+    if args.race is not None and policy not in ("avoid", "paths", "model"):
+        raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
     if args.race_parallel and args.race is None:
         raise UsageError("--race-parallel is used with --race K")
     return planner, policy
@@ -204,8 +206,8 @@ def _planner_label(result: SolveResult) -> str:
     name = _PLANNER_NAMES.get(result.planner, result.planner)
     if result.policy == "model":
         return "LM*" if result.planner == "mstar" else f"LM* ({name})"
-    if result.policy == "avoid":
-        return f"{name} + avoid"
+    if result.policy in ("avoid", "paths"):
+        return f"{name} + {result.policy}"
     return name
 
 

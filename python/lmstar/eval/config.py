@@ -45,7 +45,7 @@ from .._config import check_value, config_error, describe, read_table, read_toml
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
-_POLICIES = ("optimal", "avoid", "model")
+_POLICIES = ("optimal", "avoid", "paths", "model")
 #: The policy rules a planner row may set: name -> (type, bounds, the policies it applies to,
 #: its word in the row's label).
 _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
@@ -55,8 +55,8 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "base_prior": (float, {"minimum": 0.0}, ("model",), "base"),
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
-    "race": (int, {"minimum": 1}, ("avoid", "model"), "race"),
-    "race_parallel": (bool, {}, ("avoid", "model"), "parallel"),
+    "race": (int, {"minimum": 1}, ("avoid", "paths", "model"), "race"),
+    "race_parallel": (bool, {}, ("avoid", "paths", "model"), "parallel"),
 }
 
 
@@ -64,7 +64,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
 class PlannerSpec:
     """One planner row of a sweep: an M*-family planner and its individual policy.
 
-    ``policy = "avoid"`` is the variant with the collision-aware optimal policy,
+    ``policy = "avoid"`` and ``"paths"`` are the variant with a collision-aware optimal policy,
     ``policy = "model"`` is LM* in that variant; ``model`` (a path to an ``.onnx`` file) is
     passed to :func:`lmstar.solve` as ``model=`` only when set.
     """
@@ -237,7 +237,7 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     if planner not in PLANNERS:
         raise _fail(path, f"{key}.planner", f"unknown planner {planner!r} (known: {', '.join(PLANNERS + (LMSTAR,))})")
     if policy not in _POLICIES:
-        raise _fail(path, f"{key}.policy", f"expected 'optimal', 'avoid' or 'model', got {policy!r}")
+        raise _fail(path, f"{key}.policy", f"expected 'optimal', 'avoid', 'paths' or 'model', got {policy!r}")
     model = t.get("model")
     if model is not None:
         model = _string(path, model, f"{key}.model")
@@ -257,8 +257,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         label = _string(path, t["label"], f"{key}.label")
     elif policy == "optimal":
         label = planner
-    elif policy == "avoid":
-        label = f"{planner}+avoid{rules}"
+    elif policy in ("avoid", "paths"):
+        label = f"{planner}+{policy}{rules}"
     else:
         label = "lmstar" if planner == "mstar" else f"lm-{planner}"
         if model is not None:

@@ -87,7 +87,7 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
             # down, so there the paths may cost less than its account (docs/deviations.md).
             sc = d.get("search_cost")
             exact = float(task["eps"]) == 1.0 and not d.get("anytime") and (
-                d.get("policy") in ("optimal", "avoid") or d.get("policy_mode") in lmstar.planner.BOUND_MODES)
+                d.get("policy") in lmstar.planner.NATIVE_POLICIES or d.get("policy_mode") in lmstar.planner.BOUND_MODES)
             if sc is not None and (sc < costs["sum_of_loss"] or (exact and sc != costs["sum_of_loss"])):
                 problems.append(f"the search accumulated a sum of loss of {sc} but the paths "
                                 f"give {costs['sum_of_loss']}")

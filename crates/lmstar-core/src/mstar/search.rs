@@ -598,7 +598,7 @@ pub(super) fn run_turns(
 ) -> Result<RawOutput> {
     let grid = instance.grid();
     let n = instance.num_agents();
-    let policy = Policy::new(grid, tables, &opts.policy, external, opts.planner.recursive())?;
+    let policy = Policy::new(grid, tables, instance.starts(), &opts.policy, external, opts.planner.recursive())?;
     let mut ctx = Ctx {
         grid,
         tables,

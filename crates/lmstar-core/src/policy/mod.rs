@@ -6,7 +6,8 @@
 //! - a **base policy** ([`BasePolicy`]) answers every query natively, with no call out:
 //!   `optimal` is `phi_i` (the first shortest move in action order), `avoid` ([`avoid`]) picks,
 //!   among the shortest moves only, one whose target is not taken by another agent and whose
-//!   next few steps meet the fewest of the other agents' projected paths;
+//!   next few steps meet the fewest of the other agents' projected paths, `paths` ([`paths`])
+//!   follows each agent's shortest path chosen before the search to meet the others' least;
 //! - an optional **external policy** ([`IndividualPolicy`]: a learned model, a Python callable)
 //!   is asked about some of the agents: those the **gate** lets through
 //!   ([`PolicyOptions::gate_radius`]: another agent within that many steps) and, in
@@ -34,6 +35,7 @@ pub mod avoid;
 pub mod learned;
 #[cfg(feature = "onnx")]
 mod mlp;
+pub mod paths;
 
 use std::time::Instant;
 
@@ -63,17 +65,21 @@ pub enum BasePolicy {
     /// A shortest move whose target is neither occupied nor claimed by another agent where one
     /// exists ([`avoid`]).
     Avoid,
+    /// The next cell on a shortest path chosen before the search to meet the other agents'
+    /// chosen paths least ([`paths`]).
+    Paths,
 }
 
 impl BasePolicy {
-    /// Parses `optimal` or `avoid`.
+    /// Parses `optimal`, `avoid` or `paths`.
     pub fn from_name(name: &str) -> Result<BasePolicy> {
         match name {
             "optimal" => Ok(BasePolicy::Optimal),
             "avoid" => Ok(BasePolicy::Avoid),
-            other => {
-                Err(CoreError::InvalidArgument(format!("unknown base policy '{other}' (expected optimal or avoid)")))
-            }
+            "paths" => Ok(BasePolicy::Paths),
+            other => Err(CoreError::InvalidArgument(format!(
+                "unknown base policy '{other}' (expected optimal, avoid or paths)"
+            ))),
         }
     }
     /// The name accepted by [`BasePolicy::from_name`].
@@ -81,6 +87,7 @@ impl BasePolicy {
         match self {
             BasePolicy::Optimal => "optimal",
             BasePolicy::Avoid => "avoid",
+            BasePolicy::Paths => "paths",
         }
     }
 }
@@ -318,6 +325,8 @@ pub(crate) struct Policy<'a, 'p> {
     opts: PolicyOptions,
     external: Option<&'p mut dyn IndividualPolicy>,
     avoid: avoid::Avoid,
+    /// The chosen paths of [`BasePolicy::Paths`] (`None` for the other base policies).
+    paths: Option<paths::Paths>,
     occ: StampMap,
     /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
     claim: StampMap,
@@ -335,11 +344,12 @@ pub(crate) struct Policy<'a, 'p> {
 }
 
 impl<'a, 'p> Policy<'a, 'p> {
-    /// The policy of a search; `recursive` for rM* and ODrM* (where `avoid` does not penalise a
-    /// coupled agent's reach: [`avoid`]).
+    /// The policy of a search from `starts`; `recursive` for rM* and ODrM* (where `avoid` does
+    /// not penalise a coupled agent's reach: [`avoid`]).
     pub(crate) fn new(
         grid: &'a Grid,
         tables: &'a [DistTable],
+        starts: &[Cell],
         opts: &PolicyOptions,
         external: Option<&'p mut dyn IndividualPolicy>,
         recursive: bool,
@@ -368,12 +378,14 @@ impl<'a, 'p> Policy<'a, 'p> {
         let horizon = opts.avoid_horizon as usize;
         let mut avoid = avoid::Avoid::with_horizon(grid.num_cells(), horizon);
         avoid.coupled_reach = !recursive;
+        let paths = (opts.base == BasePolicy::Paths).then(|| paths::Paths::plan(grid, tables, starts));
         Ok(Policy {
             grid,
             tables,
             opts,
             external,
             avoid,
+            paths,
             occ: StampMap::new(grid.num_cells()),
             claim: StampMap::new(grid.num_cells()),
             reach: StampMap::new(grid.num_cells()),
@@ -416,6 +428,12 @@ impl<'a, 'p> Policy<'a, 'p> {
                 }
             }
             BasePolicy::Avoid => self.avoid.moves(self.grid, self.tables, agents, cfg, need, out),
+            BasePolicy::Paths => {
+                let paths = self.paths.as_ref().expect("planned in Policy::new");
+                for (o, &j) in out.iter_mut().zip(need) {
+                    *o = paths.next(self.tables, agents[j as usize] as usize, cfg[j as usize]);
+                }
+            }
         }
         if base_only || self.external.is_none() || need.is_empty() {
             return Ok(false);
@@ -649,7 +667,7 @@ mod tests {
         let mut external = Scores(vec![[-2.0, -9.0, 0.0, -9.0, -1.0], [0.0, -9.0, -9.0, -9.0, -9.0]]);
         let opts = PolicyOptions { mode: PolicyMode::Free, ..PolicyOptions::default() };
         let mut move_of_0 = |need: &[u32], recursive: bool| {
-            let mut policy = Policy::new(&grid, &tables, &opts, Some(&mut external), recursive).unwrap();
+            let mut policy = Policy::new(&grid, &tables, &[0, 10], &opts, Some(&mut external), recursive).unwrap();
             let mut out = vec![NO_CELL; need.len()];
             policy.moves(&[0, 1], &[0, 10], need, &mut out, false).unwrap();
             (out[0], policy.stats.overrides)
