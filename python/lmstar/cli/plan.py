@@ -173,7 +173,7 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
     if args.avoid_horizon is not None and policy not in ("avoid", "model"):
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
-    if args.race is not None and policy not in ("avoid", "paths", "model"):
+    if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
     if args.race_parallel and args.race is None:
         raise UsageError("--race-parallel is used with --race K")
