@@ -183,6 +183,7 @@ class SolveResult:
     policy_mode: Optional[str] = None
     gate_radius: Optional[int] = None
     base_prior: Optional[float] = None
+    base_policy: Optional[str] = None
     proven_bound: Optional[float] = None
     race_winner: Optional[str] = None
     anytime: bool = False
@@ -234,6 +235,7 @@ def solve(
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
+    base_policy: Optional[str] = None,
     race: Optional[int] = None,
     race_parallel: bool = False,
     learn_heuristic: bool = True,
@@ -273,9 +275,9 @@ def solve(
             agent's next cell on one of its shortest paths, chosen before the search to meet
             the other agents' chosen paths least; a fixed function of its own cell, like
             ``phi_i``; keeps every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
-            asked only about agents near another, the others take ``avoid``'s move) or a
-            callable ``policy(agents, positions, need)`` (see :data:`PolicyCallable`; the others
-            take ``phi_i``'s move). An exception raised by the callable is re-raised unchanged;
+            asked only about agents near another, the others take ``avoid``'s move, or
+            ``base_policy``'s) or a callable ``policy(agents, positions, need)`` (see
+            :data:`PolicyCallable`; the others take ``phi_i``'s move, or ``base_policy``'s). An exception raised by the callable is re-raised unchanged;
             an unusable return value raises :class:`lmstar.PolicyError`.
         model: for ``policy="model"``: an ONNX file exported by ``lmstar export`` (path), the
             file name of a model shipped in the package (``"lmstar-local-avoid-mean3.onnx"``;
@@ -312,6 +314,10 @@ def solve(
             taken, so the model overrides ``avoid`` only where it is ``exp(base_prior)`` times
             more confident (``None`` or ``0``: the scores as given; docs/results.md, "A prior on
             ``avoid``'s move").
+        base_policy: for the model or a callable: the native policy whose move the agents it is
+            not asked about take, which also serves the completeness fallback and ``base_prior``:
+            ``"optimal"``, ``"avoid"`` or ``"paths"`` (``None``: ``"avoid"`` for the model,
+            ``"optimal"`` for a callable; docs/results.md, "`paths` under the learned policy").
         race: for a policy other than ``"optimal"``: race the plain planner (``phi_i``, no
             policy) against the policy search, ``k`` expansions of the policy search to one of
             the plain one, taking turns by expansion counts (deterministic, one core), and
@@ -346,7 +352,7 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, base_prior=base_prior, race=race,
+                                  avoid_horizon=avoid_horizon, base_prior=base_prior, base_policy=base_policy, race=race,
                                   race_parallel=race_parallel, learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
@@ -379,6 +385,7 @@ def solve_once(
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
     base_prior: Optional[float] = None,
+    base_policy: Optional[str] = None,
     race: Optional[int] = None,
     race_parallel: bool = False,
     learn_heuristic: bool = True,
@@ -416,19 +423,22 @@ def solve_once(
             else:
                 learned = ModelPolicy(np.asarray(grid), goals, handle, phi_prior=prior)
                 callable_policy = learned
-            base = "avoid"
+            base = "avoid" if base_policy is None else base_policy
             policy_mode = DEFAULT_MODE if policy_mode is None else policy_mode
             gate_radius = DEFAULT_GATE_RADIUS if gate_radius is None else gate_radius
     elif callable(policy):
         callable_policy = policy
         kind = "callable"
+        base = "optimal" if base_policy is None else base_policy
     else:
         raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {type(policy).__name__}")
     if callable_policy is None and native is None:
-        if policy_mode is not None or gate_radius is not None or base_prior is not None:
-            raise InvalidInputError("policy_mode=, gate_radius= and base_prior= apply to the model or a callable policy, "
-                                    f"not {kind!r}")
+        if policy_mode is not None or gate_radius is not None or base_prior is not None or base_policy is not None:
+            raise InvalidInputError("policy_mode=, gate_radius=, base_prior= and base_policy= apply to the model or a "
+                                    f"callable policy, not {kind!r}")
     else:
+        if base not in NATIVE_POLICIES:
+            raise InvalidInputError(f"base_policy must be one of {', '.join(NATIVE_POLICIES)}, got {base_policy!r}")
         policy_mode = "free" if policy_mode is None else policy_mode
         if policy_mode not in POLICY_MODES:
             raise InvalidInputError(f"policy_mode must be one of {', '.join(POLICY_MODES)}, got {policy_mode!r}")
@@ -439,7 +449,8 @@ def solve_once(
         base_prior = 0.0 if base_prior is None else check_base_prior(base_prior)
     if avoid_horizon is not None:
         if base != "avoid":
-            raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model', not {kind!r}")
+            raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model' (with base_policy 'avoid'), "
+                                    f"not {kind!r} with base {base!r}")
         if (isinstance(avoid_horizon, bool) or not isinstance(avoid_horizon, (int, np.integer))
                 or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
@@ -483,7 +494,7 @@ def solve_once(
     )
     extra: Dict[str, Any] = {"policy": kind}
     if callable_policy is not None or native is not None:
-        extra.update(policy_mode=policy_mode, gate_radius=gate_radius, base_prior=base_prior)
+        extra.update(policy_mode=policy_mode, gate_radius=gate_radius, base_prior=base_prior, base_policy=base)
     if learned is not None:
         extra.update(model_time_s=learned.model_s, predictions=learned.predicted)
     if raw["status"] == "solved":

@@ -168,6 +168,7 @@ def test_ctrl_c_stops_a_long_search_at_once():
                                            (["--planner", "lmstar", "--policy-mode", "free", "--fallback-slack", "1"],
                                             "mstar"),
                                            (["--policy", "model", "--policy-mode", "bounded"], "odrmstar"),
+                                           (["--policy", "model", "--base-policy", "paths"], "odrmstar"),
                                            (["--planner", "lmstar", "--model", "lmstar-local-avoid-mean3.onnx"], "mstar")])
 def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
     out = tmp_path / "result.txt"
@@ -183,6 +184,7 @@ def test_solve_with_the_learned_model(lmstar_cli, tmp_path, args, planner):
         assert d["policy_mode"] == "bounded" and d["sum_of_loss"] <= 1.1 * d["soc_lb"]
         assert d["proven_bound"] is not None and d["proven_bound"] <= 1.1
     assert d["base_prior"] == (2.5 if "--base-prior" in args else 0.0)
+    assert d["base_policy"] == ("paths" if "--base-policy" in args else "avoid")
     grid, starts, goals = lmstar.load_instance(RANDOM_MAP, RANDOM_SCEN, 6)
     assert lmstar.validate(grid, starts, goals, d["paths"])["valid"]
     check = lmstar_cli("validate", out)

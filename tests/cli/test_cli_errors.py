@@ -85,6 +85,9 @@ def test_bad_inflation(lmstar_cli, eps):
     (["--policy", "avoid", "--race", "0"], "--race"),
     (["--policy", "avoid", "--avoid-horizon", "40"], "avoid_horizon"),
     (["--base-prior", "2"], "--base-prior"),
+    (["--base-policy", "paths"], "--base-policy"),
+    (["--policy", "model", "--base-policy", "model"], "--base-policy"),
+    (["--policy", "model", "--base-policy", "paths", "--avoid-horizon", "3"], "--avoid-horizon"),
     (["--policy", "model", "--base-prior", "-1"], "--base-prior"),
     (["--policy", "model", "--base-prior", "nan"], "--base-prior"),
 ])

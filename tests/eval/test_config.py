@@ -202,6 +202,21 @@ def test_race_rows():
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "base_prior": -1.0}])
 
 
+def test_base_policy_rows():
+    (lm,) = tiny_config(planners=[{"planner": "lmstar", "base_policy": "paths", "policy_mode": "bounded"}]).planners
+    assert lm.label == "lmstar[policy=bounded][others=paths]"
+    assert lm.solve_kwargs() == {"planner": "mstar", "policy": "model", "base_policy": "paths",
+                                 "policy_mode": "bounded"}
+    with pytest.raises(lmstar.InvalidInputError, match="needs policy = 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "paths", "base_policy": "avoid"}])
+    with pytest.raises(lmstar.InvalidInputError, match="base_policy"):
+        tiny_config(planners=[{"planner": "lmstar", "base_policy": "model"}])
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon is avoid's look-ahead"):
+        tiny_config(planners=[{"planner": "lmstar", "base_policy": "paths", "avoid_horizon": 3}])
+    (lm,) = tiny_config(planners=[{"planner": "lmstar", "base_policy": "avoid", "avoid_horizon": 3}]).planners
+    assert lm.label == "lmstar[others=avoid][horizon=3]"
+
+
 def test_fallback_slack_rows():
     c = tiny_config(planners=[{"planner": "lmstar", "policy_mode": "free", "fallback_slack": 1.0}])
     (lm,) = c.planners

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import _lmstar
-from ..planner import LMSTAR, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
+from ..planner import LMSTAR, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
 from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_float,
@@ -64,6 +64,9 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--base-prior", type=nonnegative_float, default=None, metavar="B",
                    help="for --policy model: add B to the model's log-probability of avoid's move, so the model "
                         "overrides avoid only where it is exp(B) times more confident (default: 0)")
+    p.add_argument("--base-policy", default=None, choices=NATIVE_POLICIES,
+                   help="for --policy model: the native policy the agents the model is not asked about follow, "
+                        "also the completeness fallback and the move --base-prior favours (default: avoid)")
     p.add_argument("--fallback-slack", type=slack, default=None, metavar="S",
                    help="for --policy model in free and bounded mode: a node whose model moves leave a shortest "
                         "path is also expanded with the base policy once its f + S is the best open f (bounded: "
@@ -168,11 +171,13 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     planner, policy = resolve_planner(args.planner, args.policy)
     learned = policy == "model"
     for flag, value in (("--model", args.model), ("--policy-mode", args.policy_mode), ("--gate-radius", args.gate_radius),
-                        ("--base-prior", args.base_prior), ("--fallback-slack", args.fallback_slack)):
+                        ("--base-prior", args.base_prior), ("--base-policy", args.base_policy),
+                        ("--fallback-slack", args.fallback_slack)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
-    if args.avoid_horizon is not None and policy not in ("avoid", "model"):
-        raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar)")
+    if args.avoid_horizon is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
+        raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar), "
+                         "not with another --base-policy")
     if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
     if args.race_parallel and args.race is None:
@@ -187,7 +192,7 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
     extra: Dict[str, Any] = {}
     if policy == "model":
         extra = dict(model=args.model, policy_mode=args.policy_mode, gate_radius=args.gate_radius,
-                     base_prior=args.base_prior, fallback_slack=args.fallback_slack)
+                     base_prior=args.base_prior, base_policy=args.base_policy, fallback_slack=args.fallback_slack)
     if args.avoid_horizon is not None:
         extra["avoid_horizon"] = args.avoid_horizon
     if args.race is not None:
@@ -233,7 +238,8 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int) -> 
         ("memory", format_bytes(result.memory_bytes)),
     ]
     if result.policy == "model":
-        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}"
+        rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}, "
+                               f"others {result.base_policy}"
                                + (f", base prior {result.base_prior:g}" if result.base_prior else "")))
         rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
         rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))

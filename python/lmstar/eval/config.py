@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import LMSTAR, MAX_AVOID_HORIZON, PLANNERS, POLICY_MODES, resolve_planner
+from ..planner import LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICY_MODES, resolve_planner
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
@@ -53,6 +53,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "gate_radius": (int, {"minimum": 0}, ("model",), "gate"),
     "phi_prior": (float, {"minimum": 0.0}, ("model",), "phi"),
     "base_prior": (float, {"minimum": 0.0}, ("model",), "base"),
+    "base_policy": (str, {"choices": NATIVE_POLICIES}, ("model",), "others"),
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
     "race": (int, {"minimum": 1}, ("avoid", "paths", "model"), "race"),
@@ -74,7 +75,7 @@ class PlannerSpec:
     model: Optional[str] = None
     label: str = ""
     #: The policy rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``, ``base_prior``,
-    #: ``fallback_slack``, ``avoid_horizon``, ``race``), as sorted pairs.
+    #: ``base_policy``, ``fallback_slack``, ``avoid_horizon``, ``race``), as sorted pairs.
     options: Tuple[Tuple[str, Any], ...] = ()
     #: Anytime M* (:mod:`lmstar.anytime`): the row's eps is the schedule's last inflation.
     anytime: bool = False
@@ -250,6 +251,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         if policy not in policies:
             raise _fail(path, f"{key}.{name}", f"{name} needs policy = " + " or ".join(f"'{p}'" for p in policies))
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
+    if "avoid_horizon" in t and t.get("base_policy", "avoid") != "avoid":
+        raise _fail(path, f"{key}.avoid_horizon", "avoid_horizon is avoid's look-ahead; this row's base_policy is not avoid")
     if "race_parallel" in t and "race" not in t:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)

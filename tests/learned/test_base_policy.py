@@ -1,0 +1,99 @@
+"""``base_policy=``: the native policy whose move the agents the model (or a callable) is not
+asked about take; ``"avoid"`` by default for the model, ``"optimal"`` for a callable,
+``"paths"`` on request. The bound stays in tie-break and bounded mode whichever it is."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lmstar
+from tests.helpers import assert_valid, brute_force_sum_of_loss
+
+PLANNERS = ["mstar", "rmstar", "odmstar", "odrmstar"]
+
+
+def tiny_instances(count):
+    for seed in range(count):
+        grid = np.ones((4, 4), dtype=bool)
+        grid[1, 1] = grid[2, 3] = False
+        starts, goals = lmstar.random_instance(grid, 3, 900 + seed)
+        yield grid, [tuple(s) for s in starts], [tuple(g) for g in goals]
+
+
+@pytest.fixture(scope="module")
+def room20():
+    return lmstar.load_instance(lmstar.data_path("room-32-32-4.map"), lmstar.data_path("room-32-32-4-random-2.scen"), 20)
+
+
+@pytest.mark.parametrize("mode", ["tie-break", "bounded"])
+def test_the_paths_base_keeps_the_bound_in_every_variant(mode):
+    for grid, starts, goals in tiny_instances(5):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for planner in PLANNERS:
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", base_policy="paths",
+                             policy_mode=mode, gate_radius=0)
+            assert_valid(grid, starts, goals, r)
+            assert (r.sum_of_loss, r.base_policy) == (opt, "paths"), planner
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", base_policy="paths",
+                             policy_mode=mode, inflation=1.5)
+            assert r.sum_of_loss <= 1.5 * opt, planner
+
+
+def test_a_base_prior_above_every_margin_is_the_base_policys_search(room20):
+    """With the model never overriding its base (``base_prior`` above any log-probability
+    margin), tie-break LM* runs exactly the search of its base policy: ``paths``' with
+    ``base_policy="paths"``, ``avoid``'s by default. The two searches differ here, so the base
+    the model stands on is the one asked for."""
+    grid, starts, goals = room20
+    runs = {}
+    for base in (None, "paths"):
+        runs[base] = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1,
+                                  base_prior=1e3, base_policy=base)
+        assert_valid(grid, starts, goals, runs[base])
+        assert runs[base].predictions > 0
+    for base, native in ((None, "avoid"), ("paths", "paths")):
+        alone = lmstar.solve(grid, starts, goals, planner="odrmstar", policy=native, inflation=1.1)
+        assert runs[base].base_policy == native
+        assert (runs[base].paths, runs[base].generated) == (alone.paths, alone.generated), native
+    assert runs[None].generated != runs["paths"].generated
+
+
+def test_a_callable_stands_on_the_base_policy_asked_for(room20):
+    """A callable whose scores are all equal leaves every choice to ``base_prior``, i.e. to its
+    base: phi_i's search by default, ``paths``' with ``base_policy="paths"``."""
+    grid, starts, goals = room20
+    asked = []
+
+    def indifferent(agents, positions, need):
+        asked.append(len(need))
+        return np.zeros((len(need), 5))
+
+    for base, native in ((None, "optimal"), ("paths", "paths")):
+        r = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy=indifferent,
+                         policy_mode="tie-break", base_prior=1.0, base_policy=base)
+        alone = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.1, policy=native)
+        assert r.base_policy == native
+        assert_valid(grid, starts, goals, r)
+        assert (r.paths, r.generated) == (alone.paths, alone.generated), native
+    assert sum(asked) > 0
+
+
+def test_native_policies_report_no_base_policy():
+    grid, starts, goals = next(tiny_instances(1))
+    for policy in ("optimal", "avoid", "paths"):
+        assert lmstar.solve(grid, starts, goals, policy=policy).base_policy is None
+
+
+def test_bad_base_policies_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    for bad in ("model", "bogus", 3, ["paths"]):
+        with pytest.raises(lmstar.InvalidInputError, match="base_policy must be one of optimal, avoid, paths"):
+            lmstar.solve(grid, starts, goals, policy="model", base_policy=bad)
+    for policy in ("optimal", "avoid", "paths"):
+        with pytest.raises(lmstar.InvalidInputError, match="base_policy= apply to the model or a callable"):
+            lmstar.solve(grid, starts, goals, policy=policy, base_policy="paths")
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_horizon= applies"):
+        lmstar.solve(grid, starts, goals, policy="model", base_policy="paths", avoid_horizon=3)
+    r = lmstar.solve(grid, starts, goals, policy="model", base_policy="avoid", avoid_horizon=3)
+    assert r.solved and r.base_policy == "avoid"
