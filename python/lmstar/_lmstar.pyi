@@ -125,8 +125,8 @@ def solve(
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
     (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal``,
     ``avoid`` or ``paths``) answers every query the callable is not asked; ``policy_mode`` (``free``,
-    ``tie-break`` or ``bounded``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; infinity with a
-    ``model``), ``avoid_horizon`` (steps ``avoid``
+    ``tie-break`` or ``bounded``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; with a
+    ``model``, infinity, or 20 in ``bounded`` mode), ``avoid_horizon`` (steps ``avoid``
     looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base
     policy's move in scored answers, >= 0) are the policy rules. ``race`` (``k >= 1``) races
     the plain planner against the policy search at one expansion in ``k + 1`` (by turns, or at

@@ -300,9 +300,10 @@ def solve(
         fallback_slack: where the external policy leaves every shortest path (``free`` and
             ``bounded`` mode), the node is also expanded with the base policy once its
             ``f + fallback_slack`` is the best open ``f`` (``inf``: only when the open list is
-            empty; ``bounded`` mode caps the key at ``eps * (g + h)``). ``None``: infinity
-            with the model, as in the paper's LM* (measured in docs/results.md, "The fallback
-            slack"), 1.0 with a callable, whose own ``fallback_slack`` attribute overrides it. A
+            empty; ``bounded`` mode caps the key at ``eps * (g + h)``). ``None``: with the model
+            run in the core, infinity in free mode, as in the paper's LM* (measured in
+            docs/results.md, "The fallback slack"), and 20 in bounded mode ("Bounded mode");
+            1.0 with a callable, whose own ``fallback_slack`` attribute overrides it. A
             policy that leads nowhere stalls the search with an infinite slack. The search stays
             complete either way.
         avoid_horizon: for ``policy="avoid"`` and ``"model"`` (whose other agents take

@@ -42,12 +42,18 @@ def test_every_lmstar_solution_is_valid(planner, eps):
     for grid, starts, goals in small_instances(3):
         m = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30)
         r = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model")
-        assert r.policy == "model" and r.planner == planner and r.policy_mode == "tie-break"
+        assert r.policy == "model" and r.planner == planner and r.policy_mode == "bounded"
         assert m.status == "solved"
         assert_valid(grid, starts, goals, r)
-        # In tie-break mode (the default) the model only re-ranks shortest moves: M*'s bound stays.
+        # In bounded mode (the default) the model may wait and detour while the bound leaves
+        # room; in tie-break mode it only re-ranks shortest moves. M*'s bound stays in both.
         opt = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=1.0).sum_of_loss
         assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
+        t = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model",
+                         policy_mode="tie-break")
+        assert t.policy_mode == "tie-break"
+        assert_valid(grid, starts, goals, t)
+        assert t.sum_of_loss <= eps * opt and (eps > 1.0 or t.sum_of_loss == opt)
         assert 0 < r.predictions <= r.policy_asked <= r.policy_queries
         assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s + 1e-3
         # Free mode (the paper's LM*) may wait and detour: valid, no cost bound.
@@ -55,12 +61,11 @@ def test_every_lmstar_solution_is_valid(planner, eps):
                          policy_mode="free")
         assert f.policy_mode == "free"
         assert_valid(grid, starts, goals, f)
-        # Bounded mode may wait and detour too, within the bound.
+        # Bounded mode, asked for by name, is the default's search.
         b = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model",
                          policy_mode="bounded")
         assert b.policy_mode == "bounded" and b.proven_bound is not None
-        assert_valid(grid, starts, goals, b)
-        assert b.sum_of_loss <= eps * opt and (eps > 1.0 or b.sum_of_loss == opt)
+        assert (b.paths, b.expanded, b.predictions) == (r.paths, r.expanded, r.predictions)
 
 
 def test_bounded_mode_solves_a_frontier_instance_within_the_bound():
@@ -72,7 +77,8 @@ def test_bounded_mode_solves_a_frontier_instance_within_the_bound():
                      expansion_limit=100_000)
     assert b.status == "solved" and b.proven_bound is not None and b.proven_bound <= 1.1
     assert_valid(grid, starts, goals, b)
-    t = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1, expansion_limit=100_000)
+    t = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", policy_mode="tie-break", inflation=1.1,
+                     expansion_limit=100_000)
     assert t.status == "expansion_limit"
 
 
@@ -80,14 +86,16 @@ def test_a_capped_bounded_fallback_solves_where_the_uncapped_one_stalls():
     """unseen-000 with 55 agents at eps 1.1 (docs/results.md, "Bounded mode"): ODrM* needs a few
     thousand expansions; bounded mode with the learned policy's infinite slack stalls (the key
     eps * (g + h) leaves the model room to wait), with slack 20 (key min(f + 20, eps * (g + h)))
-    it solves within the bound."""
+    it solves within the bound. Slack 20 is the learned policy's default in bounded mode."""
     unseen = Path(__file__).resolve().parents[2] / "docs" / "results" / "lmstar" / "unseen"
     grid, starts, goals = lmstar.load_instance(unseen / "unseen-000.map", unseen / "unseen-000.scen", 55)
     kw = dict(planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1, expansion_limit=100_000)
     capped = lmstar.solve(grid, starts, goals, fallback_slack=20.0, **kw)
     assert capped.status == "solved" and capped.proven_bound is not None and capped.proven_bound <= 1.1
     assert_valid(grid, starts, goals, capped)
-    assert lmstar.solve(grid, starts, goals, **kw).status == "expansion_limit"
+    assert lmstar.solve(grid, starts, goals, fallback_slack=float("inf"), **kw).status == "expansion_limit"
+    default = lmstar.solve(grid, starts, goals, **kw)
+    assert (default.paths, default.expanded) == (capped.paths, capped.expanded)
 
 
 def test_planner_lmstar_is_mstar_with_the_model():

@@ -33,14 +33,16 @@ MEAN3_MODEL = default_model_path().parent / "lmstar-local-avoid-mean3.onnx"
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_the_opt_in_models_keep_the_rules(planner, model):
     """The opt-in shipped agent-centred models (docs/model-card.md) run in the core too: optimal
-    at eps 1 in tie-break mode, valid in free mode, deterministic."""
+    at eps 1 in tie-break and (the default) bounded mode, valid in free mode, deterministic."""
     assert model.stat().st_size <= 20 * 2**20
     loaded = load_policy_model(model)
     assert isinstance(loaded, _lmstar.NativeModel) and loaded.native
     for grid, starts, goals in tiny_instances(4):
         opt = brute_force_sum_of_loss(grid, starts, goals)
-        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model)
+        t = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model, policy_mode="tie-break")
         assert t.sum_of_loss == opt and t.policy_mode == "tie-break"
+        b = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model)
+        assert b.sum_of_loss == opt and b.policy_mode == "bounded"
         f = lmstar.solve(grid, starts, goals, planner=planner, policy="model", model=model,
                          policy_mode="free", inflation=1.1)
         assert_valid(grid, starts, goals, f)
@@ -109,19 +111,21 @@ def test_lmstar_runs_on_a_64x64_map_in_every_variant(planner):
                                                lmstar.data_path("room-64-64-8-generated-1.scen"), 15)
     r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", inflation=1.1, time_limit=60)
     assert_valid(grid, starts, goals, r)
-    assert r.policy_mode == "tie-break" and r.gate_radius == 2
+    assert r.policy_mode == "bounded" and r.gate_radius == 2
     assert 0 <= r.predictions <= r.policy_asked <= r.policy_queries
 
 
 def test_most_queries_are_answered_without_inference():
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                                                lmstar.data_path("random-32-32-20-random-1.scen"), 20)
-    r = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1)
-    assert r.solved and r.policy_queries > 1000
-    assert r.predictions <= 0.2 * r.policy_queries, (r.predictions, r.policy_queries)
-    assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s
-    again = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1)
-    assert (again.paths, again.expanded, again.predictions) == (r.paths, r.expanded, r.predictions)
+    for mode in (None, "tie-break"):  # None: the default, bounded
+        r = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1, policy_mode=mode)
+        # Bounded mode leads every agent home in 48 expansions (960 queries); tie-break searches.
+        assert r.solved and r.policy_queries > (500 if mode is None else 1000)
+        assert r.predictions <= 0.2 * r.policy_queries, (mode, r.predictions, r.policy_queries)
+        assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s
+        again = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1, policy_mode=mode)
+        assert (again.paths, again.expanded, again.predictions) == (r.paths, r.expanded, r.predictions)
 
 
 def tiny_instances(count: int):
@@ -135,11 +139,12 @@ def test_tie_break_lmstar_is_optimal_at_eps_one_in_every_variant():
     for grid, starts, goals in tiny_instances(5):
         opt = brute_force_sum_of_loss(grid, starts, goals)
         for planner in PLANNERS:
-            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", gate_radius=0)
-            assert_valid(grid, starts, goals, r)
-            assert r.sum_of_loss == opt, planner
-            r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", inflation=1.5)
-            assert r.sum_of_loss <= 1.5 * opt
+            for mode in ("tie-break", None):  # None: the default, bounded
+                r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", gate_radius=0, policy_mode=mode)
+                assert_valid(grid, starts, goals, r)
+                assert r.sum_of_loss == opt, (planner, mode)
+                r = lmstar.solve(grid, starts, goals, planner=planner, policy="model", inflation=1.5, policy_mode=mode)
+                assert r.sum_of_loss <= 1.5 * opt, (planner, mode)
 
 
 @pytest.fixture(scope="module")

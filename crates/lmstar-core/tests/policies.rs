@@ -42,7 +42,7 @@ impl IndividualPolicy for WaitWithSlack {
     fn answer(&mut self, a: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
         Wait.answer(a, config, ask, out)
     }
-    fn fallback_slack(&self) -> Option<f64> {
+    fn fallback_slack(&self, _mode: PolicyMode) -> Option<f64> {
         Some(self.0)
     }
 }

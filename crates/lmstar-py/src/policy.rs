@@ -20,7 +20,7 @@
 use std::sync::Arc;
 
 use lmstar_core::grid::Cell;
-use lmstar_core::policy::{Answer, IndividualPolicy};
+use lmstar_core::policy::{Answer, IndividualPolicy, PolicyMode};
 use lmstar_core::{CoreError, Grid};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyUntypedArray};
@@ -151,7 +151,7 @@ fn type_name(obj: &Bound<'_, PyAny>) -> String {
 }
 
 impl IndividualPolicy for PyPolicy {
-    fn fallback_slack(&self) -> Option<f64> {
+    fn fallback_slack(&self, _mode: PolicyMode) -> Option<f64> {
         self.slack
     }
 

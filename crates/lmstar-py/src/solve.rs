@@ -121,8 +121,8 @@ fn output_to_py<'py>(
 /// base policy alone) or a callable `policy(agents, positions, need)`, see
 /// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack`,
 /// `avoid_horizon` and `base_prior` are the policy rules (lmstar-core's `PolicyOptions`; `None`
-/// is the core's default, and for `fallback_slack` with a `model` the learned policy's own,
-/// infinity). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
+/// is the core's default, and for `fallback_slack` with a `model` the learned policy's own:
+/// infinity, 20 in bounded mode). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
 /// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
 /// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
 /// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time,

@@ -57,7 +57,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
                    help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
                         "bound), free (waits and detours too, the paper's LM*) or bounded (waits and detours "
-                        "while the eps bound leaves room; keeps it) (default: tie-break)")
+                        "while the eps bound leaves room; keeps it) (default: bounded)")
     p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
                    help="for --policy model: ask the model only about agents with another agent "
                         "within R steps; 0 asks about every agent (default: 2)")
@@ -70,8 +70,8 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--fallback-slack", type=slack, default=None, metavar="S",
                    help="for --policy model in free and bounded mode: a node whose model moves leave a shortest "
                         "path is also expanded with the base policy once its f + S is the best open f (bounded: "
-                        "once min(f + S, eps * (g + h)) is) (default: inf, only when the open list runs dry, as "
-                        "in the paper's LM*; a weak model may want 1)")
+                        "once min(f + S, eps * (g + h)) is) (default: 20 in bounded mode; inf in free mode, only "
+                        "when the open list runs dry, as in the paper's LM*; a weak model may want 1)")
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")

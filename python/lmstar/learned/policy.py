@@ -25,13 +25,13 @@ so the default is a prior measured to help (see docs/results.md).
 
 **Gate and mode.** The search asks the model only about agents that have another agent within
 ``gate_radius`` steps (:data:`DEFAULT_GATE_RADIUS`); every other agent takes the ``avoid``
-policy's move. In ``tie-break`` mode (:data:`DEFAULT_MODE`) the model only re-ranks an agent's
-shortest moves, so it is asked only where there is more than one and M*'s cost bound stays; in
-``free`` mode it may wait or detour, and the search's completeness fallback (the base policy
-where the model leaves every shortest path, after ``fallback_slack``) keeps LM* complete; in
-``bounded`` mode it may wait or detour too, and the fallback, queued at
-``min(f + fallback_slack, eps * (g + h))``, keeps the cost bound (docs/architecture.md,
-"Individual policies"). The rules live in the core (lmstar-core's ``policy`` module,
+policy's move. In ``tie-break`` mode the model only re-ranks an agent's shortest moves, so it
+is asked only where there is more than one and M*'s cost bound stays; in ``free`` mode it may
+wait or detour, and the search's completeness fallback (the base policy where the model leaves
+every shortest path, after ``fallback_slack``; infinite by default, as in the paper's LM*)
+keeps LM* complete; in ``bounded`` mode (:data:`DEFAULT_MODE`) it may wait or detour too, and
+the fallback, queued at ``min(f + fallback_slack, eps * (g + h))`` (slack 20 by default),
+keeps the cost bound (docs/architecture.md, "Individual policies"). The rules live in the core (lmstar-core's ``policy`` module,
 docs/architecture.md).
 
 No torch is imported here. Coordinates are ``(row, col)``.
@@ -63,8 +63,10 @@ DEFAULT_PHI_PRIOR = 2.0
 #: move (a prior on phi_i's move would undo the ``avoid`` base policy exactly where the model
 #: is asked; measured, docs/benchmarks.md).
 DEFAULT_NATIVE_PHI_PRIOR = 0.0
-#: What the model may choose by default (see the module docstring; measured, docs/benchmarks.md).
-DEFAULT_MODE = "tie-break"
+#: What the model may choose by default: waits and detours while the eps bound leaves room,
+#: which keeps M*'s guarantees (see the module docstring; measured against ``tie-break`` and
+#: ``free`` in docs/results.md, "Bounded mode").
+DEFAULT_MODE = "bounded"
 #: The model is asked about agents with another agent within this many steps (measured).
 DEFAULT_GATE_RADIUS = 2
 

@@ -7,8 +7,9 @@
 //! inference; the rest are run through the model in one batch. Scores are the model's
 //! log-probabilities plus `phi_prior` on `phi_i`'s action.
 //!
-//! Its completeness fallback waits for the open list to run dry by default
-//! ([`LEARNED_FALLBACK_SLACK`]), as in the paper's LM*.
+//! Its completeness fallback waits for the open list to run dry by default in free mode
+//! ([`LEARNED_FALLBACK_SLACK`]), as in the paper's LM*, and is keyed
+//! `min(f + 20, eps * (g + h))` in bounded mode ([`LEARNED_BOUNDED_FALLBACK_SLACK`]).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -18,7 +19,7 @@ use hashbrown::HashMap;
 use tract_onnx::prelude::*;
 
 use super::mlp::Mlp;
-use super::{Answer, IndividualPolicy};
+use super::{Answer, IndividualPolicy, PolicyMode};
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid};
@@ -31,10 +32,17 @@ use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 /// ([`super::DEFAULT_FALLBACK_SLACK`]) with the shipped models: more instances solved and smaller
 /// collision sets at every inflation, at about the same cost (docs/results.md, "The fallback
 /// slack"). A policy that leads nowhere new (always up, random moves) can stall the search that
-/// way, which is why it is not the default for every external policy. In bounded mode it leaves
-/// the key at `eps * (g + h)`; a finite slack such as 20 caps it lower, which solved more under
-/// ODrM* (docs/results.md, "Bounded mode").
+/// way, which is why it is not the default for every external policy. Bounded mode has its own
+/// default, [`LEARNED_BOUNDED_FALLBACK_SLACK`].
 pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
+
+/// The learned policy's own fallback slack in [`PolicyMode::Bounded`]: 20, so the base-policy
+/// expansion of a node is keyed `min(f + 20, eps * (g + h))`. An infinite slack leaves the key
+/// at `eps * (g + h)`, which gives the model room to wait where the bound is loose; measured
+/// under ODrM*, slack 20 solved more (unseen 36 / 36 against 34 / 36, the larger maps 48 / 48
+/// against 47 / 48) with the same count on the 32 x 32 MovingAI maps (docs/results.md,
+/// "Bounded mode").
+pub const LEARNED_BOUNDED_FALLBACK_SLACK: f64 = 20.0;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
 ///
@@ -182,7 +190,8 @@ pub struct LearnedPolicy<'m> {
     grid: Arc<Grid>,
     tables: Vec<DistTable>,
     phi_prior: f32,
-    fallback_slack: f64,
+    /// Set by [`LearnedPolicy::with_fallback_slack`]; `None`: the default of the mode.
+    fallback_slack: Option<f64>,
     cache: HashMap<(u64, u64), [f32; 5]>,
     /// `(global agent, cell)` -> the key of the observation's channels 0-2 there.
     static_keys: HashMap<(u32, Cell), (u64, u64)>,
@@ -228,7 +237,7 @@ impl<'m> LearnedPolicy<'m> {
             grid,
             tables,
             phi_prior,
-            fallback_slack: LEARNED_FALLBACK_SLACK,
+            fallback_slack: None,
             cache: HashMap::new(),
             static_keys: HashMap::new(),
             cache_limit: 1 << 20,
@@ -241,9 +250,10 @@ impl<'m> LearnedPolicy<'m> {
 }
 
 impl LearnedPolicy<'_> {
-    /// The same policy with another fallback slack (`>= 0`; checked by the search).
+    /// The same policy with another fallback slack (`>= 0`; checked by the search), in every
+    /// mode.
     pub fn with_fallback_slack(mut self, slack: f64) -> Self {
-        self.fallback_slack = slack;
+        self.fallback_slack = Some(slack);
         self
     }
 
@@ -320,8 +330,11 @@ impl IndividualPolicy for LearnedPolicy<'_> {
         Ok(())
     }
 
-    fn fallback_slack(&self) -> Option<f64> {
-        Some(self.fallback_slack)
+    fn fallback_slack(&self, mode: PolicyMode) -> Option<f64> {
+        Some(self.fallback_slack.unwrap_or(match mode {
+            PolicyMode::Bounded => LEARNED_BOUNDED_FALLBACK_SLACK,
+            PolicyMode::TieBreak | PolicyMode::Free => LEARNED_FALLBACK_SLACK,
+        }))
     }
 }
 
@@ -343,6 +356,20 @@ mod tests {
         let mut cells: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
         rng.shuffle(&mut cells);
         (grid, cells[..n].to_vec())
+    }
+
+    #[test]
+    fn the_fallback_slack_defaults_by_mode_and_a_set_one_holds_in_every_mode() {
+        let model = shipped();
+        let (grid, goals) = setup(&mut Rng::new(1), 2);
+        let policy = LearnedPolicy::new(&model, grid.clone(), &goals, 0.0);
+        assert_eq!(policy.fallback_slack(PolicyMode::Free), Some(f64::INFINITY));
+        assert_eq!(policy.fallback_slack(PolicyMode::TieBreak), Some(f64::INFINITY));
+        assert_eq!(policy.fallback_slack(PolicyMode::Bounded), Some(20.0));
+        let policy = policy.with_fallback_slack(3.0);
+        for mode in [PolicyMode::Free, PolicyMode::TieBreak, PolicyMode::Bounded] {
+            assert_eq!(policy.fallback_slack(mode), Some(3.0));
+        }
     }
 
     #[test]

@@ -45,7 +45,7 @@ use crate::grid::{Cell, Grid, NO_CELL};
 
 /// The default [`PolicyOptions::fallback_slack`], for an external policy that does not state its
 /// own ([`IndividualPolicy::fallback_slack`]; the learned policy does: `learned`'s
-/// `LEARNED_FALLBACK_SLACK`).
+/// `LEARNED_FALLBACK_SLACK` in free mode, `LEARNED_BOUNDED_FALLBACK_SLACK` in bounded mode).
 pub const DEFAULT_FALLBACK_SLACK: f64 = 1.0;
 
 /// The largest accepted [`PolicyOptions::gate_radius`].
@@ -226,8 +226,8 @@ pub trait IndividualPolicy {
     /// local agent `ask[k]` (an index into `agents`/`config`). `out.len() == ask.len() > 0`.
     fn answer(&mut self, agents: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> Result<()>;
 
-    /// Overrides [`PolicyOptions::fallback_slack`] for this policy (`None`: keep it).
-    fn fallback_slack(&self) -> Option<f64> {
+    /// Overrides [`PolicyOptions::fallback_slack`] for this policy in `mode` (`None`: keep it).
+    fn fallback_slack(&self, _mode: PolicyMode) -> Option<f64> {
         None
     }
 }
@@ -355,7 +355,7 @@ impl<'a, 'p> Policy<'a, 'p> {
         recursive: bool,
     ) -> Result<Policy<'a, 'p>> {
         let mut opts = opts.clone();
-        if let Some(slack) = external.as_ref().and_then(|e| e.fallback_slack()) {
+        if let Some(slack) = external.as_ref().and_then(|e| e.fallback_slack(opts.mode)) {
             opts.fallback_slack = slack;
         }
         opts.check()?;
