@@ -9,8 +9,8 @@ agreement with the expert's next action of
   agent-centred ``(B, 8, 11, 11)`` observation runs in the core's runtime
   (:class:`lmstar._lmstar.NativeModel`), a paper-observation model ``(B, 10, 32, 32)`` in ONNX
   Runtime (:class:`lmstar.learned.onnx.OnnxModel`, one thread);
-- **model_shortest**: the model's best shortest move (what LM*'s default ``tie-break`` mode
-  lets it choose);
+- **model_shortest**: the model's best shortest move (what LM*'s ``tie-break`` mode lets it
+  choose, and its default ``bounded`` mode at eps 1);
 - with ``base_prior`` > 0 (``--base-prior``), both read the model's log-probabilities plus
   ``base_prior`` on ``avoid``'s action, as LM* scores them with ``lmstar.solve(...,
   base_prior=...)`` (``avoid`` is LM*'s base policy);
