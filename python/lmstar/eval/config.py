@@ -39,13 +39,12 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICY_MODES, resolve_planner
+from ..planner import LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, resolve_planner
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
 __all__ = ["EvalConfig", "PlannerSpec", "TestSetSpec", "load_config", "parse_config"]
 
-_POLICIES = ("optimal", "avoid", "paths", "model")
 #: The policy rules a planner row may set: name -> (type, bounds, the policies it applies to,
 #: its word in the row's label).
 _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
@@ -237,8 +236,9 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         raise _fail(path, f"{key}.policy", str(e)) from None
     if planner not in PLANNERS:
         raise _fail(path, f"{key}.planner", f"unknown planner {planner!r} (known: {', '.join(PLANNERS + (LMSTAR,))})")
-    if policy not in _POLICIES:
-        raise _fail(path, f"{key}.policy", f"expected 'optimal', 'avoid', 'paths' or 'model', got {policy!r}")
+    if policy not in POLICIES:
+        expected = ", ".join(f"'{p}'" for p in POLICIES[:-1]) + f" or '{POLICIES[-1]}'"
+        raise _fail(path, f"{key}.policy", f"expected {expected}, got {policy!r}")
     model = t.get("model")
     if model is not None:
         model = _string(path, model, f"{key}.model")
