@@ -3,22 +3,32 @@
 //!
 //! The agent-centred observation is mostly zeros (a few free cells' cost-to-go values, a few
 //! agents), and so is every hidden layer after its ReLU. Each layer is therefore computed as a
-//! sum of weight rows over its non-zero inputs only (`out = b + sum_i x_i * W[i, :]`, each row
-//! contiguous), which at the batch sizes LM* produces (1-10 observations) is several times
-//! faster than a dense matrix product. Each row also records the span of its non-zero weights,
-//! so a layer whose rows are mostly zeros at either end (the block-diagonal hidden layers of a
-//! seeds' mean, `lmstar export A B C`, docs/model-card.md) costs what its blocks cost; a dense
-//! row's span is the whole row. [`super::learned::PolicyModel`] uses it where the graph
-//! has exactly this shape and its outputs agree with tract's at load; any other graph runs
-//! through tract.
+//! sum of weight rows over its non-zero inputs only (`out = b + sum_i x_i * W[i, :]`), which at
+//! the batch sizes LM* produces (1-10 observations) is several times faster than a dense matrix
+//! product. The non-zero inputs are listed first (runs of eight zeros skipped at once, the rest
+//! compacted without a branch per value); then each tile of [`TILE`] outputs is summed over them
+//! in registers, its weight rows stored contiguously, and stored once. Each output still adds its
+//! terms in the order of the inputs, so the result is the row-by-row sum's. Each row also records
+//! the span of its non-zero weights, so a layer whose rows are mostly zeros at either end (the
+//! block-diagonal hidden layers of a seeds' mean, `lmstar export A B C`, docs/model-card.md)
+//! costs what its blocks cost, to a tile; a dense row's span is the whole row.
+//! [`super::learned::PolicyModel`] uses it where the graph has exactly this shape and its
+//! outputs agree with tract's at load; any other graph runs through tract.
 
 use tract_onnx::pb::{GraphProto, ModelProto, NodeProto, TensorProto};
 
-/// One fully connected layer, weights stored input-major (`w[i * n_out + o]`); `span[i]` is the
-/// range of outputs where row `i` has non-zero weights (`(0, 0)` for an all-zero row).
+/// Outputs summed together in registers: a tile of `TILE` consecutive outputs is accumulated
+/// over all of an observation's non-zero inputs before it is stored.
+const TILE: usize = 32;
+
+/// One fully connected layer, its weights stored tile by tile: `tiles[t * n_in + i]` holds
+/// `W[i, t * TILE..(t + 1) * TILE]` (zero past `n_out`), so one tile's rows are contiguous.
+/// `span[i]` is the range of outputs where row `i` has non-zero weights (`(0, 0)` for an
+/// all-zero row).
 #[derive(Clone, Debug)]
 struct Layer {
-    w: Vec<f32>,
+    tiles: Vec<[f32; TILE]>,
+    /// The bias, zero past `n_out` to whole tiles.
     b: Vec<f32>,
     span: Vec<(usize, usize)>,
     n_in: usize,
@@ -27,7 +37,8 @@ struct Layer {
 }
 
 impl Layer {
-    fn new(w: Vec<f32>, b: Vec<f32>, n_in: usize, n_out: usize) -> Layer {
+    /// The layer of input-major weights `w[i * n_out + o]` and bias `b`.
+    fn new(w: Vec<f32>, mut b: Vec<f32>, n_in: usize, n_out: usize) -> Layer {
         debug_assert_eq!(w.len(), n_in * n_out);
         let span = w
             .chunks_exact(n_out.max(1))
@@ -36,7 +47,60 @@ impl Layer {
                 _ => (0, 0),
             })
             .collect();
-        Layer { w, b, span, n_in, n_out, relu: false }
+        let n_tiles = n_out.div_ceil(TILE);
+        let mut tiles = vec![[0f32; TILE]; n_tiles * n_in];
+        for i in 0..n_in {
+            for o in 0..n_out {
+                tiles[(o / TILE) * n_in + i][o % TILE] = w[i * n_out + o];
+            }
+        }
+        b.resize(n_tiles * TILE, 0.0);
+        Layer { tiles, b, span, n_in, n_out, relu: false }
+    }
+
+    /// `W[i, o]`.
+    #[cfg(test)]
+    fn weight(&self, i: usize, o: usize) -> f32 {
+        self.tiles[(o / TILE) * self.n_in + i][o % TILE]
+    }
+
+    /// `y = relu?(b + sum_i x_i W[i, :])` over the non-zero inputs `nz` (`(i, x_i)`, `i`
+    /// increasing), a tile of outputs at a time in registers. Each output adds its terms in the
+    /// order of `i`, as a row-by-row sum does; a tile skips the rows whose non-zero span misses
+    /// it.
+    fn apply(&self, nz: &[(u32, f32)], y: &mut Vec<f32>) {
+        y.clear();
+        y.extend_from_slice(&self.b);
+        for (t, tile) in y.chunks_exact_mut(TILE).enumerate() {
+            let (t0, t1) = (t * TILE, (t + 1) * TILE);
+            let rows = &self.tiles[t * self.n_in..(t + 1) * self.n_in];
+            // Four lanes per group, the shape the compiler keeps in one vector register.
+            let mut acc = [[0f32; 4]; TILE / 4];
+            for (a, c) in acc.iter_mut().zip(tile.chunks_exact(4)) {
+                a.copy_from_slice(c);
+            }
+            for &(i, v) in nz {
+                let (lo, hi) = self.span[i as usize];
+                if hi <= t0 || lo >= t1 {
+                    continue;
+                }
+                for (a, w) in acc.iter_mut().zip(rows[i as usize].chunks_exact(4)) {
+                    a[0] += v * w[0];
+                    a[1] += v * w[1];
+                    a[2] += v * w[2];
+                    a[3] += v * w[3];
+                }
+            }
+            for (a, c) in acc.iter().zip(tile.chunks_exact_mut(4)) {
+                c.copy_from_slice(a);
+            }
+        }
+        y.truncate(self.n_out);
+        if self.relu {
+            for o in y.iter_mut() {
+                *o = o.max(0.0);
+            }
+        }
     }
 }
 
@@ -140,34 +204,41 @@ impl Mlp {
         let n_in = self.layers[0].n_in;
         debug_assert_eq!(obs.len(), b * n_in);
         let mut out = Vec::with_capacity(b * self.n_out());
-        let (mut x, mut y) = (Vec::new(), Vec::new());
+        let (mut x, mut y, mut nz) = (Vec::new(), Vec::new(), Vec::new());
         for row in obs.chunks_exact(n_in) {
             x.clear();
             x.extend_from_slice(row);
             for layer in &self.layers {
-                y.clear();
-                y.extend_from_slice(&layer.b);
-                for (i, &v) in x.iter().enumerate() {
-                    if v != 0.0 {
-                        // Outside the span the weights are zero: skipping them changes no sum.
-                        let (lo, hi) = layer.span[i];
-                        let w = &layer.w[i * layer.n_out + lo..i * layer.n_out + hi];
-                        for (o, &wi) in y[lo..hi].iter_mut().zip(w) {
-                            *o += v * wi;
-                        }
-                    }
-                }
-                if layer.relu {
-                    for o in y.iter_mut() {
-                        *o = o.max(0.0);
-                    }
-                }
+                let n = non_zeros(&x, &mut nz);
+                layer.apply(&nz[..n], &mut y);
                 std::mem::swap(&mut x, &mut y);
             }
             out.extend_from_slice(&x);
         }
         out
     }
+}
+
+/// The non-zero values of `x` with their indices, in increasing order, into `nz[..n]` (its
+/// length grown to `x.len()` where shorter); returns `n`. Runs of eight zeros are skipped at once
+/// (most of an observation, and many hidden units after a ReLU, are zero), and the rest is
+/// compacted without a branch per value.
+fn non_zeros(x: &[f32], nz: &mut Vec<(u32, f32)>) -> usize {
+    if nz.len() < x.len() {
+        nz.resize(x.len(), (0, 0.0));
+    }
+    let mut n = 0;
+    for (c, chunk) in x.chunks(8).enumerate() {
+        // `v == 0.0` exactly where the bits but the sign are all zero.
+        if chunk.iter().fold(0u32, |acc, &v| acc | (v.to_bits() << 1)) == 0 {
+            continue;
+        }
+        for (j, &v) in chunk.iter().enumerate() {
+            nz[n] = ((c * 8 + j) as u32, v);
+            n += usize::from(v != 0.0);
+        }
+    }
+    n
 }
 
 #[cfg(test)]
@@ -178,10 +249,10 @@ mod tests {
     fn dense(layers: &[Layer], x: &[f32]) -> Vec<f32> {
         let mut x = x.to_vec();
         for l in layers {
-            let mut y = l.b.clone();
+            let mut y = l.b[..l.n_out].to_vec();
             for (i, &v) in x.iter().enumerate() {
                 for (o, yo) in y.iter_mut().enumerate() {
-                    *yo += v * l.w[i * l.n_out + o];
+                    *yo += v * l.weight(i, o);
                 }
             }
             if l.relu {
@@ -216,6 +287,50 @@ mod tests {
         let got = mlp.run(&obs, 3);
         for (k, x) in obs.chunks_exact(3).enumerate() {
             assert_eq!(&got[k * 2..k * 2 + 2], &dense(&mlp.layers, x)[..], "observation {k}");
+        }
+    }
+
+    #[test]
+    fn tiles_partial_tiles_and_spans_across_tiles_give_the_dense_products() {
+        // 50 -> 70 -> 40 -> 5: three tiles of 32 outputs (the last one partial), then two, then
+        // one. Layer 2 has blocks that cross a tile boundary (inputs 0..25 to outputs 10..35,
+        // inputs 25..70 to outputs 30..40 and 0..3) and all-zero rows; inputs have runs of zeros,
+        // some longer than eight, and negative zeros.
+        let mut rng = crate::rng::Rng::new(11);
+        let value = |rng: &mut crate::rng::Rng| (rng.f64() * 2.0 - 1.0) as f32;
+        let w1: Vec<f32> = (0..50 * 70).map(|_| value(&mut rng)).collect();
+        let mut w2 = vec![0f32; 70 * 40];
+        for i in (0..70).filter(|i| i % 7 != 3) {
+            for o in 0..40 {
+                let block = if i < 25 { (10..35).contains(&o) } else { !(3..30).contains(&o) };
+                if block {
+                    w2[i * 40 + o] = value(&mut rng);
+                }
+            }
+        }
+        let w3: Vec<f32> = (0..40 * 5).map(|_| value(&mut rng)).collect();
+        let b1: Vec<f32> = (0..70).map(|_| value(&mut rng)).collect();
+        let b2: Vec<f32> = (0..40).map(|k| if k % 5 == 0 { -0.0 } else { value(&mut rng) }).collect();
+        let b3: Vec<f32> = (0..5).map(|_| value(&mut rng)).collect();
+        let mut layers = vec![Layer::new(w1, b1, 50, 70), Layer::new(w2, b2, 70, 40), Layer::new(w3, b3, 40, 5)];
+        layers[0].relu = true;
+        layers[1].relu = true;
+        assert!(layers[1].span.iter().any(|&(lo, hi)| lo < 32 && hi > 32), "a span should cross a tile");
+        assert!(layers[1].span.contains(&(0, 0)), "an all-zero row");
+        let mlp = Mlp { layers };
+        let b = 6;
+        let obs: Vec<f32> = (0..b * 50)
+            .map(|k| match (k % 50, rng.below(4)) {
+                (10..22, _) => 0.0,
+                (_, 0) => value(&mut rng),
+                (_, 1) => -0.0,
+                _ => 0.0,
+            })
+            .collect();
+        let got = mlp.run(&obs, b);
+        assert_eq!(got.len(), b * 5);
+        for (k, x) in obs.chunks_exact(50).enumerate() {
+            assert_eq!(&got[k * 5..k * 5 + 5], &dense(&mlp.layers, x)[..], "observation {k}");
         }
     }
 }
