@@ -5,7 +5,11 @@
 //! and in tie-break mode only agents with a choice). For each such agent the observation is
 //! built, and its content keys a cache of scores, so a local situation seen before costs no
 //! inference; the rest are run through the model in one batch. Scores are the model's
-//! log-probabilities plus `phi_prior` on `phi_i`'s action.
+//! log-probabilities plus `phi_prior` on `phi_i`'s action. On the native evaluator the first
+//! layer's sum over the observation's agent-and-cell part (channels 0-2, most of its non-zero
+//! values) is kept per agent and cell, so an agent seen on a cell before, among other
+//! neighbours, costs only the sum over the other agents' channels; the logits are the same bit
+//! for bit.
 //!
 //! Its completeness fallback waits for the open list to run dry by default in free mode
 //! ([`LEARNED_FALLBACK_SLACK`]), as in the paper's LM*, and is keyed
@@ -23,7 +27,7 @@ use super::{Answer, IndividualPolicy, PolicyMode};
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid};
-use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
+use crate::obs::local::{LocalObs, LOCAL_CHANNELS, LOCAL_LEN, LOCAL_PLANE, LOCAL_SIDE};
 
 /// The learned policy's own [`super::PolicyOptions::fallback_slack`] (its
 /// [`IndividualPolicy::fallback_slack`]; [`LearnedPolicy::with_fallback_slack`] sets another):
@@ -43,6 +47,13 @@ pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
 /// against 47 / 48) with the same count on the 32 x 32 MovingAI maps (docs/results.md,
 /// "Bounded mode").
 pub const LEARNED_BOUNDED_FALLBACK_SLACK: f64 = 20.0;
+
+/// Values of the observation that depend only on the agent and its cell (channels 0-2).
+const STATIC_LEN: usize = 3 * LOCAL_PLANE;
+
+/// The most `f32`s of first-layer sums a [`LearnedPolicy`] keeps (16 MiB; all are dropped when
+/// a batch would pass it).
+const PARTIAL_FLOATS: usize = 1 << 22;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
 ///
@@ -199,6 +210,11 @@ pub struct LearnedPolicy<'m> {
     obs: Vec<f32>,
     scratch: Vec<f32>,
     pending: Vec<(usize, (u64, u64), u8)>,
+    /// `(global agent, cell)` -> the offset in `partials` of the native model's first-layer
+    /// sum over the observation's channels 0-2 there, which depend on nothing else.
+    partial_at: HashMap<(u32, Cell), usize>,
+    partials: Vec<f32>,
+    starts: Vec<usize>,
     /// Counters over the policy's life.
     pub stats: LearnedStats,
 }
@@ -244,6 +260,9 @@ impl<'m> LearnedPolicy<'m> {
             obs: Vec::new(),
             scratch: vec![0.0; LOCAL_LEN],
             pending: Vec::new(),
+            partial_at: HashMap::new(),
+            partials: Vec::new(),
+            starts: Vec::new(),
             stats: LearnedStats::default(),
         }
     }
@@ -310,7 +329,31 @@ impl IndividualPolicy for LearnedPolicy<'_> {
         }
         let b = self.pending.len();
         let t0 = Instant::now();
-        let logits = self.model.run(&self.obs[..b * LOCAL_LEN], b)?;
+        let logits = match &self.model.mlp {
+            Some(mlp) => {
+                // The first layer's sum over channels 0-2 is kept per agent and cell: a repeat
+                // sums only the other agents' channels (the same logits, bit for bit).
+                let len = mlp.partial_len();
+                if self.partials.len() + b * len > PARTIAL_FLOATS {
+                    self.partials.clear();
+                    self.partial_at.clear();
+                }
+                self.starts.clear();
+                for (slot, &(k, _, _)) in self.pending.iter().enumerate() {
+                    let j = ask[k] as usize;
+                    let at = *self.partial_at.entry((agents[j], config[j])).or_insert_with(|| {
+                        let at = self.partials.len();
+                        let x = &self.obs[slot * LOCAL_LEN..slot * LOCAL_LEN + STATIC_LEN];
+                        self.partials.extend_from_slice(&mlp.partial(x));
+                        at
+                    });
+                    self.starts.push(at);
+                }
+                let (partials, starts) = (&self.partials, &self.starts);
+                mlp.run_from(&self.obs[..b * LOCAL_LEN], b, STATIC_LEN, |k| &partials[starts[k]..starts[k] + len])
+            }
+            None => self.model.run(&self.obs[..b * LOCAL_LEN], b)?,
+        };
         self.stats.model_s += t0.elapsed().as_secs_f64();
         self.stats.predictions += b as u64;
         if self.cache.len() + b > self.cache_limit {
@@ -432,6 +475,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn kept_first_layer_sums_give_the_scores_of_whole_observations_bit_for_bit() {
+        // Agents 0-5 on cells of the top-left 5 x 5 corner: each agent comes back to the same
+        // cell among other neighbours, so most predictions start from a kept sum.
+        let model = shipped();
+        let mut rng = Rng::new(5);
+        let (grid, goals) = setup(&mut rng, 6);
+        let mut policy = LearnedPolicy::new(&model, grid.clone(), &goals, 0.5);
+        let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
+        let agents: Vec<u32> = (0..6).collect();
+        let ask: Vec<u32> = (0..6).collect();
+        let mut obs = vec![0f32; LOCAL_LEN];
+        let mut out = [Answer::Action(0); 6];
+        for _ in 0..300 {
+            let mut corner: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c) && c % 10 < 5 && c / 10 < 5).collect();
+            rng.shuffle(&mut corner);
+            let config = &corner[..6];
+            policy.answer(&agents, config, &ask, &mut out).unwrap();
+            for j in 0..6 {
+                LocalObs::new(&grid, &tables).fill(&agents, config, j, &mut obs);
+                let logits = model.mlp.as_ref().unwrap().run(&obs, 1);
+                let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                let lse = max + logits.iter().map(|&x| (x - max).exp()).sum::<f32>().ln();
+                let mut want = [0f32; 5];
+                for (w, &x) in want.iter_mut().zip(&logits) {
+                    *w = x - lse;
+                }
+                let phi = grid.action_between(config[j], tables[j].phi(config[j])).map_or(0, |a| a as usize);
+                want[phi] += 0.5;
+                let Answer::Scores(got) = out[j] else { panic!("agent {j}: not scores") };
+                assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "agent {j} at {}", config[j]);
+            }
+        }
+        let kept = policy.partial_at.len() as u64;
+        assert!(policy.stats.predictions > 2 * kept, "{} predictions, {kept} kept sums", policy.stats.predictions);
     }
 
     #[test]

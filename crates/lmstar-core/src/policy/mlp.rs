@@ -65,12 +65,21 @@ impl Layer {
     }
 
     /// `y = relu?(b + sum_i x_i W[i, :])` over the non-zero inputs `nz` (`(i, x_i)`, `i`
-    /// increasing), a tile of outputs at a time in registers. Each output adds its terms in the
-    /// order of `i`, as a row-by-row sum does; a tile skips the rows whose non-zero span misses
-    /// it.
+    /// increasing).
     fn apply(&self, nz: &[(u32, f32)], y: &mut Vec<f32>) {
+        self.sum(&self.b, nz, y);
+        self.finish(y);
+    }
+
+    /// `y = start + sum_i x_i W[i, :]` over the non-zero inputs `nz` (`(i, x_i)`, `i`
+    /// increasing), padded to whole tiles like `start` (`b` or an earlier `sum`'s `y`), a tile
+    /// of outputs at a time in registers. Each output adds its terms in the order of `i`, as a
+    /// row-by-row sum does, so a sum split over two runs of inputs equals the whole one; a tile
+    /// skips the rows whose non-zero span misses it.
+    fn sum(&self, start: &[f32], nz: &[(u32, f32)], y: &mut Vec<f32>) {
+        debug_assert_eq!(start.len(), self.b.len());
         y.clear();
-        y.extend_from_slice(&self.b);
+        y.extend_from_slice(start);
         for (t, tile) in y.chunks_exact_mut(TILE).enumerate() {
             let (t0, t1) = (t * TILE, (t + 1) * TILE);
             let rows = &self.tiles[t * self.n_in..(t + 1) * self.n_in];
@@ -95,6 +104,10 @@ impl Layer {
                 c.copy_from_slice(a);
             }
         }
+    }
+
+    /// The padded sum `y` of [`Layer::sum`] as the layer's output: cut to `n_out`, ReLU applied.
+    fn finish(&self, y: &mut Vec<f32>) {
         y.truncate(self.n_out);
         if self.relu {
             for o in y.iter_mut() {
@@ -194,6 +207,11 @@ impl Mlp {
         (current == output && first.n_in == input_len && chained && !last.relu).then_some(Mlp { layers })
     }
 
+    /// Length of a [`Mlp::partial`] (the first layer's outputs, padded to whole tiles).
+    pub(crate) fn partial_len(&self) -> usize {
+        self.layers[0].b.len()
+    }
+
     /// Outputs per observation.
     pub(crate) fn n_out(&self) -> usize {
         self.layers.last().map_or(0, |l| l.n_out)
@@ -201,15 +219,41 @@ impl Mlp {
 
     /// The outputs of `b` observations (`obs.len() == b * n_in`), row-major `(b, n_out)`.
     pub(crate) fn run(&self, obs: &[f32], b: usize) -> Vec<f32> {
+        self.run_from(obs, b, 0, |_| &self.layers[0].b)
+    }
+
+    /// The first layer's sum over an observation's first `x.len()` inputs, before its ReLU:
+    /// `b + sum_{i < x.len()} x_i W[i, :]`, padded to whole tiles (a `start` of
+    /// [`Mlp::run_from`]).
+    pub(crate) fn partial(&self, x: &[f32]) -> Vec<f32> {
+        let first = &self.layers[0];
+        let mut nz = Vec::new();
+        let n = non_zeros(x, 0, &mut nz);
+        let mut y = Vec::new();
+        first.sum(&first.b, &nz[..n], &mut y);
+        y
+    }
+
+    /// [`Mlp::run`] with observation `k`'s first layer started from `start(k)`, the
+    /// [`Mlp::partial`] of its first `prefix` inputs (`b` itself for `prefix == 0`), and summed
+    /// over its inputs from `prefix` on: the same outputs as [`Mlp::run`], bit for bit.
+    pub(crate) fn run_from<'s>(
+        &'s self,
+        obs: &[f32],
+        b: usize,
+        prefix: usize,
+        start: impl Fn(usize) -> &'s [f32],
+    ) -> Vec<f32> {
         let n_in = self.layers[0].n_in;
         debug_assert_eq!(obs.len(), b * n_in);
         let mut out = Vec::with_capacity(b * self.n_out());
         let (mut x, mut y, mut nz) = (Vec::new(), Vec::new(), Vec::new());
-        for row in obs.chunks_exact(n_in) {
-            x.clear();
-            x.extend_from_slice(row);
-            for layer in &self.layers {
-                let n = non_zeros(&x, &mut nz);
+        for (k, row) in obs.chunks_exact(n_in).enumerate() {
+            let n = non_zeros(&row[prefix..], prefix, &mut nz);
+            self.layers[0].sum(start(k), &nz[..n], &mut x);
+            self.layers[0].finish(&mut x);
+            for layer in &self.layers[1..] {
+                let n = non_zeros(&x, 0, &mut nz);
                 layer.apply(&nz[..n], &mut y);
                 std::mem::swap(&mut x, &mut y);
             }
@@ -219,11 +263,11 @@ impl Mlp {
     }
 }
 
-/// The non-zero values of `x` with their indices, in increasing order, into `nz[..n]` (its
-/// length grown to `x.len()` where shorter); returns `n`. Runs of eight zeros are skipped at once
-/// (most of an observation, and many hidden units after a ReLU, are zero), and the rest is
-/// compacted without a branch per value.
-fn non_zeros(x: &[f32], nz: &mut Vec<(u32, f32)>) -> usize {
+/// The non-zero values of `x` with their indices plus `offset`, in increasing order, into
+/// `nz[..n]` (its length grown to `x.len()` where shorter); returns `n`. Runs of eight zeros are
+/// skipped at once (most of an observation, and many hidden units after a ReLU, are zero), and
+/// the rest is compacted without a branch per value.
+fn non_zeros(x: &[f32], offset: usize, nz: &mut Vec<(u32, f32)>) -> usize {
     if nz.len() < x.len() {
         nz.resize(x.len(), (0, 0.0));
     }
@@ -234,7 +278,7 @@ fn non_zeros(x: &[f32], nz: &mut Vec<(u32, f32)>) -> usize {
             continue;
         }
         for (j, &v) in chunk.iter().enumerate() {
-            nz[n] = ((c * 8 + j) as u32, v);
+            nz[n] = ((offset + c * 8 + j) as u32, v);
             n += usize::from(v != 0.0);
         }
     }
@@ -331,6 +375,13 @@ mod tests {
         assert_eq!(got.len(), b * 5);
         for (k, x) in obs.chunks_exact(50).enumerate() {
             assert_eq!(&got[k * 5..k * 5 + 5], &dense(&mlp.layers, x)[..], "observation {k}");
+        }
+        // The first layer started from the partial sum of a prefix gives the same bits.
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for prefix in [0, 1, 7, 8, 20, 33, 49, 50] {
+            let partials: Vec<Vec<f32>> = obs.chunks_exact(50).map(|x| mlp.partial(&x[..prefix])).collect();
+            let split = mlp.run_from(&obs, b, prefix, |k| &partials[k]);
+            assert_eq!(bits(&split), bits(&got), "prefix {prefix}");
         }
     }
 }
