@@ -344,7 +344,7 @@ impl IndividualPolicy for LearnedPolicy<'_> {
                     let at = *self.partial_at.entry((agents[j], config[j])).or_insert_with(|| {
                         let at = self.partials.len();
                         let x = &self.obs[slot * LOCAL_LEN..slot * LOCAL_LEN + STATIC_LEN];
-                        self.partials.extend_from_slice(&mlp.partial(x));
+                        mlp.partial(x, &mut self.partials);
                         at
                     });
                     self.starts.push(at);

@@ -67,19 +67,19 @@ impl Layer {
     /// `y = relu?(b + sum_i x_i W[i, :])` over the non-zero inputs `nz` (`(i, x_i)`, `i`
     /// increasing).
     fn apply(&self, nz: &[(u32, f32)], y: &mut Vec<f32>) {
-        self.sum(&self.b, nz, y);
+        y.clear();
+        y.extend_from_slice(&self.b);
+        self.sum(y, nz);
         self.finish(y);
     }
 
-    /// `y = start + sum_i x_i W[i, :]` over the non-zero inputs `nz` (`(i, x_i)`, `i`
-    /// increasing), padded to whole tiles like `start` (`b` or an earlier `sum`'s `y`), a tile
-    /// of outputs at a time in registers. Each output adds its terms in the order of `i`, as a
-    /// row-by-row sum does, so a sum split over two runs of inputs equals the whole one; a tile
-    /// skips the rows whose non-zero span misses it.
-    fn sum(&self, start: &[f32], nz: &[(u32, f32)], y: &mut Vec<f32>) {
-        debug_assert_eq!(start.len(), self.b.len());
-        y.clear();
-        y.extend_from_slice(start);
+    /// `y += sum_i x_i W[i, :]` over the non-zero inputs `nz` (`(i, x_i)`, `i` increasing), `y`
+    /// padded to whole tiles (holding `b` or an earlier `sum`), a tile of outputs at a time in
+    /// registers. Each output adds its terms in the order of `i`, as a row-by-row sum does, so a
+    /// sum split over two runs of inputs equals the whole one; a tile skips the rows whose
+    /// non-zero span misses it.
+    fn sum(&self, y: &mut [f32], nz: &[(u32, f32)]) {
+        debug_assert_eq!(y.len(), self.b.len());
         for (t, tile) in y.chunks_exact_mut(TILE).enumerate() {
             let (t0, t1) = (t * TILE, (t + 1) * TILE);
             let rows = &self.tiles[t * self.n_in..(t + 1) * self.n_in];
@@ -222,16 +222,16 @@ impl Mlp {
         self.run_from(obs, b, 0, |_| &self.layers[0].b)
     }
 
-    /// The first layer's sum over an observation's first `x.len()` inputs, before its ReLU:
-    /// `b + sum_{i < x.len()} x_i W[i, :]`, padded to whole tiles (a `start` of
-    /// [`Mlp::run_from`]).
-    pub(crate) fn partial(&self, x: &[f32]) -> Vec<f32> {
+    /// Appends to `out` the first layer's sum over an observation's first `x.len()` inputs,
+    /// before its ReLU: `b + sum_{i < x.len()} x_i W[i, :]`, padded to whole tiles
+    /// ([`Mlp::partial_len`] values; a `start` of [`Mlp::run_from`]).
+    pub(crate) fn partial(&self, x: &[f32], out: &mut Vec<f32>) {
         let first = &self.layers[0];
         let mut nz = Vec::new();
         let n = non_zeros(x, 0, &mut nz);
-        let mut y = Vec::new();
-        first.sum(&first.b, &nz[..n], &mut y);
-        y
+        let at = out.len();
+        out.extend_from_slice(&first.b);
+        first.sum(&mut out[at..], &nz[..n]);
     }
 
     /// [`Mlp::run`] with observation `k`'s first layer started from `start(k)`, the
@@ -250,7 +250,9 @@ impl Mlp {
         let (mut x, mut y, mut nz) = (Vec::new(), Vec::new(), Vec::new());
         for (k, row) in obs.chunks_exact(n_in).enumerate() {
             let n = non_zeros(&row[prefix..], prefix, &mut nz);
-            self.layers[0].sum(start(k), &nz[..n], &mut x);
+            x.clear();
+            x.extend_from_slice(start(k));
+            self.layers[0].sum(&mut x, &nz[..n]);
             self.layers[0].finish(&mut x);
             for layer in &self.layers[1..] {
                 let n = non_zeros(&x, 0, &mut nz);
@@ -379,7 +381,14 @@ mod tests {
         // The first layer started from the partial sum of a prefix gives the same bits.
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for prefix in [0, 1, 7, 8, 20, 33, 49, 50] {
-            let partials: Vec<Vec<f32>> = obs.chunks_exact(50).map(|x| mlp.partial(&x[..prefix])).collect();
+            let partials: Vec<Vec<f32>> = obs
+                .chunks_exact(50)
+                .map(|x| {
+                    let mut p = Vec::new();
+                    mlp.partial(&x[..prefix], &mut p);
+                    p
+                })
+                .collect();
             let split = mlp.run_from(&obs, b, prefix, |k| &partials[k]);
             assert_eq!(bits(&split), bits(&got), "prefix {prefix}");
         }
