@@ -15,6 +15,8 @@ __all__ = [
     "InvalidInputError",
     "LmstarError",
     "LmstarIOError",
+    "LEARNED_BOUNDED_FALLBACK_SLACK",
+    "LEARNED_FALLBACK_SLACK",
     "MAX_AVOID_HORIZON",
     "NativeModel",
     "ObservationBuilder",
@@ -45,6 +47,10 @@ __all__ = [
 __version__: str
 #: The largest ``avoid_horizon`` the core accepts.
 MAX_AVOID_HORIZON: int
+#: The learned policy's fallback slack in free and tie-break mode (infinity: only when stuck).
+LEARNED_FALLBACK_SLACK: float
+#: The learned policy's fallback slack in bounded mode (its key ``min(f + 20, eps * (g + h))``).
+LEARNED_BOUNDED_FALLBACK_SLACK: float
 
 _Grid = npt.NDArray[np.bool_]
 _Pairs = npt.NDArray[np.int64]

@@ -301,9 +301,10 @@ def solve(
             ``bounded`` mode), the node is also expanded with the base policy once its
             ``f + fallback_slack`` is the best open ``f`` (``inf``: only when the open list is
             empty; ``bounded`` mode caps the key at ``eps * (g + h)``). ``None``: with the model
-            run in the core, infinity in free mode, as in the paper's LM* (measured in
-            docs/results.md, "The fallback slack"), and 20 in bounded mode ("Bounded mode");
-            1.0 with a callable, whose own ``fallback_slack`` attribute overrides it. A
+            (run in the core or, for the paper observation, in Python), infinity in free and
+            tie-break mode, as in the paper's LM* (measured in docs/results.md, "The fallback
+            slack"), and 20 in bounded mode ("Bounded mode"); 1.0 with a callable, whose own
+            ``fallback_slack`` attribute overrides it. A
             policy that leads nowhere stalls the search with an infinite slack. The search stays
             complete either way.
         avoid_horizon: for ``policy="avoid"`` and ``"model"`` (whose other agents take
@@ -468,6 +469,11 @@ def solve_once(
         raise InvalidInputError("race_parallel= runs a race's two searches at once; it needs race=k")
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
+    if learned is not None and fallback_slack is None:
+        # A model run in Python (the paper observation) takes the learned policy's defaults,
+        # as the model run in the core does.
+        fallback_slack = (_lmstar.LEARNED_BOUNDED_FALLBACK_SLACK if policy_mode == "bounded"
+                          else _lmstar.LEARNED_FALLBACK_SLACK)
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
         time_limit = None  # no limit
     raw = _lmstar.solve(

@@ -98,6 +98,25 @@ def test_a_capped_bounded_fallback_solves_where_the_uncapped_one_stalls():
     assert (default.paths, default.expanded) == (capped.paths, capped.expanded)
 
 
+def test_the_paper_model_run_in_python_takes_the_learned_policys_fallback_slack():
+    """The paper-observation model (run in Python) has the core learned policy's defaults: slack
+    20 in bounded mode, infinity in free mode, not a callable's 1; on this instance slack 1
+    changes the search."""
+    grid = lmstar.random_map(16, 16, 0.2, 3)
+    starts, goals = lmstar.random_instance(grid, 10, 1003)
+    kw = dict(planner="odrmstar", inflation=1.1, policy="model", model=PAPER_MODEL, expansion_limit=5000)
+    for mode, default_slack in (("bounded", lmstar._lmstar.LEARNED_BOUNDED_FALLBACK_SLACK),
+                                ("free", lmstar._lmstar.LEARNED_FALLBACK_SLACK)):
+        default = lmstar.solve(grid, starts, goals, policy_mode=mode, **kw)
+        assert default.status == "solved"
+        assert_valid(grid, starts, goals, default)
+        same = lmstar.solve(grid, starts, goals, policy_mode=mode, fallback_slack=default_slack, **kw)
+        assert (default.paths, default.expanded) == (same.paths, same.expanded), mode
+        one = lmstar.solve(grid, starts, goals, policy_mode=mode, fallback_slack=1.0, **kw)
+        assert one.expanded != default.expanded, mode
+    assert (lmstar._lmstar.LEARNED_BOUNDED_FALLBACK_SLACK, lmstar._lmstar.LEARNED_FALLBACK_SLACK) == (20.0, float("inf"))
+
+
 def test_planner_lmstar_is_mstar_with_the_model():
     grid, starts, goals = next(small_instances(1))
     a = lmstar.solve(grid, starts, goals, planner="lmstar", inflation=1.1)

@@ -165,6 +165,10 @@ def load_model(model: ModelLike = None, threads: Optional[int] = None) -> OnnxMo
 class ModelPolicy:
     """The learned individual policy of one instance, as an ``lmstar.solve`` policy callable.
 
+    Through ``lmstar.solve(..., policy="model", model=...)`` it runs with the learned policy's
+    fallback slack (infinite in free mode, 20 in bounded mode); passed as ``policy=`` itself it
+    is a callable like any other, with slack 1 unless ``fallback_slack`` is given here.
+
     Attributes after a search: ``calls`` (policy queries), ``predicted`` (observations run
     through the model), ``cached`` (answers served from the cache), ``model_s`` (time in ONNX
     Runtime) and ``observe_s`` (time building observations).
