@@ -266,7 +266,8 @@ def solve(
             the status ``"memory_limit"`` before a growth that would pass it (``memory_bytes``
             then ends within a few percent above the limit at most), and also where the system
             refuses the graph an allocation. The process needs some memory besides (distance
-            tables, the model).
+            tables, the model, and the learned policy's caches, each bounded and dropped whole
+            when full: 2**20 scores, 2**20 observation keys and 16 MiB of first-layer sums).
         policy: the individual policy of the uncoupled agents (see docs/architecture.md,
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
             whose target no other agent occupies, heads for or (M*, ODM*) can reach in one step
