@@ -15,8 +15,6 @@ __all__ = [
     "InvalidInputError",
     "LmstarError",
     "LmstarIOError",
-    "LEARNED_BOUNDED_FALLBACK_SLACK",
-    "LEARNED_FALLBACK_SLACK",
     "MAX_AVOID_HORIZON",
     "NativeModel",
     "ObservationBuilder",
@@ -25,6 +23,7 @@ __all__ = [
     "__version__",
     "dataset_instance",
     "derive_seed",
+    "learned_fallback_slack",
     "load_instance",
     "local_observations",
     "observations",
@@ -47,10 +46,6 @@ __all__ = [
 __version__: str
 #: The largest ``avoid_horizon`` the core accepts.
 MAX_AVOID_HORIZON: int
-#: The learned policy's fallback slack in free and tie-break mode (infinity: only when stuck).
-LEARNED_FALLBACK_SLACK: float
-#: The learned policy's fallback slack in bounded mode (its key ``min(f + 20, eps * (g + h))``).
-LEARNED_BOUNDED_FALLBACK_SLACK: float
 
 _Grid = npt.NDArray[np.bool_]
 _Pairs = npt.NDArray[np.int64]
@@ -250,6 +245,12 @@ class NativeModel:
     @property
     def native(self) -> bool: ...
     def predict_logits(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+
+def learned_fallback_slack(policy_mode: str) -> float:
+    """The learned policy's default fallback slack in ``policy_mode``: 20 in ``"bounded"`` (the
+    base expansion's key ``min(f + 20, eps * (g + h))``), infinity in ``"tie-break"`` and
+    ``"free"`` (only when the open list runs dry). Raises ``InvalidInputError`` for another mode."""
+    ...
 
 def local_observations(
     grid: _Grid, positions: _CellsLike, goals: _CellsLike, agents: Optional[_Indices] = None

@@ -473,8 +473,7 @@ def solve_once(
     if learned is not None and fallback_slack is None:
         # A model run in Python (the paper observation) takes the learned policy's defaults,
         # as the model run in the core does.
-        fallback_slack = (_lmstar.LEARNED_BOUNDED_FALLBACK_SLACK if policy_mode == "bounded"
-                          else _lmstar.LEARNED_FALLBACK_SLACK)
+        fallback_slack = _lmstar.learned_fallback_slack(policy_mode or "free")
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
         time_limit = None  # no limit
     raw = _lmstar.solve(

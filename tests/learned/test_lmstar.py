@@ -105,8 +105,8 @@ def test_the_paper_model_run_in_python_takes_the_learned_policys_fallback_slack(
     grid = lmstar.random_map(16, 16, 0.2, 3)
     starts, goals = lmstar.random_instance(grid, 10, 1003)
     kw = dict(planner="odrmstar", inflation=1.1, policy="model", model=PAPER_MODEL, expansion_limit=5000)
-    for mode, default_slack in (("bounded", lmstar._lmstar.LEARNED_BOUNDED_FALLBACK_SLACK),
-                                ("free", lmstar._lmstar.LEARNED_FALLBACK_SLACK)):
+    for mode in ("bounded", "free"):
+        default_slack = lmstar._lmstar.learned_fallback_slack(mode)
         default = lmstar.solve(grid, starts, goals, policy_mode=mode, **kw)
         assert default.status == "solved"
         assert_valid(grid, starts, goals, default)
@@ -114,7 +114,10 @@ def test_the_paper_model_run_in_python_takes_the_learned_policys_fallback_slack(
         assert (default.paths, default.expanded) == (same.paths, same.expanded), mode
         one = lmstar.solve(grid, starts, goals, policy_mode=mode, fallback_slack=1.0, **kw)
         assert one.expanded != default.expanded, mode
-    assert (lmstar._lmstar.LEARNED_BOUNDED_FALLBACK_SLACK, lmstar._lmstar.LEARNED_FALLBACK_SLACK) == (20.0, float("inf"))
+    slacks = [lmstar._lmstar.learned_fallback_slack(m) for m in ("bounded", "free", "tie-break")]
+    assert slacks == [20.0, float("inf"), float("inf")]
+    with pytest.raises(lmstar.InvalidInputError, match="unknown policy mode 'loose'"):
+        lmstar._lmstar.learned_fallback_slack("loose")
 
 
 def test_planner_lmstar_is_mstar_with_the_model():

@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use lmstar_core::obs::local::{LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
 use lmstar_core::policy::learned::PolicyModel;
+use lmstar_core::policy::PolicyMode;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray4};
 use pyo3::prelude::*;
@@ -60,4 +61,11 @@ impl NativeModel {
         let logits = py.detach(|| model.run(&values, b))?;
         Ok(PyArray1::from_vec(py, logits).reshape([b, 5])?)
     }
+}
+
+/// The learned policy's default fallback slack in `policy_mode` (`"tie-break"`, `"free"` or
+/// `"bounded"`): the core's rule, for a model run in Python (the paper observation).
+#[pyfunction]
+pub fn learned_fallback_slack(policy_mode: &str) -> Result<f64> {
+    Ok(lmstar_core::policy::learned::learned_fallback_slack(PolicyMode::from_name(policy_mode)?))
 }

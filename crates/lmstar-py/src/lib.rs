@@ -21,10 +21,6 @@ use pyo3::prelude::*;
 fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_AVOID_HORIZON", lmstar_core::policy::MAX_AVOID_HORIZON)?;
-    // The learned policy's fallback slack in free / tie-break and in bounded mode, also used for
-    // a model run in Python (the paper observation).
-    m.add("LEARNED_FALLBACK_SLACK", lmstar_core::policy::learned::LEARNED_FALLBACK_SLACK)?;
-    m.add("LEARNED_BOUNDED_FALLBACK_SLACK", lmstar_core::policy::learned::LEARNED_BOUNDED_FALLBACK_SLACK)?;
     errors::register(m)?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(checks::validate, m)?)?;
@@ -47,6 +43,7 @@ fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<obs::ObservationBuilder>()?;
     m.add_class::<obs::SampleBuilder>()?;
     m.add_class::<learned::NativeModel>()?;
+    m.add_function(wrap_pyfunction!(learned::learned_fallback_slack, m)?)?;
     m.add_function(wrap_pyfunction!(obs::local_observations, m)?)?;
     Ok(())
 }

@@ -48,6 +48,17 @@ pub const LEARNED_FALLBACK_SLACK: f64 = f64::INFINITY;
 /// "Bounded mode").
 pub const LEARNED_BOUNDED_FALLBACK_SLACK: f64 = 20.0;
 
+/// The learned policy's default fallback slack in `mode`: [`LEARNED_BOUNDED_FALLBACK_SLACK`] in
+/// bounded mode, [`LEARNED_FALLBACK_SLACK`] in tie-break and free mode. The one statement of that
+/// rule: [`LearnedPolicy`] takes it, and so does a model run outside the core (the binding exports
+/// it for the paper-observation model run in Python).
+pub fn learned_fallback_slack(mode: PolicyMode) -> f64 {
+    match mode {
+        PolicyMode::Bounded => LEARNED_BOUNDED_FALLBACK_SLACK,
+        PolicyMode::TieBreak | PolicyMode::Free => LEARNED_FALLBACK_SLACK,
+    }
+}
+
 /// Values of the observation that depend only on the agent and its cell (channels 0-2).
 const STATIC_LEN: usize = 3 * LOCAL_PLANE;
 
@@ -374,10 +385,7 @@ impl IndividualPolicy for LearnedPolicy<'_> {
     }
 
     fn fallback_slack(&self, mode: PolicyMode) -> Option<f64> {
-        Some(self.fallback_slack.unwrap_or(match mode {
-            PolicyMode::Bounded => LEARNED_BOUNDED_FALLBACK_SLACK,
-            PolicyMode::TieBreak | PolicyMode::Free => LEARNED_FALLBACK_SLACK,
-        }))
+        Some(self.fallback_slack.unwrap_or_else(|| learned_fallback_slack(mode)))
     }
 }
 
