@@ -40,7 +40,7 @@ test-rust:
 
 # pytest exits 5 when it collected no tests; make treats that as a failure like any non-zero.
 test-python:
-	$(PYTHON) -m pytest tests
+	$(PYTHON) -m pytest tests --durations=20
 
 demo: install
 	lmstar demo

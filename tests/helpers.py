@@ -50,15 +50,31 @@ def assert_valid(grid: np.ndarray, starts, goals, result: lmstar.SolveResult) ->
     return costs
 
 
+_BRUTE_FORCE: Dict[tuple, Optional[int]] = {}
+
+
 def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Sequence[Cell]) -> Optional[int]:
     """Optimal sum of loss by Dijkstra over joint configurations (tiny instances only).
 
     Each agent-step costs 1 except staying on the own goal; vertex and swap conflicts are
-    forbidden, following is allowed. Returns None when infeasible."""
-    h, w = grid.shape
-    n = len(starts)
+    forbidden, following is allowed. Returns None when infeasible. Remembered per instance for
+    the session: many tests check several planners and policies against the same optimum."""
+    grid = np.asarray(grid, dtype=bool)
     start = tuple(tuple(map(int, s)) for s in starts)
     goal = tuple(tuple(map(int, g)) for g in goals)
+    key = (grid.shape, grid.tobytes(), start, goal)
+    if key not in _BRUTE_FORCE:
+        _BRUTE_FORCE[key] = _brute_force(grid, start, goal)
+    return _BRUTE_FORCE[key]
+
+
+def _brute_force(grid: np.ndarray, start: tuple, goal: tuple) -> Optional[int]:
+    """A* over joint configurations; the heuristic, each agent's own grid distance to its goal
+    summed, is admissible and consistent (an agent's step changes its distance by at most its
+    cost), so the first goal popped is optimal. A configuration with an agent cut off from its
+    goal leads nowhere and is dropped."""
+    h, w = grid.shape
+    n = len(start)
 
     def successors(cell: Cell) -> List[Cell]:
         out = []
@@ -68,23 +84,43 @@ def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Seq
                 out.append((r, c))
         return out
 
+    def distances(source: Cell) -> Dict[Cell, int]:
+        dist = {source: 0}
+        frontier = [source]
+        while frontier:
+            nxt_frontier = []
+            for cell in frontier:
+                for nb in successors(cell):
+                    if nb not in dist:
+                        dist[nb] = dist[cell] + 1
+                        nxt_frontier.append(nb)
+            frontier = nxt_frontier
+        return dist
+
+    dist = [distances(g) for g in goal]
+    if any(start[i] not in dist[i] for i in range(n)):
+        return None
+
+    def heuristic(config: tuple) -> int:
+        return sum(dist[i][c] for i, c in enumerate(config))
+
     best: Dict[tuple, int] = {start: 0}
-    heap = [(0, start)]
+    heap = [(heuristic(start), 0, start)]
     while heap:
-        g, config = heapq.heappop(heap)
+        _, g, config = heapq.heappop(heap)
         if g > best[config]:
             continue
         if config == goal:
             return g
         for nxt in itertools.product(*(successors(c) for c in config)):
-            if len(set(nxt)) < n:
+            if len(set(nxt)) < n or any(nxt[i] not in dist[i] for i in range(n)):
                 continue
             if any(nxt[i] == config[j] and nxt[j] == config[i] for i in range(n) for j in range(i + 1, n)):
                 continue
-            cost = sum(0 if (config[i] == goal[i] and nxt[i] == goal[i]) else 1 for i in range(n))
-            if g + cost < best.get(nxt, 1 << 60):
-                best[nxt] = g + cost
-                heapq.heappush(heap, (g + cost, nxt))
+            cost = g + sum(0 if (config[i] == goal[i] and nxt[i] == goal[i]) else 1 for i in range(n))
+            if cost < best.get(nxt, 1 << 60):
+                best[nxt] = cost
+                heapq.heappush(heap, (cost + heuristic(nxt), cost, nxt))
     return None
 
 
