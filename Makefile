@@ -11,7 +11,7 @@ CARGO_TEST ?= cargo test --workspace --exclude lmstar-py
 help:
 	@echo "make install      build the extension and install lmstar with its test, train and ray extras (pip)"
 	@echo "make test         install, lint, then the Rust tests and the pytest suite (what CI runs)"
-	@echo "make lint-rust    cargo fmt --check, clippy (warnings are errors), benches compile"
+	@echo "make lint-rust    cargo fmt --check, clippy over every target (warnings are errors; type-checks the benches)"
 	@echo "make lint-python  mypy --strict and mypy.stubtest of lmstar._lmstar (needs make install)"
 	@echo "make test-rust    only the Rust tests"
 	@echo "make test-python  only pytest (against the installed package)"
@@ -26,10 +26,11 @@ install:
 
 test: install lint-rust lint-python test-rust test-python
 
+# clippy --all-targets checks the benches; building them (release, thin LTO) is left to
+# `make bench`: it took 42 of a fresh-clone run's minutes on a slow day.
 lint-rust:
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
-	cargo bench --workspace --exclude lmstar-py --no-run
 
 lint-python:
 	$(PYTHON) -m mypy python/lmstar
