@@ -54,7 +54,7 @@ _BRUTE_FORCE: Dict[tuple, Optional[int]] = {}
 
 
 def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Sequence[Cell]) -> Optional[int]:
-    """Optimal sum of loss by Dijkstra over joint configurations (tiny instances only).
+    """Optimal sum of loss by A* over joint configurations (tiny instances only).
 
     Each agent-step costs 1 except staying on the own goal; vertex and swap conflicts are
     forbidden, following is allowed. Returns None when infeasible. Remembered per instance for
@@ -71,18 +71,14 @@ def brute_force_sum_of_loss(grid: np.ndarray, starts: Sequence[Cell], goals: Seq
 def _brute_force(grid: np.ndarray, start: tuple, goal: tuple) -> Optional[int]:
     """A* over joint configurations; the heuristic, each agent's own grid distance to its goal
     summed, is admissible and consistent (an agent's step changes its distance by at most its
-    cost), so the first goal popped is optimal. A configuration with an agent cut off from its
-    goal leads nowhere and is dropped."""
+    cost), so the first goal popped is optimal. Moves keep an agent in its start's component,
+    so an agent cut off from its goal makes the instance infeasible at once."""
     h, w = grid.shape
     n = len(start)
-
-    def successors(cell: Cell) -> List[Cell]:
-        out = []
-        for dr, dc in MOVES:
-            r, c = cell[0] + dr, cell[1] + dc
-            if 0 <= r < h and 0 <= c < w and grid[r, c]:
-                out.append((r, c))
-        return out
+    successors: Dict[Cell, List[Cell]] = {
+        (r, c): [(r + dr, c + dc) for dr, dc in MOVES
+                 if 0 <= r + dr < h and 0 <= c + dc < w and grid[r + dr, c + dc]]
+        for r in range(h) for c in range(w) if grid[r, c]}
 
     def distances(source: Cell) -> Dict[Cell, int]:
         dist = {source: 0}
@@ -90,7 +86,7 @@ def _brute_force(grid: np.ndarray, start: tuple, goal: tuple) -> Optional[int]:
         while frontier:
             nxt_frontier = []
             for cell in frontier:
-                for nb in successors(cell):
+                for nb in successors[cell]:
                     if nb not in dist:
                         dist[nb] = dist[cell] + 1
                         nxt_frontier.append(nb)
@@ -112,8 +108,8 @@ def _brute_force(grid: np.ndarray, start: tuple, goal: tuple) -> Optional[int]:
             continue
         if config == goal:
             return g
-        for nxt in itertools.product(*(successors(c) for c in config)):
-            if len(set(nxt)) < n or any(nxt[i] not in dist[i] for i in range(n)):
+        for nxt in itertools.product(*(successors[c] for c in config)):
+            if len(set(nxt)) < n:
                 continue
             if any(nxt[i] == config[j] and nxt[j] == config[i] for i in range(n) for j in range(i + 1, n)):
                 continue
