@@ -322,3 +322,34 @@ def test_a_sweep_notes_two_core_races_that_share_cores(monkeypatch):
     assert _core_notes(config, 2, None) == []  # two workers of two cores each fit
     assert _core_notes(config, 4, "ray://head:10001") == []  # a cluster places its own tasks
     assert _core_notes(tiny_config(planners=["odrmstar"]), 4, None) == []
+
+
+def test_rows_record_the_policy_rules_they_ran_under_defaults_included(tmp_path):
+    # LM* at its defaults (bounded, gate 2, avoid for the agents not asked), LM* pinned to
+    # tie-break as the old configs are, and plain M*, for which the rules do not apply.
+    config = tiny_config(planners=["mstar", "lmstar", {"planner": "lmstar", "policy_mode": "tie-break", "label": "old",
+                                                       "gate_radius": 3}],
+                         agents={"start": 1, "stop": 2})
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    rules = {(r["label"], r["agents"]): tuple(r[k] for k in lmstar.eval.RULES) for r in rows}
+    assert lmstar.eval.RULES == ("policy_mode", "gate_radius", "base_policy", "base_prior")
+    for n in (1, 2):
+        assert rules[("mstar", n)] == (None, None, None, None)
+        assert rules[("lmstar", n)] == ("bounded", 2, "avoid", 0.0)
+        assert rules[("old", n)] == ("tie-break", 3, "avoid", 0.0)
+
+
+def test_the_shipped_configs_pin_rows_that_ran_in_tie_break_mode():
+    # Every shipped sweep whose stored LM* rows ran while tie-break was the default names the
+    # mode on those rows, so that running the config again reproduces docs/results.
+    root = Path(__file__).resolve().parents[2]
+    for name, results in (("policies-odrmstar", "policies-odrmstar"), ("policies-mstar", "policies-mstar"),
+                          ("race-odrmstar", "race-odrmstar"), ("paths-base-mstar", "paths-base/mstar"),
+                          ("default-mstar-unseen", "default-mstar-unseen")):
+        config = lmstar.eval.load_config(root / "configs" / "eval" / f"{name}.toml")
+        pinned = [p for p in config.planners if dict(p.options).get("policy_mode") == "tie-break"]
+        assert pinned, name
+        # The labels are the ones the stored rows carry.
+        stored = {r["label"] for r in read_rows(root / "docs" / "results" / results / "results.jsonl")}
+        assert {p.label for p in pinned} <= stored, name

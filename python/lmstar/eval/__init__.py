@@ -12,13 +12,14 @@ The report (``lmstar report``) lives in :mod:`lmstar.eval.report`.
 from .config import EvalConfig, PlannerSpec, TestSetSpec, load_config, parse_config
 from .instances import Instance, instance_key, sweep_instances
 from .results import read_rows
-from .rows import KEY_FIELDS, MEASURES, STATUSES, EvalRow
+from .rows import KEY_FIELDS, MEASURES, RULES, STATUSES, EvalRow
 from .runner import SweepSummary, check_planners, run_sweep
 
 __all__ = [
     "EvalRow",
     "KEY_FIELDS",
     "MEASURES",
+    "RULES",
     "STATUSES",
     "EvalConfig",
     "Instance",

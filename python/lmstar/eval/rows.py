@@ -4,7 +4,9 @@ The worker fills the outcome and measurement fields, the runner the identity and
 settings, :mod:`lmstar.eval.results` checks rows read back against the same definition, and the
 report aggregates them. Each field's ``role`` (field metadata) says which group it is in:
 ``key`` (the resume key, in order), ``outcome``, ``measure`` (``None`` where a run produced no
-value), ``run`` (the sweep's settings and provenance).
+value), ``rules`` (the policy rules the run reports it ran under, defaults included: a row says
+what ran even after a default changes; ``None`` where they do not apply), ``run`` (the sweep's
+settings and provenance).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import datetime
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Tuple
 
-__all__ = ["EvalRow", "KEY_FIELDS", "MEASURES", "REQUIRED_FIELDS", "STATUSES", "row_key"]
+__all__ = ["EvalRow", "KEY_FIELDS", "MEASURES", "REPORTED", "REQUIRED_FIELDS", "RULES", "STATUSES", "row_key"]
 
 #: Row statuses: the planner's four, plus the harness's own.
 STATUSES = ("solved", "timeout", "node_limit", "expansion_limit", "memory_limit", "infeasible", "invalid", "error",
@@ -71,6 +73,10 @@ class EvalRow:
     improvements: Optional[List[List[float]]] = _f("measure")
     anytime: Optional[bool] = _f("measure")
     race_winner: Optional[str] = _f("measure")
+    policy_mode: Optional[str] = _f("rules")
+    gate_radius: Optional[int] = _f("rules")
+    base_policy: Optional[str] = _f("rules")
+    base_prior: Optional[float] = _f("rules")
     wall_s: Optional[float] = _f("run")
     time_limit: Optional[float] = _f("run")
     node_limit: Optional[int] = _f("run")
@@ -108,6 +114,10 @@ def _role(role: str) -> Tuple[str, ...]:
 KEY_FIELDS: Tuple[str, ...] = _role("key")
 #: What the worker measures (``None`` where a run produced no value).
 MEASURES: Tuple[str, ...] = _role("measure")
+#: The policy rules the worker records from the result (``None`` where they do not apply).
+RULES: Tuple[str, ...] = _role("rules")
+#: Everything the worker copies from a result: its measures and its rules.
+REPORTED: Tuple[str, ...] = MEASURES + RULES
 #: What every row read back must have.
 REQUIRED_FIELDS: Tuple[str, ...] = KEY_FIELDS + ("status",)
 

@@ -15,7 +15,7 @@ import sys
 import traceback
 from typing import Any, Callable, Dict, Optional
 
-from .rows import MEASURES
+from .rows import REPORTED
 
 __all__ = ["SolveFn", "child_main", "machine_info", "measure"]
 
@@ -38,7 +38,7 @@ def machine_info() -> Dict[str, Any]:
 
 
 def _empty() -> Dict[str, Any]:
-    return {k: None for k in MEASURES}
+    return {k: None for k in REPORTED}
 
 
 def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[str, Any]:
@@ -72,7 +72,7 @@ def measure(task: Dict[str, Any], solve_fn: Optional[SolveFn] = None) -> Dict[st
                 node_limit=task["node_limit"], **limits, **task["solve_kwargs"])
     d = result.to_dict()
     row = _empty()
-    row.update({k: d.get(k) for k in MEASURES})
+    row.update({k: d.get(k) for k in REPORTED})
     row["status"], row["message"], row["valid"], row["violations"] = d["status"], "", None, []
     if result.status == "solved":
         report = lmstar.validate(grid, starts, goals, result.paths)
