@@ -22,7 +22,7 @@ use std::time::Instant;
 use hashbrown::HashMap;
 use tract_onnx::prelude::*;
 
-use super::mlp::Mlp;
+use super::mlp::{Mlp, Scratch};
 use super::{Answer, IndividualPolicy, PolicyMode};
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
@@ -226,6 +226,9 @@ pub struct LearnedPolicy<'m> {
     partial_at: HashMap<(u32, Cell), usize>,
     partials: Vec<f32>,
     starts: Vec<usize>,
+    /// The native evaluator's buffers and the logits of the last batch, kept between calls.
+    scratch_mlp: Scratch,
+    logits: Vec<f32>,
     /// Counters over the policy's life.
     pub stats: LearnedStats,
 }
@@ -274,6 +277,8 @@ impl<'m> LearnedPolicy<'m> {
             partial_at: HashMap::new(),
             partials: Vec::new(),
             starts: Vec::new(),
+            scratch_mlp: Scratch::default(),
+            logits: Vec::new(),
             stats: LearnedStats::default(),
         }
     }
@@ -340,7 +345,7 @@ impl IndividualPolicy for LearnedPolicy<'_> {
         }
         let b = self.pending.len();
         let t0 = Instant::now();
-        let logits = match &self.model.mlp {
+        match &self.model.mlp {
             Some(mlp) => {
                 // The first layer's sum over channels 0-2 is kept per agent and cell: a repeat
                 // sums only the other agents' channels (the same logits, bit for bit).
@@ -355,22 +360,29 @@ impl IndividualPolicy for LearnedPolicy<'_> {
                     let at = *self.partial_at.entry((agents[j], config[j])).or_insert_with(|| {
                         let at = self.partials.len();
                         let x = &self.obs[slot * LOCAL_LEN..slot * LOCAL_LEN + STATIC_LEN];
-                        mlp.partial(x, &mut self.partials);
+                        mlp.partial(x, &mut self.partials, &mut self.scratch_mlp);
                         at
                     });
                     self.starts.push(at);
                 }
                 let (partials, starts) = (&self.partials, &self.starts);
-                mlp.run_from(&self.obs[..b * LOCAL_LEN], b, STATIC_LEN, |k| &partials[starts[k]..starts[k] + len])
+                mlp.run_from(
+                    &self.obs[..b * LOCAL_LEN],
+                    b,
+                    STATIC_LEN,
+                    |k| &partials[starts[k]..starts[k] + len],
+                    &mut self.scratch_mlp,
+                    &mut self.logits,
+                );
             }
-            None => self.model.run(&self.obs[..b * LOCAL_LEN], b)?,
-        };
+            None => self.logits = self.model.run(&self.obs[..b * LOCAL_LEN], b)?,
+        }
         self.stats.model_s += t0.elapsed().as_secs_f64();
         self.stats.predictions += b as u64;
         if self.cache.len() + b > self.cache_limit {
             self.cache.clear();
         }
-        for (row, &(k, key, phi_action)) in logits.chunks_exact(5).zip(&self.pending) {
+        for (row, &(k, key, phi_action)) in self.logits.chunks_exact(5).zip(&self.pending) {
             let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let lse = max + row.iter().map(|&x| (x - max).exp()).sum::<f32>().ln();
             let mut s = [0f32; 5];

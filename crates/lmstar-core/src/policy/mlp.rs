@@ -117,6 +117,15 @@ impl Layer {
     }
 }
 
+/// Reusable buffers of [`Mlp::partial`] and [`Mlp::run_from`], so that a caller running the model
+/// many times allocates them once; no result depends on what they held before.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    nz: Vec<(u32, f32)>,
+}
+
 /// A chain of fully connected layers with ReLU between them.
 #[derive(Clone, Debug)]
 pub(crate) struct Mlp {
@@ -219,49 +228,52 @@ impl Mlp {
 
     /// The outputs of `b` observations (`obs.len() == b * n_in`), row-major `(b, n_out)`.
     pub(crate) fn run(&self, obs: &[f32], b: usize) -> Vec<f32> {
-        self.run_from(obs, b, 0, |_| &self.layers[0].b)
+        let mut out = Vec::new();
+        self.run_from(obs, b, 0, |_| &self.layers[0].b, &mut Scratch::default(), &mut out);
+        out
     }
 
     /// Appends to `out` the first layer's sum over an observation's first `x.len()` inputs,
     /// before its ReLU: `b + sum_{i < x.len()} x_i W[i, :]`, padded to whole tiles
     /// ([`Mlp::partial_len`] values; a `start` of [`Mlp::run_from`]).
-    pub(crate) fn partial(&self, x: &[f32], out: &mut Vec<f32>) {
+    pub(crate) fn partial(&self, x: &[f32], out: &mut Vec<f32>, scratch: &mut Scratch) {
         let first = &self.layers[0];
-        let mut nz = Vec::new();
-        let n = non_zeros(x, 0, &mut nz);
+        let n = non_zeros(x, 0, &mut scratch.nz);
         let at = out.len();
         out.extend_from_slice(&first.b);
-        first.sum(&mut out[at..], &nz[..n]);
+        first.sum(&mut out[at..], &scratch.nz[..n]);
     }
 
     /// [`Mlp::run`] with observation `k`'s first layer started from `start(k)`, the
     /// [`Mlp::partial`] of its first `prefix` inputs (`b` itself for `prefix == 0`), and summed
-    /// over its inputs from `prefix` on: the same outputs as [`Mlp::run`], bit for bit.
+    /// over its inputs from `prefix` on: the same outputs as [`Mlp::run`], bit for bit. The
+    /// outputs replace what `out` held.
     pub(crate) fn run_from<'s>(
         &'s self,
         obs: &[f32],
         b: usize,
         prefix: usize,
         start: impl Fn(usize) -> &'s [f32],
-    ) -> Vec<f32> {
+        scratch: &mut Scratch,
+        out: &mut Vec<f32>,
+    ) {
         let n_in = self.layers[0].n_in;
         debug_assert_eq!(obs.len(), b * n_in);
-        let mut out = Vec::with_capacity(b * self.n_out());
-        let (mut x, mut y, mut nz) = (Vec::new(), Vec::new(), Vec::new());
+        out.clear();
+        let Scratch { x, y, nz } = scratch;
         for (k, row) in obs.chunks_exact(n_in).enumerate() {
-            let n = non_zeros(&row[prefix..], prefix, &mut nz);
+            let n = non_zeros(&row[prefix..], prefix, nz);
             x.clear();
             x.extend_from_slice(start(k));
-            self.layers[0].sum(&mut x, &nz[..n]);
-            self.layers[0].finish(&mut x);
+            self.layers[0].sum(x, &nz[..n]);
+            self.layers[0].finish(x);
             for layer in &self.layers[1..] {
-                let n = non_zeros(&x, 0, &mut nz);
-                layer.apply(&nz[..n], &mut y);
-                std::mem::swap(&mut x, &mut y);
+                let n = non_zeros(x, 0, nz);
+                layer.apply(&nz[..n], y);
+                std::mem::swap(x, y);
             }
-            out.extend_from_slice(&x);
+            out.extend_from_slice(x);
         }
-        out
     }
 }
 
@@ -381,15 +393,19 @@ mod tests {
         // The first layer started from the partial sum of a prefix gives the same bits.
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for prefix in [0, 1, 7, 8, 20, 33, 49, 50] {
+            // One scratch for every call, as the learned policy keeps one: what it held before
+            // changes nothing.
+            let mut scratch = Scratch::default();
             let partials: Vec<Vec<f32>> = obs
                 .chunks_exact(50)
                 .map(|x| {
                     let mut p = Vec::new();
-                    mlp.partial(&x[..prefix], &mut p);
+                    mlp.partial(&x[..prefix], &mut p, &mut scratch);
                     p
                 })
                 .collect();
-            let split = mlp.run_from(&obs, b, prefix, |k| &partials[k]);
+            let mut split = vec![f32::NAN; 3];
+            mlp.run_from(&obs, b, prefix, |k| &partials[k], &mut scratch, &mut split);
             assert_eq!(bits(&split), bits(&got), "prefix {prefix}");
         }
     }
