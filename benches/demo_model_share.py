@@ -2,6 +2,7 @@
 
     python benches/demo_model_share.py            # 30 solves in this process
     python benches/demo_model_share.py --runs 50 --agents 20 --eps 1.1
+    python benches/demo_model_share.py --model runs/mix/32x32/model.onnx
 
 Solves the instance of ``lmstar demo`` (the first N agents of the shipped
 random-32-32-20-random-1.scen, eps 1.1, LM* at its defaults) ``--runs`` times in one process and
@@ -26,6 +27,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=30, help="solves in this process (default: 30)")
     ap.add_argument("--agents", "-N", type=int, default=20, help="agents (default: 20)")
     ap.add_argument("--eps", type=float, default=1.1, help="inflation (default: 1.1)")
+    ap.add_argument("--model", default=None, help="an exported .onnx model (default: the shipped one)")
     args = ap.parse_args()
     if args.runs < 2:
         ap.error("--runs must be at least 2")
@@ -36,7 +38,7 @@ def main() -> None:
     )
     rows = []
     for _ in range(args.runs):
-        r = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=args.eps, policy="model")
+        r = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=args.eps, policy="model", model=args.model)
         assert r.status == "solved", r.status
         report = lmstar.validate(grid, starts, goals, r.paths)
         assert report["valid"], report["violations"]

@@ -26,10 +26,11 @@ def test_the_shipped_default_model_runs_in_the_core():
 AVOID_EXPERT_MODEL = default_model_path().parent / "lmstar-local-avoid.onnx"
 LOOKAHEAD_MODEL = default_model_path().parent / "lmstar-local-lookahead.onnx"
 MEAN3_MODEL = default_model_path().parent / "lmstar-local-avoid-mean3.onnx"
+NARROW_MODEL = default_model_path().parent / "lmstar-local-32.onnx"
 
 
-@pytest.mark.parametrize("model", [AVOID_EXPERT_MODEL, LOOKAHEAD_MODEL, MEAN3_MODEL],
-                         ids=["avoid-expert", "lookahead", "mean3"])
+@pytest.mark.parametrize("model", [AVOID_EXPERT_MODEL, LOOKAHEAD_MODEL, MEAN3_MODEL, NARROW_MODEL],
+                         ids=["avoid-expert", "lookahead", "mean3", "narrow-32"])
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_the_opt_in_models_keep_the_rules(planner, model):
     """The opt-in shipped agent-centred models (docs/model-card.md) run in the core too: optimal
