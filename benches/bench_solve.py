@@ -1,4 +1,5 @@
-"""Python-level benchmark of ``lmstar.solve`` (run: ``python benches/bench_solve.py``).
+"""Python-level benchmark of ``lmstar.solve`` (run: ``python benches/bench_solve.py``;
+``--policy model`` for LM*(ODrM*) with the default model, ``--model M`` for another).
 
 For ODrM* at eps = 1.1 and 1.0 on ``random-32-32-20`` random-1 (first N agents) and on seeded
 random 32x32 20 % maps it reports the wall time of ``lmstar.solve`` as seen from Python against
@@ -33,7 +34,13 @@ def main() -> None:
     ap.add_argument("-N", default="10,20,30", help="agent counts (default: 10,20,30)")
     ap.add_argument("-t", type=float, default=10.0, help="time limit per solve (default: 10 s)")
     ap.add_argument("--repeat", type=int, default=5, help="timed repetitions per case (default: 5)")
+    ap.add_argument("--policy", default="optimal", choices=["optimal", "avoid", "paths", "model"],
+                    help="the individual policy (default: optimal, plain ODrM*)")
+    ap.add_argument("--model", default=None, help="with --policy model: an exported .onnx model or a shipped name")
     args = ap.parse_args()
+    if args.model is not None and args.policy != "model":
+        ap.error("--model needs --policy model")
+    extra = {"model": args.model} if args.policy == "model" else {}
     ns = [int(x) for x in args.N.split(",")]
     print("| instance | eps | status | sum of loss | Python wall (ms, median) | search runtime_s (ms) | wall / runtime |")
     print("|---|---|---|---|---|---|---|")
@@ -43,7 +50,8 @@ def main() -> None:
             walls, inner, res = [], [], None
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
-                res = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=eps, time_limit=args.t)
+                res = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=eps, time_limit=args.t,
+                                   policy=args.policy, **extra)
                 walls.append(time.perf_counter() - t0)
                 inner.append(res.runtime_s)
                 if not res.solved:

@@ -31,4 +31,4 @@ pub mod solution;
 pub use error::{CoreError, Endpoint, InstanceError, Result};
 pub use grid::{Action, Cell, Grid};
 pub use instance::Instance;
-pub use mstar::{solve, PlannerKind, SolveOptions, SolveOutput, Stats, Status};
+pub use mstar::{solve, solve_with_tables, PlannerKind, SolveOptions, SolveOutput, Stats, Status};

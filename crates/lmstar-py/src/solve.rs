@@ -4,6 +4,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
+use lmstar_core::dist::DistTable;
 use lmstar_core::policy::{
     BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON, DEFAULT_FALLBACK_SLACK,
     MAX_AVOID_HORIZON,
@@ -230,15 +231,17 @@ pub fn solve<'py>(
             return Err(invalid(format!("phi_prior must be a finite number >= 0, got {phi_prior}")));
         }
         let model = model.inner.clone();
-        let mut learned = LearnedPolicy::new(&model, inst.grid_arc().clone(), inst.goals(), phi_prior as f32);
+        // One set of distance tables, for the search and the policy.
+        let tables: Arc<[DistTable]> = inst.dist_tables().into();
+        let mut learned = LearnedPolicy::with_tables(&model, inst.grid_arc().clone(), tables.clone(), phi_prior as f32);
         if let Some(slack) = fallback_slack {
             learned = learned.with_fallback_slack(slack);
         }
-        let result = run_interruptibly(py, &inst, &opts, Some(&mut learned));
+        let result = run_interruptibly(py, &inst, Some(&tables), &opts, Some(&mut learned));
         return output_to_py(py, &inst, &result?, &opts, Some(learned.stats));
     }
     let result =
-        run_interruptibly(py, &inst, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
+        run_interruptibly(py, &inst, None, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
     if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
         return Err(raised.into());
     }
@@ -247,10 +250,12 @@ pub fn solve<'py>(
 
 /// Runs the search on a worker thread while this thread waits without the GIL and checks for
 /// signals every 50 ms: Ctrl-C cancels the search (through `opts.cancel`) and raises
-/// `KeyboardInterrupt` instead of waiting for the time limit.
+/// `KeyboardInterrupt` instead of waiting for the time limit. `tables`: the agents' distance
+/// tables where the caller built them already (built here otherwise).
 fn run_interruptibly(
     py: Python<'_>,
     inst: &Instance,
+    tables: Option<&[DistTable]>,
     opts: &SolveOptions,
     policy: Option<&mut (dyn IndividualPolicy + Send)>,
 ) -> Result<SolveOutput> {
@@ -258,7 +263,10 @@ fn run_interruptibly(
     std::thread::scope(|scope| {
         let worker = scope.spawn(|| {
             let p = policy.map(|p| p as &mut dyn IndividualPolicy);
-            let out = lmstar_core::solve(inst, opts, p);
+            let out = match tables {
+                Some(tables) => lmstar_core::solve_with_tables(inst, tables, opts, p),
+                None => lmstar_core::solve(inst, opts, p),
+            };
             *done.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
             done.1.notify_all();
             out

@@ -16,6 +16,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
+use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, NO_CELL};
 use crate::instance::Instance;
@@ -266,6 +267,37 @@ pub fn solve(
     opts: &SolveOptions,
     policy: Option<&mut dyn IndividualPolicy>,
 ) -> Result<SolveOutput> {
+    solve_with_tables(instance, &instance.dist_tables(), opts, policy)
+}
+
+/// [`solve`] with the agents' distance tables already built: `tables[i]` towards agent `i`'s
+/// goal, as [`Instance::dist_tables`] builds them, so that a caller whose policy keeps the same
+/// tables (a [`crate::policy::learned::LearnedPolicy`] made with
+/// [`crate::policy::learned::LearnedPolicy::with_tables`]) builds them once.
+///
+/// # Errors
+/// As [`solve`], and [`CoreError::InvalidArgument`] if there is not one table per agent or a
+/// table's goal is not its agent's.
+pub fn solve_with_tables(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    policy: Option<&mut dyn IndividualPolicy>,
+) -> Result<SolveOutput> {
+    if tables.len() != instance.num_agents() {
+        return Err(CoreError::InvalidArgument(format!(
+            "{} distance tables for {} agents, expected one per agent",
+            tables.len(),
+            instance.num_agents()
+        )));
+    }
+    if let Some(i) = (0..tables.len()).find(|&i| tables[i].goal() != instance.goals()[i]) {
+        return Err(CoreError::InvalidArgument(format!(
+            "distance table {i} leads to cell {}, not to agent {i}'s goal {}",
+            tables[i].goal(),
+            instance.goals()[i]
+        )));
+    }
     if !(opts.inflation.is_finite() && opts.inflation >= 1.0) {
         return Err(CoreError::InvalidArgument(format!(
             "inflation must be a finite number >= 1, got {}",
@@ -284,13 +316,12 @@ pub fn solve(
         }
     }
     opts.policy.check()?;
-    let tables = instance.dist_tables();
     let plain = policy.is_none() && opts.policy.base == BasePolicy::Optimal;
     let (raw, race_winner) = match opts.race {
-        Some(k) if !plain => race::run(instance, &tables, opts, policy, k)?,
-        _ => (search::run(instance, &tables, opts, policy)?, None),
+        Some(k) if !plain => race::run(instance, tables, opts, policy, k)?,
+        _ => (search::run(instance, tables, opts, policy)?, None),
     };
-    let soc_lb = solution::soc_lb_from_tables(instance, &tables);
+    let soc_lb = solution::soc_lb_from_tables(instance, tables);
     let (paths, costs) = match &raw.joint_path {
         Some(configs) => {
             let n = instance.num_agents();

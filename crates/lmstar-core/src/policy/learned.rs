@@ -210,7 +210,7 @@ pub struct LearnedStats {
 pub struct LearnedPolicy<'m> {
     model: &'m PolicyModel,
     grid: Arc<Grid>,
-    tables: Vec<DistTable>,
+    tables: Arc<[DistTable]>,
     phi_prior: f32,
     /// Set by [`LearnedPolicy::with_fallback_slack`]; `None`: the default of the mode.
     fallback_slack: Option<f64>,
@@ -262,6 +262,18 @@ impl<'m> LearnedPolicy<'m> {
     /// `phi_prior >= 0` added to the optimal policy's action.
     pub fn new(model: &'m PolicyModel, grid: Arc<Grid>, goals: &[Cell], phi_prior: f32) -> LearnedPolicy<'m> {
         let tables = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
+        LearnedPolicy::with_tables(model, grid, tables, phi_prior)
+    }
+
+    /// [`LearnedPolicy::new`] with the agents' distance tables already built (`tables[i]`
+    /// towards agent `i`'s goal, as [`crate::Instance::dist_tables`] builds them), to share
+    /// with the search through [`crate::solve_with_tables`] instead of building them twice.
+    pub fn with_tables(
+        model: &'m PolicyModel,
+        grid: Arc<Grid>,
+        tables: Arc<[DistTable]>,
+        phi_prior: f32,
+    ) -> LearnedPolicy<'m> {
         LearnedPolicy {
             model,
             grid,
@@ -532,6 +544,54 @@ mod tests {
         }
         let kept = policy.partial_at.len() as u64;
         assert!(policy.stats.predictions > 2 * kept, "{} predictions, {kept} kept sums", policy.stats.predictions);
+    }
+
+    #[test]
+    fn tables_shared_with_the_search_give_the_solve_of_tables_built_twice() {
+        use crate::mstar::{solve, solve_with_tables, PlannerKind, SolveOptions};
+        use crate::policy::{BasePolicy, PolicyOptions};
+        use crate::Instance;
+        let model = shipped();
+        let mut rng = Rng::new(9);
+        let (grid, cells) = setup(&mut rng, 12);
+        let inst = Instance::from_cells(grid.clone(), cells[..6].to_vec(), cells[6..].to_vec()).unwrap();
+        for (planner, mode, race) in [
+            (PlannerKind::MStar, PolicyMode::Bounded, None),
+            (PlannerKind::ODRMStar, PolicyMode::TieBreak, None),
+            (PlannerKind::ODRMStar, PolicyMode::Bounded, Some(1)),
+        ] {
+            let opts = SolveOptions {
+                planner,
+                inflation: 1.1,
+                race,
+                policy: PolicyOptions {
+                    base: BasePolicy::Avoid,
+                    mode,
+                    gate_radius: Some(2),
+                    ..PolicyOptions::default()
+                },
+                ..SolveOptions::default()
+            };
+            let mut own = LearnedPolicy::new(&model, grid.clone(), inst.goals(), 0.0);
+            let built_twice = solve(&inst, &opts, Some(&mut own)).unwrap();
+            let tables: Arc<[DistTable]> = inst.dist_tables().into();
+            let mut shared = LearnedPolicy::with_tables(&model, grid.clone(), tables.clone(), 0.0);
+            let once = solve_with_tables(&inst, &tables, &opts, Some(&mut shared)).unwrap();
+            assert_eq!(once.status, built_twice.status, "{planner:?} {mode:?}");
+            assert_eq!(once.paths, built_twice.paths, "{planner:?} {mode:?}");
+            assert_eq!(once.stats.expanded, built_twice.stats.expanded, "{planner:?} {mode:?}");
+            assert_eq!(shared.stats.predictions, own.stats.predictions, "{planner:?} {mode:?}");
+            assert!(shared.stats.predictions > 0, "{planner:?} {mode:?}: the model should be asked");
+        }
+        // Tables that are not the instance's are errors, not wrong answers.
+        let opts = SolveOptions::default();
+        let tables = inst.dist_tables();
+        let err = solve_with_tables(&inst, &tables[..5], &opts, None).unwrap_err().to_string();
+        assert!(err.contains("5 distance tables for 6 agents"), "{err}");
+        let mut swapped = inst.dist_tables();
+        swapped.swap(1, 2);
+        let err = solve_with_tables(&inst, &swapped, &opts, None).unwrap_err().to_string();
+        assert!(err.contains("distance table 1 leads to cell"), "{err}");
     }
 
     #[test]
