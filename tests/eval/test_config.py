@@ -267,14 +267,15 @@ def test_the_policy_profiles_parse():
 def test_every_shipped_sweep_config_loads_and_resolves(path, monkeypatch):
     """Each config under configs/eval parses, names a distinct label per planner row, and
     resolves its test sets to instances (the commands in docs/results.md run them as they are),
-    except folders under data/, which a user writes first (docs/data.md)."""
+    except folders under data/ and runs/, which a user writes first (docs/data.md; a config
+    whose test set is under runs/ says in its header how to write it)."""
     monkeypatch.chdir(ROOT)  # test-set folders are taken from the working directory
     c = load_config(path)
     labels = [p.label for p in c.planners]
     assert labels and len(set(labels)) == len(labels), labels
     assert c.name == path.stem
     for t in c.test_sets:
-        if t.source != "movingai" and Path(t.source).parts[0] == "data":
+        if t.source != "movingai" and Path(t.source).parts[0] in ("data", "runs"):
             continue
         assert resolve_test_set(t), (path.name, t.name)
 
