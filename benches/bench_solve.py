@@ -40,7 +40,6 @@ def main() -> None:
     args = ap.parse_args()
     if args.model is not None and args.policy != "model":
         ap.error("--model needs --policy model")
-    extra = {"model": args.model} if args.policy == "model" else {}
     ns = [int(x) for x in args.N.split(",")]
     print("| instance | eps | status | sum of loss | Python wall (ms, median) | search runtime_s (ms) | wall / runtime |")
     print("|---|---|---|---|---|---|---|")
@@ -51,7 +50,7 @@ def main() -> None:
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
                 res = lmstar.solve(grid, starts, goals, planner="odrmstar", inflation=eps, time_limit=args.t,
-                                   policy=args.policy, **extra)
+                                   policy=args.policy, model=args.model)
                 walls.append(time.perf_counter() - t0)
                 inner.append(res.runtime_s)
                 if not res.solved:

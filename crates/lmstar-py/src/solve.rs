@@ -237,11 +237,16 @@ pub fn solve<'py>(
         if let Some(slack) = fallback_slack {
             learned = learned.with_fallback_slack(slack);
         }
-        let result = run_interruptibly(py, &inst, Some(&tables), &opts, Some(&mut learned));
+        let result = run_interruptibly(py, &inst, &tables, &opts, Some(&mut learned));
         return output_to_py(py, &inst, &result?, &opts, Some(learned.stats));
     }
-    let result =
-        run_interruptibly(py, &inst, None, &opts, py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)));
+    let result = run_interruptibly(
+        py,
+        &inst,
+        &inst.dist_tables(),
+        &opts,
+        py_policy.as_mut().map(|p| p as &mut (dyn IndividualPolicy + Send)),
+    );
     if let Some(raised) = py_policy.as_mut().and_then(PyPolicy::take_raised) {
         return Err(raised.into());
     }
@@ -251,11 +256,11 @@ pub fn solve<'py>(
 /// Runs the search on a worker thread while this thread waits without the GIL and checks for
 /// signals every 50 ms: Ctrl-C cancels the search (through `opts.cancel`) and raises
 /// `KeyboardInterrupt` instead of waiting for the time limit. `tables`: the agents' distance
-/// tables where the caller built them already (built here otherwise).
+/// tables (`Instance::dist_tables`), shared with the caller's policy where it keeps them.
 fn run_interruptibly(
     py: Python<'_>,
     inst: &Instance,
-    tables: Option<&[DistTable]>,
+    tables: &[DistTable],
     opts: &SolveOptions,
     policy: Option<&mut (dyn IndividualPolicy + Send)>,
 ) -> Result<SolveOutput> {
@@ -263,10 +268,7 @@ fn run_interruptibly(
     std::thread::scope(|scope| {
         let worker = scope.spawn(|| {
             let p = policy.map(|p| p as &mut dyn IndividualPolicy);
-            let out = match tables {
-                Some(tables) => lmstar_core::solve_with_tables(inst, tables, opts, p),
-                None => lmstar_core::solve(inst, opts, p),
-            };
+            let out = lmstar_core::solve_with_tables(inst, tables, opts, p);
             *done.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
             done.1.notify_all();
             out

@@ -291,7 +291,7 @@ pub fn solve_with_tables(
             instance.num_agents()
         )));
     }
-    if let Some(i) = (0..tables.len()).find(|&i| tables[i].goal() != instance.goals()[i]) {
+    if let Some(i) = tables.iter().zip(instance.goals()).position(|(t, &g)| t.goal() != g) {
         return Err(CoreError::InvalidArgument(format!(
             "distance table {i} leads to cell {}, not to agent {i}'s goal {}",
             tables[i].goal(),
