@@ -327,8 +327,10 @@ def solve(
             return whichever finds a solution first (``race_winner`` says which). It bounds the
             heavy tail of a policy's tie choices: the run expands at most ``k + 1`` times what
             the plain planner alone needs, and ``(k + 1) / k`` times what the policy alone
-            needs; the node, expansion and memory limits are split ``k : 1``. ``None``: no race
-            (docs/results.md, "The race").
+            needs; the node, expansion and memory limits are split ``k : 1``. ``0``: no race;
+            ``None``: the policy's default, ``1`` for the model
+            (:data:`lmstar.learned.policy.DEFAULT_RACE`), no race otherwise (docs/results.md,
+            "The race").
         race_parallel: for ``race``: run the two searches at once, on two cores, instead of by
             turns on one. The same turns decide, so the winner, its solution and the work
             counted are those of the serial race; the wall time falls from about the sum of the
@@ -401,6 +403,7 @@ def solve_once(
     prior = 0.0
     callable_policy: Optional[PolicyCallable] = None
     base = "optimal"
+    default_race = 0
     if isinstance(policy, str):
         if policy not in POLICIES:
             raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {policy!r}")
@@ -411,7 +414,7 @@ def solve_once(
             base = policy
         elif policy == "model":
             from .learned.policy import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
-                                  ModelPolicy, load_policy_model)
+                                         DEFAULT_RACE, ModelPolicy, load_policy_model)
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
@@ -429,6 +432,7 @@ def solve_once(
             base = "avoid" if base_policy is None else base_policy
             policy_mode = DEFAULT_MODE if policy_mode is None else policy_mode
             gate_radius = DEFAULT_GATE_RADIUS if gate_radius is None else gate_radius
+            default_race = DEFAULT_RACE
     elif callable(policy):
         callable_policy = policy
         kind = "callable"
@@ -458,16 +462,17 @@ def solve_once(
                 or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
         avoid_horizon = int(avoid_horizon)
-    if race is not None:
-        if kind == "optimal":
-            raise InvalidInputError("race= races a policy against the plain planner; policy 'optimal' is the plain one")
-        if isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 1:
-            raise InvalidInputError(f"race must be an integer >= 1 or None, got {race!r}")
-        race = int(race)
+    if race is None:
+        race = default_race
+    elif isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 0:
+        raise InvalidInputError(f"race must be an integer >= 0 (0: no race) or None, got {race!r}")
+    elif race > 0 and kind == "optimal":
+        raise InvalidInputError("race= races a policy against the plain planner; policy 'optimal' is the plain one")
+    race = int(race) or None
     if not isinstance(race_parallel, (bool, np.bool_)):
         raise InvalidInputError(f"race_parallel must be True or False, got {race_parallel!r}")
     if race_parallel and race is None:
-        raise InvalidInputError("race_parallel= runs a race's two searches at once; it needs race=k")
+        raise InvalidInputError("race_parallel= runs a race's two searches at once; it needs race=k (race=0 is none)")
     if fallback_slack is not None and not isinstance(fallback_slack, (int, float)):
         raise InvalidInputError(f"fallback_slack must be a number >= 0 or None, got {fallback_slack!r}")
     if learned is not None and fallback_slack is None:

@@ -95,8 +95,8 @@ def test_a_waiting_callable_keeps_its_free_mode_result():
 
 def test_bad_races_are_invalid_input():
     grid, starts, goals = next(tiny_instances(1))
-    for bad in (0, -1, True, 2.5, "4"):
-        with pytest.raises(lmstar.InvalidInputError, match="race must be an integer >= 1"):
+    for bad in (-1, True, 2.5, "4"):
+        with pytest.raises(lmstar.InvalidInputError, match="race must be an integer >= 0"):
             lmstar.solve(grid, starts, goals, policy="avoid", race=bad)
     with pytest.raises(lmstar.InvalidInputError, match="race= races a policy"):
         lmstar.solve(grid, starts, goals, race=2)
@@ -125,3 +125,25 @@ def test_the_cli_races(lmstar_cli):
                      lmstar.data_path("random-32-32-20-random-1.scen"), "-N", "10", "--policy", "avoid",
                      "--race-parallel")
     assert bad.code == 2 and "--race-parallel is used with --race K" in bad.err
+
+
+def test_the_model_races_by_default_and_race_0_turns_it_off():
+    # LM*'s default (lmstar.learned.policy.DEFAULT_RACE = 1): raced against the plain planner;
+    # race=0 is the model's search alone; every other policy runs alone unless race= is given.
+    grid, starts, goals = demo_instance(20)
+    default = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1)
+    one = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, race=1)
+    alone = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, race=0)
+    for r in (default, one, alone):
+        assert_valid(grid, starts, goals, r)
+    assert default.race_winner in ("policy", "base") and alone.race_winner is None
+    assert (default.paths, default.expanded, default.race_winner) == (one.paths, one.expanded, one.race_winner)
+    assert lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1).race_winner is None
+    assert lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=0).race_winner is None
+    assert lmstar.solve(grid, starts, goals, inflation=1.1, race=0).race_winner is None  # off: nothing to race
+    with pytest.raises(lmstar.InvalidInputError, match="race must be an integer >= 0"):
+        lmstar.solve(grid, starts, goals, policy="model", race=-1)
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel"):
+        lmstar.solve(grid, starts, goals, policy="model", race=0, race_parallel=True)
+    both = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, race_parallel=True)
+    assert (both.paths, both.expanded, both.race_winner) == (default.paths, default.expanded, default.race_winner)

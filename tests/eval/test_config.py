@@ -182,7 +182,14 @@ def test_race_rows():
     with pytest.raises(lmstar.InvalidInputError, match="race needs policy = 'avoid' or 'paths' or 'model'"):
         tiny_config(planners=[{"planner": "odrmstar", "race": 2}])
     with pytest.raises(lmstar.InvalidInputError, match="race"):
-        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": 0}])
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "race": -1}])
+    # race = 0 turns the race off (the model races by default): it is passed on as such.
+    (off,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 0}]).planners
+    assert off.label == "lm-odrmstar[race=0]" and off.solve_kwargs()["race"] == 0
+    (dflt,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race_parallel": True}]).planners
+    assert dflt.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "race_parallel": True}
+    with pytest.raises(lmstar.InvalidInputError, match="race_parallel needs race = k"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 0, "race_parallel": True}])
     (par,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 1, "race_parallel": True}]).planners
     assert par.label == "lm-odrmstar[race=1][parallel=True]"
     assert par.solve_kwargs() == {"planner": "odrmstar", "policy": "model", "race": 1, "race_parallel": True}

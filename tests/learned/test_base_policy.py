@@ -49,7 +49,7 @@ def test_a_base_prior_above_every_margin_is_the_base_policys_search(room20):
     runs = {}
     for base in (None, "paths"):
         runs[base] = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", inflation=1.1,
-                                  policy_mode="tie-break", base_prior=1e3, base_policy=base)
+                                  policy_mode="tie-break", base_prior=1e3, base_policy=base, race=0)
         assert_valid(grid, starts, goals, runs[base])
         assert runs[base].predictions > 0
     for base, native in ((None, "avoid"), ("paths", "paths")):

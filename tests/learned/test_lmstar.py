@@ -70,15 +70,16 @@ def test_every_lmstar_solution_is_valid(planner, eps):
 
 def test_bounded_mode_solves_a_frontier_instance_within_the_bound():
     """room-32-32-4-random-2 with 25 agents at eps 1.1: tie-break LM*(ODrM*) needs millions of
-    expansions (docs/results.md), bounded mode a few thousand, with its cost within the bound."""
+    expansions (docs/results.md), bounded mode a few thousand, with its cost within the bound.
+    Measured with ``lmstar-local.onnx`` (the default model then), alone (``race=0``)."""
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
                                                lmstar.data_path("room-32-32-4-random-2.scen"), 25)
     b = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1,
-                     expansion_limit=100_000)
+                     expansion_limit=100_000, model="lmstar-local.onnx", race=0)
     assert b.status == "solved" and b.proven_bound is not None and b.proven_bound <= 1.1
     assert_valid(grid, starts, goals, b)
     t = lmstar.solve(grid, starts, goals, planner="odrmstar", policy="model", policy_mode="tie-break", inflation=1.1,
-                     expansion_limit=100_000)
+                     expansion_limit=100_000, model="lmstar-local.onnx", race=0)
     assert t.status == "expansion_limit"
 
 
@@ -86,10 +87,13 @@ def test_a_capped_bounded_fallback_solves_where_the_uncapped_one_stalls():
     """unseen-000 with 55 agents at eps 1.1 (docs/results.md, "Bounded mode"): ODrM* needs a few
     thousand expansions; bounded mode with the learned policy's infinite slack stalls (the key
     eps * (g + h) leaves the model room to wait), with slack 20 (key min(f + 20, eps * (g + h)))
-    it solves within the bound. Slack 20 is the learned policy's default in bounded mode."""
+    it solves within the bound. Slack 20 is the learned policy's default in bounded mode.
+    Measured with ``lmstar-local.onnx`` (the default model then), alone (``race=0``): the
+    default race would hand the stall to plain ODrM*."""
     unseen = Path(__file__).resolve().parents[2] / "docs" / "results" / "lmstar" / "unseen"
     grid, starts, goals = lmstar.load_instance(unseen / "unseen-000.map", unseen / "unseen-000.scen", 55)
-    kw = dict(planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1, expansion_limit=100_000)
+    kw = dict(planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1, expansion_limit=100_000,
+              model="lmstar-local.onnx", race=0)
     capped = lmstar.solve(grid, starts, goals, fallback_slack=20.0, **kw)
     assert capped.status == "solved" and capped.proven_bound is not None and capped.proven_bound <= 1.1
     assert_valid(grid, starts, goals, capped)

@@ -53,7 +53,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
                    help="an exported model for --policy model, or the file name of a model shipped with lmstar, e.g. "
-                        "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped lmstar-local.onnx)")
+                        "lmstar-local.onnx (docs/model-card.md) (default: the shipped lmstar-local-32.onnx)")
     p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
                    help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
                         "bound), free (waits and detours too, the paper's LM*) or bounded (waits and detours "
@@ -75,10 +75,11 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
-    p.add_argument("--race", type=positive_int, default=None, metavar="K",
-                   help="for --policy avoid and model: race the plain planner against the policy search, K "
+    p.add_argument("--race", type=nonnegative_int, default=None, metavar="K",
+                   help="for --policy avoid, paths and model: race the plain planner against the policy search, K "
                         "expansions of the policy search to 1 of the plain one, and return the first solution "
-                        "(deterministic; at most K+1 times the plain planner's work; default: no race)")
+                        "(deterministic; at most K+1 times the plain planner's work); 0: no race (default: 1 "
+                        "with --policy model, no race otherwise)")
     p.add_argument("--race-parallel", action="store_true",
                    help="for --race: run the two searches at once on two cores instead of by turns on one "
                         "(the same winner and solution; the wall time of the slower side, not of both)")
@@ -180,8 +181,8 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
                          "not with another --base-policy")
     if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
-    if args.race_parallel and args.race is None:
-        raise UsageError("--race-parallel is used with --race K")
+    if args.race_parallel and (args.race == 0 or args.race is None and not learned):
+        raise UsageError("--race-parallel is used with --race K (K >= 1; --policy model races by default)")
     return planner, policy
 
 
@@ -197,7 +198,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
         extra["avoid_horizon"] = args.avoid_horizon
     if args.race is not None:
         extra["race"] = args.race
-        extra["race_parallel"] = args.race_parallel
+    if args.race_parallel:
+        extra["race_parallel"] = True
     result = solve(grid, starts, goals, planner=planner, inflation=args.eps, time_limit=args.time_limit,
                    node_limit=args.node_limit, expansion_limit=args.expansion_limit,
                    memory_limit=args.memory_limit, policy=policy, anytime=args.anytime, **extra)
@@ -344,6 +346,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             ("model time (s)", [f"{r.model_time_s:.3f}" if r.policy == "model" else "-" for r in results]),
             ("policy queries", [str(r.policy_queries) if r.policy == "model" else "-" for r in results]),
             ("without inference", [_share_without_inference(r) if r.policy == "model" else "-" for r in results]),
+            ("race won by", [r.race_winner or "-" for r in results]),
             ("expanded", [str(r.expanded) for r in results]),
             ("generated", [str(r.generated) for r in results]),
             ("max collision set", [str(r.max_collision_set) for r in results]),

@@ -55,7 +55,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "base_policy": (str, {"choices": NATIVE_POLICIES}, ("model",), "others"),
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
-    "race": (int, {"minimum": 1}, ("avoid", "paths", "model"), "race"),
+    "race": (int, {"minimum": 0}, ("avoid", "paths", "model"), "race"),
     "race_parallel": (bool, {}, ("avoid", "paths", "model"), "parallel"),
 }
 
@@ -253,8 +253,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
     if "avoid_horizon" in t and t.get("base_policy", "avoid") != "avoid":
         raise _fail(path, f"{key}.avoid_horizon", "avoid_horizon is avoid's look-ahead; this row's base_policy is not avoid")
-    if "race_parallel" in t and "race" not in t:
-        raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k")
+    if "race_parallel" in t and (t.get("race") == 0 or "race" not in t and policy != "model"):
+        raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k (k >= 1; the model races by default)")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:
         label = _string(path, t["label"], f"{key}.label")

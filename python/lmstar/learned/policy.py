@@ -34,6 +34,11 @@ the fallback, queued at ``min(f + fallback_slack, eps * (g + h))`` (slack 20 by 
 keeps the cost bound (docs/architecture.md, "Individual policies"). The rules live in the core (lmstar-core's ``policy`` module,
 docs/architecture.md).
 
+**The race.** By default (:data:`DEFAULT_RACE`) :func:`lmstar.solve` races the model's search
+against the plain planner (``phi_i``), one expansion each by turns, and returns whichever solves
+first: a tie choice of the model that leads the search astray then costs at most about twice
+the plain planner's work. ``race=0`` runs the model's search alone.
+
 No torch is imported here. Coordinates are ``(row, col)``.
 """
 
@@ -52,10 +57,10 @@ from .._lmstar import InvalidInputError, NativeModel, ObservationBuilder
 from .onnx import OnnxModel, log_probabilities
 
 __all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "model_file", "shipped_models", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
-           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR"]
+           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR", "DEFAULT_RACE"]
 
 #: The model shipped inside the package (see docs/model-card.md).
-DEFAULT_MODEL = "lmstar-local.onnx"
+DEFAULT_MODEL = "lmstar-local-32.onnx"
 #: The default optimal-policy prior (log-probability bonus of phi_i's action) of a
 #: paper-observation model (:class:`ModelPolicy`).
 DEFAULT_PHI_PRIOR = 2.0
@@ -69,6 +74,11 @@ DEFAULT_NATIVE_PHI_PRIOR = 0.0
 DEFAULT_MODE = "bounded"
 #: The model is asked about agents with another agent within this many steps (measured).
 DEFAULT_GATE_RADIUS = 2
+#: LM*'s search races the plain planner by default, this many policy expansions to one plain
+#: one (``race=`` of :func:`lmstar.solve`; ``0`` turns it off): it caps the heavy tail of the
+#: model's tie choices at about twice the plain planner's work (measured, docs/results.md,
+#: "The defaults" and "The race").
+DEFAULT_RACE = 1
 
 ModelLike = Union[None, str, Path, OnnxModel, NativeModel]
 _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
