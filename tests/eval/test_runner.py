@@ -227,6 +227,24 @@ def test_a_resume_with_a_changed_config_is_refused_unless_forced(tmp_path):
     assert len(json.loads((tmp_path / CONFIGS_NAME).read_text())["configs"]) == 2
 
 
+def test_a_label_that_holds_rows_of_another_model_is_refused(tmp_path):
+    # A row pinned to another model under the same label would be a second row set under one
+    # label: resuming into it is refused before anything runs, naming the label.
+    config = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "policy": "avoid", "label": "x"}],
+                         agents={"start": 1, "stop": 2})
+    run_sweep(config, tmp_path, workers=1, progress=False)
+    rows = read_rows(tmp_path / "results.jsonl")
+    other = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "policy": "paths", "label": "x"}],
+                        agents={"start": 1, "stop": 2})
+    with pytest.raises(lmstar.InvalidInputError, match="label 'x' holds rows of planner, policy, model"):
+        run_sweep(other, tmp_path, workers=1, progress=False, resume=True, force_append=True)
+    assert len(read_rows(tmp_path / "results.jsonl")) == len(rows)
+    relabelled = tiny_config(planners=["odrmstar", {"planner": "odrmstar", "policy": "paths", "label": "y"}],
+                             agents={"start": 1, "stop": 2})
+    forced = run_sweep(relabelled, tmp_path, workers=1, progress=False, resume=True, force_append=True)
+    assert sum(forced.written.values()) == 2 and forced.already_done == 2
+
+
 @pytest.mark.parametrize("mode, status, words", [
     ("valid", "solved", []),
     ("invalid", "invalid", ["validator rejects"]),

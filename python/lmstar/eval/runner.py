@@ -116,10 +116,17 @@ def _load_done(results: Path, resume: bool, config: EvalConfig,
     if note:
         notes.append(note)
     done: Dict[Tuple[Any, ...], Dict[str, Any]] = {}
+    wanted = {spec.label: (spec.planner, spec.policy, spec.model) for spec in config.planners}
     for row in read_rows(results):
         if check_time_limit and row.get("time_limit") is not None and row["time_limit"] != config.time_limit:
             raise InvalidInputError(f"{results}:{row['_line']}: row ran with time_limit {row['time_limit']} but "
                                     f"{config.path} says {config.time_limit}; use another --out")
+        ran = (row.get("planner"), row.get("policy"), row.get("model"))
+        if row.get("label") in wanted and wanted[row["label"]] != ran:
+            # Two row sets under one label would be counted as one by every report.
+            raise InvalidInputError(f"{results}:{row['_line']}: label {row['label']!r} holds rows of planner, "
+                                    f"policy, model {ran} but {config.path} gives it {wanted[row['label']]}; "
+                                    "give that planner row another label, or use another --out")
         done[instance_key(row)] = row
     return done, notes
 
