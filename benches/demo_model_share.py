@@ -3,7 +3,7 @@
     python benches/demo_model_share.py            # 30 solves in this process
     python benches/demo_model_share.py --runs 50 --agents 20 --eps 1.1
     python benches/demo_model_share.py --model lmstar-local-32.onnx   # a shipped name or a path
-    python benches/demo_model_share.py --model lmstar-local-32.onnx --race 1
+    python benches/demo_model_share.py --model lmstar-local.onnx --race 0   # the default until 2026-12-24
 
 Solves the instance of ``lmstar demo`` (the first N agents of the shipped
 random-32-32-20-random-1.scen, eps 1.1, LM* at its defaults) ``--runs`` times in one process and
@@ -30,7 +30,7 @@ def main() -> None:
     ap.add_argument("--eps", type=float, default=1.1, help="inflation (default: 1.1)")
     ap.add_argument("--model", default=None, help="an exported .onnx model (default: the shipped one)")
     ap.add_argument("--race", type=int, default=None, metavar="K",
-                    help="race plain ODrM* against LM*(ODrM*), K turns to one (default: no race)")
+                    help="race plain ODrM* against LM*(ODrM*), K turns to one; 0: no race (default: LM*'s, race=1)")
     args = ap.parse_args()
     if args.runs < 2:
         ap.error("--runs must be at least 2")
@@ -53,7 +53,7 @@ def main() -> None:
     def med(f: Callable[[lmstar.SolveResult], float]) -> float:
         return statistics.median(f(r) for r in rest)
 
-    raced = "" if args.race is None else f", raced at {args.race} (won by {first.race_winner})"
+    raced = "" if first.race_winner is None else f", raced (won by {first.race_winner})"
     print(f"LM*(ODrM*) on the demo instance, N = {args.agents}, eps {args.eps}{raced}: "
           f"{first.expanded} expansions, {first.policy_queries} queries, {first.predictions} predictions")
     print("            runtime ms  model ms  model share  us / prediction")
