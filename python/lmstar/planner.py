@@ -53,6 +53,18 @@ NATIVE_POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths")
 #: The largest look-ahead ``avoid_horizon`` accepts (the core's).
 MAX_AVOID_HORIZON: int = _lmstar.MAX_AVOID_HORIZON
 
+#: LM*'s search races the plain planner by default, this many policy expansions to one plain
+#: one (``race=`` of :func:`solve`; ``0`` turns it off): it caps the heavy tail of the model's
+#: tie choices at about twice the plain planner's work (measured, docs/results.md, "The
+#: defaults" and "The race"). Also :data:`lmstar.learned.policy.DEFAULT_RACE`.
+DEFAULT_RACE = 1
+
+
+def default_race(policy: object) -> int:
+    """The race ``policy`` runs with where ``race=`` is not given: :data:`DEFAULT_RACE` for
+    ``"model"``, ``0`` (no race) for every other policy."""
+    return DEFAULT_RACE if policy == "model" else 0
+
 #: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
 #: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*),
 #: ``bounded`` any legal move while the cost bound leaves room (the bound stays;
@@ -403,7 +415,6 @@ def solve_once(
     prior = 0.0
     callable_policy: Optional[PolicyCallable] = None
     base = "optimal"
-    default_race = 0
     if isinstance(policy, str):
         if policy not in POLICIES:
             raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {policy!r}")
@@ -414,7 +425,7 @@ def solve_once(
             base = policy
         elif policy == "model":
             from .learned.policy import (DEFAULT_GATE_RADIUS, DEFAULT_MODE, DEFAULT_NATIVE_PHI_PRIOR, DEFAULT_PHI_PRIOR,
-                                         DEFAULT_RACE, ModelPolicy, load_policy_model)
+                                         ModelPolicy, load_policy_model)
 
             if planner not in PLANNERS:
                 raise InvalidInputError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)} or lmstar")
@@ -432,7 +443,6 @@ def solve_once(
             base = "avoid" if base_policy is None else base_policy
             policy_mode = DEFAULT_MODE if policy_mode is None else policy_mode
             gate_radius = DEFAULT_GATE_RADIUS if gate_radius is None else gate_radius
-            default_race = DEFAULT_RACE
     elif callable(policy):
         callable_policy = policy
         kind = "callable"
@@ -463,7 +473,7 @@ def solve_once(
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
         avoid_horizon = int(avoid_horizon)
     if race is None:
-        race = default_race
+        race = default_race(policy)
     elif isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 0:
         raise InvalidInputError(f"race must be an integer >= 0 (0: no race) or None, got {race!r}")
     elif race > 0 and kind == "optimal":

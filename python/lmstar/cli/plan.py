@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import _lmstar
-from ..planner import LMSTAR, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, SolveResult, resolve_planner, solve, write_result
+from ..planner import (LMSTAR, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, SolveResult, default_race,
+                       resolve_planner, solve, write_result)
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
 from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, memory_size, nonnegative_float,
@@ -181,7 +182,7 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
                          "not with another --base-policy")
     if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
-    if args.race_parallel and (args.race == 0 or args.race is None and not learned):
+    if args.race_parallel and (default_race(policy) if args.race is None else args.race) == 0:
         raise UsageError("--race-parallel is used with --race K (K >= 1; --policy model races by default)")
     return planner, policy
 

@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, resolve_planner
+from ..planner import (LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, default_race,
+                       resolve_planner)
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
 
@@ -253,7 +254,7 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
     if "avoid_horizon" in t and t.get("base_policy", "avoid") != "avoid":
         raise _fail(path, f"{key}.avoid_horizon", "avoid_horizon is avoid's look-ahead; this row's base_policy is not avoid")
-    if "race_parallel" in t and (t.get("race") == 0 or "race" not in t and policy != "model"):
+    if "race_parallel" in t and t.get("race", default_race(policy)) == 0:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k (k >= 1; the model races by default)")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
     if "label" in t:

@@ -55,6 +55,7 @@ import numpy.typing as npt
 
 from .._lmstar import InvalidInputError, NativeModel, ObservationBuilder
 from .onnx import OnnxModel, log_probabilities
+from ..planner import DEFAULT_RACE
 
 __all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "model_file", "shipped_models", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
            "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR", "DEFAULT_RACE"]
@@ -74,11 +75,6 @@ DEFAULT_NATIVE_PHI_PRIOR = 0.0
 DEFAULT_MODE = "bounded"
 #: The model is asked about agents with another agent within this many steps (measured).
 DEFAULT_GATE_RADIUS = 2
-#: LM*'s search races the plain planner by default, this many policy expansions to one plain
-#: one (``race=`` of :func:`lmstar.solve`; ``0`` turns it off): it caps the heavy tail of the
-#: model's tie choices at about twice the plain planner's work (measured, docs/results.md,
-#: "The defaults" and "The race").
-DEFAULT_RACE = 1
 
 ModelLike = Union[None, str, Path, OnnxModel, NativeModel]
 _MODELS: Dict[Tuple[str, Optional[int]], OnnxModel] = {}
