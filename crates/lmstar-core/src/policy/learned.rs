@@ -22,6 +22,7 @@ use std::time::Instant;
 use hashbrown::HashMap;
 use tract_onnx::prelude::*;
 
+pub use super::mlp::Kernel;
 use super::mlp::{Mlp, Scratch};
 use super::{Answer, IndividualPolicy, PolicyMode};
 use crate::dist::DistTable;
@@ -154,6 +155,19 @@ impl PolicyModel {
     /// The same model run on tract only (for comparisons and benchmarks).
     pub fn tract_only(mut self) -> PolicyModel {
         self.mlp = None;
+        self
+    }
+
+    /// The instruction set of the native evaluator's sums ([`Kernel::detect`] at load), `None`
+    /// on tract.
+    pub fn kernel(&self) -> Option<Kernel> {
+        self.mlp.as_ref().map(Mlp::kernel)
+    }
+
+    /// The same model with the native evaluator's sums in `kernel` (for comparisons and
+    /// benchmarks: every kernel gives the same bits; one the CPU lacks runs the portable one).
+    pub fn with_kernel(mut self, kernel: Kernel) -> PolicyModel {
+        self.mlp = self.mlp.map(|m| m.with_kernel(kernel));
         self
     }
 
@@ -504,6 +518,45 @@ mod tests {
                 let reference = model.run_tract(&obs[..b * LOCAL_LEN], b).unwrap();
                 for (a, r) in native.iter().zip(&reference) {
                     assert!((a - r).abs() <= 1e-4 * (1.0 + r.abs()), "native {a} vs tract {r}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_kernel_gives_the_same_logits_bit_for_bit_on_real_observations() {
+        // Both shipped models, 40 batches of up to 12 agents' observations on a walled map; each
+        // kernel the CPU has against the portable one (on a CPU without AVX2 this checks only
+        // that asking for a missing kernel falls back to the portable one).
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/lmstar/models/");
+        for name in ["lmstar-local.onnx", "lmstar-local-32.onnx"] {
+            let load = || PolicyModel::load(&Path::new(dir).join(name)).expect("a shipped model loads");
+            let portable = load().with_kernel(Kernel::Portable);
+            assert_eq!(portable.kernel(), Some(Kernel::Portable));
+            assert_eq!(load().kernel(), Some(Kernel::detect()));
+            let mut rng = Rng::new(9);
+            let (grid, goals) = setup(&mut rng, 12);
+            let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
+            let agents: Vec<u32> = (0..12).collect();
+            let mut free: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
+            let mut obs = vec![0f32; 12 * LOCAL_LEN];
+            for kernel in [Kernel::Avx2, Kernel::Avx512] {
+                let other = load().with_kernel(kernel);
+                for round in 0..40 {
+                    rng.shuffle(&mut free);
+                    for j in 0..12 {
+                        LocalObs::new(&grid, &tables).fill(
+                            &agents,
+                            &free[..12],
+                            j,
+                            &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN],
+                        );
+                    }
+                    let b = 1 + round % 12;
+                    let bits = |m: &PolicyModel| -> Vec<u32> {
+                        m.run(&obs[..b * LOCAL_LEN], b).unwrap().iter().map(|x| x.to_bits()).collect()
+                    };
+                    assert_eq!(bits(&other), bits(&portable), "{name}, {}, round {round}", kernel.as_str());
                 }
             }
         }

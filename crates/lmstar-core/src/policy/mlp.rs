@@ -66,10 +66,10 @@ impl Layer {
 
     /// `y = relu?(b + sum_i x_i W[i, :])` over the non-zero inputs `nz` (`(i, x_i)`, `i`
     /// increasing).
-    fn apply(&self, nz: &[(u32, f32)], y: &mut Vec<f32>) {
+    fn apply(&self, kernel: Kernel, nz: &[(u32, f32)], y: &mut Vec<f32>) {
         y.clear();
         y.extend_from_slice(&self.b);
-        self.sum(y, nz);
+        self.sum(kernel, y, nz);
         self.finish(y);
     }
 
@@ -78,7 +78,47 @@ impl Layer {
     /// registers. Each output adds its terms in the order of `i`, as a row-by-row sum does, so a
     /// sum split over two runs of inputs equals the whole one; a tile skips the rows whose
     /// non-zero span misses it.
-    fn sum(&self, y: &mut [f32], nz: &[(u32, f32)]) {
+    ///
+    /// `kernel` picks the instruction set the sums are compiled for (the same operations in the
+    /// same order, so the same bits in each); a kernel the CPU lacks runs the portable one.
+    #[allow(unsafe_code)]
+    fn sum(&self, kernel: Kernel, y: &mut [f32], nz: &[(u32, f32)]) {
+        #[cfg(target_arch = "x86_64")]
+        match kernel {
+            Kernel::Avx512 if std::arch::is_x86_feature_detected!("avx512f") => {
+                // SAFETY: the CPU has AVX-512F, checked by the guard of this arm.
+                return unsafe { self.sum_avx512(y, nz) };
+            }
+            Kernel::Avx2 if std::arch::is_x86_feature_detected!("avx2") => {
+                // SAFETY: the CPU has AVX2, checked by the guard of this arm.
+                return unsafe { self.sum_avx2(y, nz) };
+            }
+            _ => {}
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = kernel;
+        self.sum_portable(y, nz);
+    }
+
+    /// [`Layer::sum_portable`] compiled for AVX2 (eight lanes a register; no fused
+    /// multiply-add, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn sum_avx2(&self, y: &mut [f32], nz: &[(u32, f32)]) {
+        self.sum_portable(y, nz);
+    }
+
+    /// [`Layer::sum_portable`] compiled for AVX-512F (sixteen lanes a register; no fused
+    /// multiply-add, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn sum_avx512(&self, y: &mut [f32], nz: &[(u32, f32)]) {
+        self.sum_portable(y, nz);
+    }
+
+    /// [`Layer::sum`] in the instruction set of its caller (inlined into each kernel).
+    #[inline(always)]
+    fn sum_portable(&self, y: &mut [f32], nz: &[(u32, f32)]) {
         debug_assert_eq!(y.len(), self.b.len());
         for (t, tile) in y.chunks_exact_mut(TILE).enumerate() {
             let (t0, t1) = (t * TILE, (t + 1) * TILE);
@@ -126,10 +166,62 @@ pub(crate) struct Scratch {
     nz: Vec<(u32, f32)>,
 }
 
+/// The instruction set the evaluator's sums run in: the best the CPU has, found once at load
+/// ([`Kernel::detect`]). Every kernel does the same multiplies and adds in the same order (no
+/// fused multiply-add), so all give the same bits; only the register width differs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The target's baseline (SSE2 on x86-64, four lanes).
+    Portable,
+    /// AVX2, eight lanes (x86-64 only).
+    Avx2,
+    /// AVX-512F, sixteen lanes (x86-64 only).
+    Avx512,
+}
+
+impl Kernel {
+    /// The widest kernel this CPU runs.
+    pub fn detect() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    /// Whether this CPU runs the kernel (else [`Layer::sum`] falls back to the portable one).
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The kernel's name, as reports print it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kernel::Portable => "portable",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+}
+
 /// A chain of fully connected layers with ReLU between them.
 #[derive(Clone, Debug)]
 pub(crate) struct Mlp {
     layers: Vec<Layer>,
+    kernel: Kernel,
 }
 
 fn attr_i(node: &NodeProto, name: &str, default: i64) -> i64 {
@@ -213,7 +305,19 @@ impl Mlp {
         let first = layers.first()?;
         let chained = layers.windows(2).all(|p| p[0].n_out == p[1].n_in);
         let last = layers.last()?;
-        (current == output && first.n_in == input_len && chained && !last.relu).then_some(Mlp { layers })
+        (current == output && first.n_in == input_len && chained && !last.relu)
+            .then_some(Mlp { layers, kernel: Kernel::detect() })
+    }
+
+    /// The instruction set the sums run in.
+    pub(crate) fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// The same evaluator with its sums in `kernel` (the portable one where the CPU lacks it).
+    pub(crate) fn with_kernel(mut self, kernel: Kernel) -> Mlp {
+        self.kernel = kernel;
+        self
     }
 
     /// Length of a [`Mlp::partial`] (the first layer's outputs, padded to whole tiles).
@@ -241,7 +345,7 @@ impl Mlp {
         let n = non_zeros(x, 0, &mut scratch.nz);
         let at = out.len();
         out.extend_from_slice(&first.b);
-        first.sum(&mut out[at..], &scratch.nz[..n]);
+        first.sum(self.kernel, &mut out[at..], &scratch.nz[..n]);
     }
 
     /// [`Mlp::run`] with observation `k`'s first layer started from `start(k)`, the
@@ -265,11 +369,11 @@ impl Mlp {
             let n = non_zeros(&row[prefix..], prefix, nz);
             x.clear();
             x.extend_from_slice(start(k));
-            self.layers[0].sum(x, &nz[..n]);
+            self.layers[0].sum(self.kernel, x, &nz[..n]);
             self.layers[0].finish(x);
             for layer in &self.layers[1..] {
                 let n = non_zeros(x, 0, nz);
-                layer.apply(&nz[..n], y);
+                layer.apply(self.kernel, &nz[..n], y);
                 std::mem::swap(x, y);
             }
             out.extend_from_slice(x);
@@ -340,7 +444,7 @@ mod tests {
         layers[1].relu = true;
         assert_eq!(layers[0].span, vec![(0, 4); 3]);
         assert_eq!(layers[1].span, vec![(0, 2), (1, 2), (2, 4), (0, 0)]);
-        let mlp = Mlp { layers };
+        let mlp = Mlp { layers, kernel: Kernel::Portable };
         let obs = [1.0, 0.0, -2.0, 0.5, 0.25, 0.0, 0.0, 0.0, 0.0];
         let got = mlp.run(&obs, 3);
         for (k, x) in obs.chunks_exact(3).enumerate() {
@@ -375,7 +479,7 @@ mod tests {
         layers[1].relu = true;
         assert!(layers[1].span.iter().any(|&(lo, hi)| lo < 32 && hi > 32), "a span should cross a tile");
         assert!(layers[1].span.contains(&(0, 0)), "an all-zero row");
-        let mlp = Mlp { layers };
+        let mut mlp = Mlp { layers, kernel: Kernel::Portable };
         let b = 6;
         let obs: Vec<f32> = (0..b * 50)
             .map(|k| match (k % 50, rng.below(4)) {
@@ -390,8 +494,14 @@ mod tests {
         for (k, x) in obs.chunks_exact(50).enumerate() {
             assert_eq!(&got[k * 5..k * 5 + 5], &dense(&mlp.layers, x)[..], "observation {k}");
         }
-        // The first layer started from the partial sum of a prefix gives the same bits.
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        // Every kernel gives the same bits (a kernel the CPU lacks runs the portable one).
+        for kernel in [Kernel::Avx2, Kernel::Avx512, Kernel::Portable] {
+            mlp = mlp.with_kernel(kernel);
+            assert_eq!(bits(&mlp.run(&obs, b)), bits(&got), "{}", kernel.as_str());
+        }
+        mlp = mlp.with_kernel(Kernel::detect());
+        // The first layer started from the partial sum of a prefix gives the same bits.
         for prefix in [0, 1, 7, 8, 20, 33, 49, 50] {
             // One scratch for every call, as the learned policy keeps one: what it held before
             // changes nothing.
