@@ -447,6 +447,16 @@ mod tests {
         (grid, cells[..n].to_vec())
     }
 
+    /// The observations of agents 0-11 (`obs.len() == 12 * LOCAL_LEN`) on 12 random distinct
+    /// cells of `free` (shuffled in place).
+    fn random_batch(rng: &mut Rng, grid: &Grid, tables: &[DistTable], free: &mut [Cell], obs: &mut [f32]) {
+        let agents: Vec<u32> = (0..12).collect();
+        rng.shuffle(free);
+        for (j, o) in obs.chunks_exact_mut(LOCAL_LEN).enumerate() {
+            LocalObs::new(grid, tables).fill(&agents, &free[..12], j, o);
+        }
+    }
+
     #[test]
     fn the_fallback_slack_defaults_by_mode_and_a_set_one_holds_in_every_mode() {
         let model = shipped();
@@ -500,19 +510,10 @@ mod tests {
         let mut rng = Rng::new(3);
         let (grid, goals) = setup(&mut rng, 12);
         let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
-        let agents: Vec<u32> = (0..12).collect();
         let mut free: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
         let mut obs = vec![0f32; 12 * LOCAL_LEN];
         for _ in 0..20 {
-            rng.shuffle(&mut free);
-            for j in 0..12 {
-                LocalObs::new(&grid, &tables).fill(
-                    &agents,
-                    &free[..12],
-                    j,
-                    &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN],
-                );
-            }
+            random_batch(&mut rng, &grid, &tables, &mut free, &mut obs);
             for b in [1, 5, 12] {
                 let native = model.run(&obs[..b * LOCAL_LEN], b).unwrap();
                 let reference = model.run_tract(&obs[..b * LOCAL_LEN], b).unwrap();
@@ -537,21 +538,12 @@ mod tests {
             let mut rng = Rng::new(9);
             let (grid, goals) = setup(&mut rng, 12);
             let tables: Vec<DistTable> = goals.iter().map(|&g| DistTable::new(&grid, g)).collect();
-            let agents: Vec<u32> = (0..12).collect();
             let mut free: Vec<Cell> = (0..100).filter(|&c| grid.is_free(c)).collect();
             let mut obs = vec![0f32; 12 * LOCAL_LEN];
             for kernel in [Kernel::Avx2, Kernel::Avx512] {
                 let other = load().with_kernel(kernel);
                 for round in 0..40 {
-                    rng.shuffle(&mut free);
-                    for j in 0..12 {
-                        LocalObs::new(&grid, &tables).fill(
-                            &agents,
-                            &free[..12],
-                            j,
-                            &mut obs[j * LOCAL_LEN..(j + 1) * LOCAL_LEN],
-                        );
-                    }
+                    random_batch(&mut rng, &grid, &tables, &mut free, &mut obs);
                     let b = 1 + round % 12;
                     let bits = |m: &PolicyModel| -> Vec<u32> {
                         m.run(&obs[..b * LOCAL_LEN], b).unwrap().iter().map(|x| x.to_bits()).collect()
