@@ -26,6 +26,7 @@ __all__ = [
     "learned_fallback_slack",
     "load_instance",
     "local_observations",
+    "native_kernel",
     "observations",
     "parse_map",
     "parse_scen",
@@ -244,7 +245,14 @@ class NativeModel:
     def path(self) -> str: ...
     @property
     def native(self) -> bool: ...
+    @property
+    def kernel(self) -> Optional[str]:
+        """The native evaluator's instruction set (``"avx512"``, ``"avx2"``, ``"portable"``), ``None`` on tract."""
     def predict_logits(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
+
+def native_kernel() -> str:
+    """The native MLP evaluator's kernel on this CPU: ``"avx512"``, ``"avx2"`` or ``"portable"``
+    (every kernel gives the same bits; only the speed differs)."""
 
 def learned_fallback_slack(policy_mode: str) -> float:
     """The learned policy's default fallback slack in ``policy_mode``: 20 in ``"bounded"`` (the

@@ -43,6 +43,7 @@ def test_a_sweep_records_every_instance_and_validates_solutions(tmp_path):
         for f in SPEC_FIELDS:
             assert f in r, f
         assert r["valid"] is True and r["machine"]["python"] and r["lmstar_version"] == lmstar.__version__
+        assert r["machine"]["mlp_kernel"] in ("avx512", "avx2", "portable")
     # the row agrees with a direct solve
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                                                lmstar.data_path("random-32-32-20-random-1.scen"), 4)

@@ -51,7 +51,7 @@ def test_json_report_matches_direct_computations(expert_dir: Path, local_model: 
     r = json.loads(run.out)
     assert {"samples", "interacting", "model", "phi", "avoid", "paired", "by_p"} <= set(r)
     _check_fractions(r)
-    assert r["model_observation"] == "local" and r["model_runtime"] == "core (native MLP)"
+    assert r["model_observation"] == "local" and r["model_runtime"] == f"core (native MLP, {_lmstar.native_kernel()})"
     # The same held-out maps as the trainer's split, every sample of the 30 % / 30 % rule.
     test = split_instances(expert_dir, test_fraction=0.3, seed=0)[1]
     samples = ExpertSamples(test, seed=0)

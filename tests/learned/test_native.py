@@ -232,6 +232,8 @@ def test_other_exported_graphs_run_natively_only_when_they_are_plain_mlps(tmp_pa
     path = _mlp_file(tmp_path / "m.onnx", activation, trans_b, alpha, beta)
     model = _lmstar.NativeModel(path)
     assert model.native is native
+    # The native evaluator names the kernel it runs in (this CPU's widest); tract has none.
+    assert model.kernel == (_lmstar.native_kernel() if native else None)
     obs = _random_observations(12)
     want = ort.InferenceSession(str(path)).run(None, {"obs": obs})[0]
     np.testing.assert_allclose(model.predict_logits(obs), want, rtol=1e-4, atol=1e-4)

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use lmstar_core::obs::local::{LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
-use lmstar_core::policy::learned::PolicyModel;
+use lmstar_core::policy::learned::{Kernel, PolicyModel};
 use lmstar_core::policy::PolicyMode;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray4};
@@ -39,6 +39,14 @@ impl NativeModel {
         self.inner.native()
     }
 
+    /// The instruction set of the native evaluator's sums (`"avx512"`, `"avx2"` or
+    /// `"portable"`: the widest this CPU runs; every kernel gives the same bits), `None` on
+    /// tract.
+    #[getter]
+    fn kernel(&self) -> Option<&'static str> {
+        self.inner.kernel().map(Kernel::as_str)
+    }
+
     /// Logits `(B, 5)` float32 of observations `(B, 8, 11, 11)` float32.
     fn predict_logits<'py>(
         &self,
@@ -61,6 +69,13 @@ impl NativeModel {
         let logits = py.detach(|| model.run(&values, b))?;
         Ok(PyArray1::from_vec(py, logits).reshape([b, 5])?)
     }
+}
+
+/// The native MLP evaluator's kernel on this CPU (`"avx512"`, `"avx2"` or `"portable"`), as
+/// every native model loaded here runs it.
+#[pyfunction]
+pub fn native_kernel() -> &'static str {
+    Kernel::detect().as_str()
 }
 
 /// The learned policy's default fallback slack in `policy_mode` (`"tie-break"`, `"free"` or

@@ -44,6 +44,7 @@ fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<obs::SampleBuilder>()?;
     m.add_class::<learned::NativeModel>()?;
     m.add_function(wrap_pyfunction!(learned::learned_fallback_slack, m)?)?;
+    m.add_function(wrap_pyfunction!(learned::native_kernel, m)?)?;
     m.add_function(wrap_pyfunction!(obs::local_observations, m)?)?;
     Ok(())
 }

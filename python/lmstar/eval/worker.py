@@ -15,6 +15,7 @@ import sys
 import traceback
 from typing import Any, Callable, Dict, Optional
 
+from .. import _lmstar
 from .rows import REPORTED
 
 __all__ = ["SolveFn", "child_main", "machine_info", "measure"]
@@ -23,7 +24,8 @@ __all__ = ["SolveFn", "child_main", "machine_info", "measure"]
 SolveFn = Callable[..., Any]
 
 def machine_info() -> Dict[str, Any]:
-    """The platform, CPU model, core count and Python version of this machine."""
+    """The platform, CPU model, core count and Python version of this machine, and the kernel
+    the native MLP evaluator runs in on it (its speed, not its results, depends on it)."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
@@ -34,7 +36,7 @@ def machine_info() -> Dict[str, Any]:
     except OSError:
         pass
     return {"platform": platform.platform(), "cpu": cpu, "cpu_count": os.cpu_count(),
-            "python": platform.python_version()}
+            "python": platform.python_version(), "mlp_kernel": _lmstar.native_kernel()}
 
 
 def _empty() -> Dict[str, Any]:

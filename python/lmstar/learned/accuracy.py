@@ -222,7 +222,7 @@ def _runtime_of(net: Any) -> str:
     """Which runtime answered the model's queries: the core's native MLP evaluator, tract (both
     in the core, for local models), or ONNX Runtime (paper models)."""
     if isinstance(net, NativeModel):
-        return "core (native MLP)" if net.native else "core (tract)"
+        return f"core (native MLP, {net.kernel})" if net.native else "core (tract)"
     return "onnxruntime"
 
 
