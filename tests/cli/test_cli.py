@@ -225,6 +225,8 @@ def test_demo_prints_odrmstar_avoid_and_lmstar_side_by_side(lmstar_cli):
     assert "all solutions checked by the independent validator" in run.out
     queries = next(line for line in run.out.splitlines() if "policy queries" in line).split()
     assert queries[-3:-1] == ["-", "-"] and int(queries[-1]) > 0
+    share = next(line for line in run.out.splitlines() if "model share" in line).split()
+    assert share[-4:-2] == ["-", "-"] and share[-1] == "%" and 0.0 <= float(share[-2]) <= 100.0
 
 
 def test_gen_room_and_maze_maps(lmstar_cli, tmp_path):

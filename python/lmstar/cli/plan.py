@@ -277,6 +277,11 @@ def _seconds(t: float) -> str:
     return f"{t * 1000:.3g} ms" if t < 1.0 else f"{t:.3f} s"
 
 
+def _model_share(result: SolveResult) -> str:
+    """The model's time as a share of the search's runtime (the demo's "model share")."""
+    return f"{100.0 * result.model_time_s / result.runtime_s:.1f} %" if result.runtime_s > 0 else "-"
+
+
 def _share_without_inference(result: SolveResult) -> str:
     """The share of the policy's queries answered without running the model (gate or cache)."""
     if not result.policy_queries:
@@ -344,7 +349,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             ("soc lower bound", [str(r.soc_lb) for r in results]),
             ("runtime (s)", [f"{r.runtime_s:.3f}" for r in results]),
             ("wall time (s)", [f"{t:.3f}" for t in t0]),
-            ("model time (s)", [f"{r.model_time_s:.3f}" if r.policy == "model" else "-" for r in results]),
+            ("model time (s)", [f"{r.model_time_s:.4f}" if r.policy == "model" else "-" for r in results]),
+            ("model share", [_model_share(r) if r.policy == "model" else "-" for r in results]),
             ("policy queries", [str(r.policy_queries) if r.policy == "model" else "-" for r in results]),
             ("without inference", [_share_without_inference(r) if r.policy == "model" else "-" for r in results]),
             ("race won by", [r.race_winner or "-" for r in results]),
