@@ -11,7 +11,9 @@
 //! terms in the order of the inputs, so the result is the row-by-row sum's. Each row also records
 //! the span of its non-zero weights, so a layer whose rows are mostly zeros at either end (the
 //! block-diagonal hidden layers of a seeds' mean, `lmstar export A B C`, docs/model-card.md)
-//! costs what its blocks cost, to a tile; a dense row's span is the whole row.
+//! costs what its blocks cost, to a tile; a dense row's span is the whole row. The tile sums are
+//! compiled for the target's baseline, AVX2 and AVX-512F, and run in the widest the CPU has
+//! ([`Kernel`]; the same operations in the same order in each, so the same bits).
 //! [`super::learned::PolicyModel`] uses it where the graph has exactly this shape and its
 //! outputs agree with tract's at load; any other graph runs through tract.
 
