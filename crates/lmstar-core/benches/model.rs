@@ -29,18 +29,16 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .map_or_else(|| root.join("python/lmstar/models/lmstar-local.onnx"), |p| root.join(p));
     let load = || PolicyModel::load(&path).expect("model");
-    let native = load();
-    assert!(native.native(), "{} is not a plain MLP: nothing to compare", path.display());
-    let kernel = native.kernel().expect("native").as_str();
-    let portable = load().with_kernel(Kernel::Portable);
-    let tract = load().tract_only();
-    // Every kernel this CPU runs, widest first, then tract.
+    // Every kernel this CPU runs, widest first (the one a loaded model runs in), then tract.
     let mut engines: Vec<(&str, PolicyModel)> = [Kernel::Avx512, Kernel::Avx2, Kernel::Portable]
         .into_iter()
         .filter(|k| k.available())
         .map(|k| (k.as_str(), load().with_kernel(k)))
         .collect();
     engines.push(("tract", load().tract_only()));
+    let (kernel, native) = (engines[0].0, &engines[0].1);
+    assert!(native.native(), "{} is not a plain MLP: nothing to compare", path.display());
+    assert_eq!(Some(Kernel::detect()), native.kernel(), "the widest kernel is the one a model loads with");
 
     let inst = common::movingai("maze-32-32-2", 4, 35);
     let tables = inst.dist_tables();
@@ -104,7 +102,8 @@ fn main() {
     println!("instance                 engine    status    expanded  model s  policy s  us/expansion");
     for (map, scen, n) in [("random-32-32-20", 1, 30), ("room-32-32-4", 1, 30), ("maze-32-32-2", 1, 30)] {
         let inst = common::movingai(map, scen, n);
-        for (name, model) in [(kernel, &native), ("portable", &portable), ("tract", &tract)] {
+        // The widest kernel, the portable one and tract.
+        for (name, model) in engines.iter().filter(|(n, _)| [kernel, "portable", "tract"].contains(n)) {
             let opts = SolveOptions {
                 planner: PlannerKind::ODRMStar,
                 inflation: 1.1,

@@ -86,16 +86,14 @@ impl Layer {
     #[allow(unsafe_code)]
     fn sum(&self, kernel: Kernel, y: &mut [f32], nz: &[(u32, f32)]) {
         #[cfg(target_arch = "x86_64")]
-        match kernel {
-            Kernel::Avx512 if std::arch::is_x86_feature_detected!("avx512f") => {
-                // SAFETY: the CPU has AVX-512F, checked by the guard of this arm.
-                return unsafe { self.sum_avx512(y, nz) };
+        if kernel.available() {
+            match kernel {
+                // SAFETY: `kernel.available()` says the CPU has the kernel's instruction set.
+                Kernel::Avx512 => return unsafe { self.sum_avx512(y, nz) },
+                // SAFETY: as above.
+                Kernel::Avx2 => return unsafe { self.sum_avx2(y, nz) },
+                Kernel::Portable => {}
             }
-            Kernel::Avx2 if std::arch::is_x86_feature_detected!("avx2") => {
-                // SAFETY: the CPU has AVX2, checked by the guard of this arm.
-                return unsafe { self.sum_avx2(y, nz) };
-            }
-            _ => {}
         }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = kernel;
@@ -184,19 +182,11 @@ pub enum Kernel {
 impl Kernel {
     /// The widest kernel this CPU runs.
     pub fn detect() -> Kernel {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Kernel::Avx2;
-            }
-        }
-        Kernel::Portable
+        [Kernel::Avx512, Kernel::Avx2].into_iter().find(|k| k.available()).unwrap_or(Kernel::Portable)
     }
 
-    /// Whether this CPU runs the kernel (else [`Layer::sum`] falls back to the portable one).
+    /// Whether this CPU runs the kernel (else [`Layer::sum`] falls back to the portable one):
+    /// the one place that maps a kernel to the CPU features it needs.
     pub fn available(self) -> bool {
         match self {
             Kernel::Portable => true,
