@@ -121,6 +121,7 @@ def solve(
     base_prior: float = 0.0,
     race: Optional[int] = None,
     race_parallel: bool = False,
+    avoid_follows: Optional[str] = None,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -129,7 +130,8 @@ def solve(
     ``avoid`` or ``paths``) answers every query the callable is not asked; ``policy_mode`` (``free``,
     ``tie-break`` or ``bounded``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; with a
     ``model``, infinity, or 20 in ``bounded`` mode), ``avoid_horizon`` (steps ``avoid``
-    looks ahead, 1..32; ``None``: 5) and ``base_prior`` (added to the score of the base
+    looks ahead, 1..32; ``None``: 5), ``avoid_follows`` (``paths`` or ``phi``: what ``avoid``
+    follows where nothing is in the way; ``None``: ``paths``) and ``base_prior`` (added to the score of the base
     policy's move in scored answers, >= 0) are the policy rules. ``race`` (``k >= 1``) races
     the plain planner against the policy search at one expansion in ``k + 1`` (by turns, or at
     once on two cores with ``race_parallel``, to the same result); the result's

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from . import _lmstar
 from ._lmstar import InvalidInputError
 
-__all__ = ["DEFAULT_MEMORY_LIMIT", "LMSTAR", "NATIVE_POLICIES", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
+__all__ = ["AVOID_FOLLOWS", "DEFAULT_MEMORY_LIMIT", "LMSTAR", "NATIVE_POLICIES", "PLANNERS", "POLICIES", "POLICY_MODES", "SolveResult", "solve", "solve_once", "proven_bound", "resolve_planner", "write_result", "PolicyCallable"]
 
 #: The planners; each runs with the optimal individual policy, the collision-aware ``avoid``
 #: policy or, as LM*, with the learned model (``policy="model"``). ``planner="lmstar"`` is
@@ -53,6 +53,10 @@ NATIVE_POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths")
 #: The largest look-ahead ``avoid_horizon`` accepts (the core's).
 MAX_AVOID_HORIZON: int = _lmstar.MAX_AVOID_HORIZON
 
+#: What ``avoid`` follows where nothing is in the way (``avoid_follows``): the agents' ``paths``
+#: (the default since 2026-12-24) or ``phi`` (``phi_i``, ``avoid`` until then).
+AVOID_FOLLOWS: Tuple[str, ...] = ("paths", "phi")
+
 #: LM*'s search races the plain planner by default, this many policy expansions to one plain
 #: one (``race=`` of :func:`solve`; ``0`` turns it off): it caps the heavy tail of the model's
 #: tie choices at about twice the plain planner's work (measured, docs/results.md, "The
@@ -67,8 +71,9 @@ def default_race(policy: object) -> int:
 
 #: What an external policy (the model, a callable) may choose: ``tie-break`` re-ranks the
 #: shortest moves only (M*'s cost bound stays), ``free`` any legal move (the paper's LM*),
-#: ``bounded`` any legal move while the cost bound leaves room (the bound stays;
-#: docs/architecture.md, "Individual policies").
+#: ``bounded`` any legal move while the cost bound leaves room (the bound stays; at eps 1 it
+#: leaves none, and the external policy is not asked; docs/architecture.md, "Individual
+#: policies").
 POLICY_MODES: Tuple[str, ...] = ("tie-break", "free", "bounded")
 
 #: The modes in which an external policy keeps M*'s guarantees (cost within ``eps`` of the
@@ -246,6 +251,7 @@ def solve(
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
+    avoid_follows: Optional[str] = None,
     base_prior: Optional[float] = None,
     base_policy: Optional[str] = None,
     race: Optional[int] = None,
@@ -284,7 +290,8 @@ def solve(
             "Individual policies"): ``"optimal"`` (``phi_i``), ``"avoid"`` (a shortest move
             whose target no other agent occupies, heads for or (M*, ODM*) can reach in one step
             from a collision set, and whose next 5 steps meet the fewest of the other agents'
-            projected paths, where there is a choice; keeps every guarantee), ``"paths"`` (each
+            projected paths, where there is a choice, and otherwise follows ``"paths"``' choice;
+            keeps every guarantee), ``"paths"`` (each
             agent's next cell on one of its shortest paths, chosen before the search to meet
             the other agents' chosen paths least; a fixed function of its own cell, like
             ``phi_i``; keeps every guarantee), ``"model"`` (LM*: the learned model, see :mod:`lmstar.learned.policy`,
@@ -304,7 +311,9 @@ def solve(
             two agents' best-scored moves meet, the later one takes its next-best move that meets
             none, docs/results.md "The collision shield") or ``"bounded"`` (any legal move, as
             ``"free"``, with the completeness fallback keyed ``min(f + fallback_slack,
-            eps * (g + h))`` so that the cost bound and optimality at ``eps = 1`` stay);
+            eps * (g + h))`` so that the cost bound and optimality at ``eps = 1`` stay; at
+            ``eps = 1`` the bound leaves it no room, and neither the model nor the callable is
+            asked: the search runs its base policy, docs/results.md "``avoid`` follows ``paths``");
             ``None``: the model's default (:data:`lmstar.learned.policy.DEFAULT_MODE`), ``"free"``
             for a callable.
         gate_radius: for the model or a callable: ask it only about agents with another agent
@@ -324,6 +333,11 @@ def solve(
             ``avoid``'s move): how many steps ``avoid`` looks ahead, ``1..32`` (``1``: its
             one-step penalty alone; ``None``: 5, docs/results.md "The look-ahead of
             ``avoid``"). Every value keeps M*'s guarantees.
+        avoid_follows: for the same: the move ``avoid`` takes where nothing is in the way, and
+            assumes of the other agents: ``"paths"`` (``None``, the default: the shortest paths
+            ``policy="paths"`` chooses before the search) or ``"phi"`` (``phi_i``'s, ``avoid``
+            until 2026-12-24; docs/results.md, "``avoid`` follows ``paths``"). Both keep M*'s
+            guarantees.
         base_prior: for the model or a callable that returns scores: added to the score of the
             base policy's move (``avoid``'s for the model) before the best allowed move is
             taken, so the model overrides ``avoid`` only where it is ``exp(base_prior)`` times
@@ -369,7 +383,7 @@ def solve(
     """
     kwargs: Dict[str, Any] = dict(planner=planner, policy=policy, model=model, phi_prior=phi_prior,
                                   policy_mode=policy_mode, gate_radius=gate_radius, fallback_slack=fallback_slack,
-                                  avoid_horizon=avoid_horizon, base_prior=base_prior, base_policy=base_policy, race=race,
+                                  avoid_horizon=avoid_horizon, avoid_follows=avoid_follows, base_prior=base_prior, base_policy=base_policy, race=race,
                                   race_parallel=race_parallel, learn_heuristic=learn_heuristic)
     if anytime:
         from .anytime import solve_anytime
@@ -401,6 +415,7 @@ def solve_once(
     gate_radius: Optional[int] = None,
     fallback_slack: Optional[float] = None,
     avoid_horizon: Optional[int] = None,
+    avoid_follows: Optional[str] = None,
     base_prior: Optional[float] = None,
     base_policy: Optional[str] = None,
     race: Optional[int] = None,
@@ -472,6 +487,12 @@ def solve_once(
                 or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
         avoid_horizon = int(avoid_horizon)
+    if avoid_follows is not None:
+        if base != "avoid":
+            raise InvalidInputError(f"avoid_follows= applies to policy='avoid' or 'model' (with base_policy 'avoid'), "
+                                    f"not {kind!r} with base {base!r}")
+        if avoid_follows not in AVOID_FOLLOWS:
+            raise InvalidInputError(f"avoid_follows must be one of {', '.join(AVOID_FOLLOWS)}, got {avoid_follows!r}")
     if race is None:
         race = default_race(policy)
     elif isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 0:
@@ -510,6 +531,7 @@ def solve_once(
         phi_prior=float(prior),
         learn_heuristic=bool(learn_heuristic),
         avoid_horizon=avoid_horizon,
+        avoid_follows=avoid_follows,
         base_prior=base_prior or 0.0,
         race=race,
         race_parallel=bool(race_parallel),

@@ -75,16 +75,88 @@ def test_every_avoid_horizon_keeps_optimality_and_the_bound(planner):
 def test_the_avoid_horizon_changes_the_search_deterministically():
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
                                                lmstar.data_path("random-32-32-20-random-1.scen"), 20)
-    runs = {h: [lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_horizon=h) for _ in range(2)]
-            for h in (1, 5)}
+    # Following phi_i, as avoid did when the look-ahead was measured: there the look-ahead changes
+    # the choices on this instance. (Following the chosen paths, horizons 1 and 5 happen to give
+    # the same search here: the paths already meet little.)
+    runs = {h: [lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_horizon=h, avoid_follows="phi")
+                for _ in range(2)] for h in (1, 5)}
+    for a, b in runs.values():
+        assert_valid(grid, starts, goals, a)
+        assert a.paths == b.paths and a.generated == b.generated
+    default = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_follows="phi")
+    assert default.generated == runs[5][0].generated  # the default horizon is 5
+    assert runs[1][0].generated != runs[5][0].generated  # the look-ahead changes the choices
+    for h in (1, 8):
+        a, b = (lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_horizon=h) for _ in range(2))
+        assert_valid(grid, starts, goals, a)
+        assert a.paths == b.paths and a.generated == b.generated
+    lm = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, avoid_horizon=1)
+    assert_valid(grid, starts, goals, lm)
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_avoid_following_phi_keeps_optimality_and_the_bound(planner):
+    """``avoid_follows="phi"`` (``avoid`` until 2026-12-24); the default, ``paths``, is the first
+    test's."""
+    for grid, starts, goals in tiny_instances(4, agents=4):
+        opt = brute_force_sum_of_loss(grid, starts, goals)
+        for eps in (1.0, 1.5):
+            r = lmstar.solve(grid, starts, goals, planner=planner, policy="avoid", avoid_follows="phi", inflation=eps)
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss <= eps * opt and (eps > 1.0 or r.sum_of_loss == opt)
+
+
+def test_what_avoid_follows_changes_the_search_deterministically():
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 20)
+    runs = {f: [lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, avoid_follows=f) for _ in range(2)]
+            for f in lmstar.planner.AVOID_FOLLOWS}
     for a, b in runs.values():
         assert_valid(grid, starts, goals, a)
         assert a.paths == b.paths and a.generated == b.generated
     default = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1)
-    assert default.generated == runs[5][0].generated  # the default horizon is 5
-    assert runs[1][0].generated != runs[5][0].generated  # the look-ahead changes the choices
-    lm = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, avoid_horizon=1)
+    assert default.generated == runs["paths"][0].generated  # the default follows paths
+    assert runs["phi"][0].generated != runs["paths"][0].generated
+    for f in lmstar.planner.AVOID_FOLLOWS:  # the model's other agents take avoid's move
+        lm = lmstar.solve(grid, starts, goals, policy="model", inflation=1.1, avoid_follows=f)
+        assert_valid(grid, starts, goals, lm)
+
+
+def test_bounded_mode_at_eps_one_runs_the_base_policy_alone():
+    """At eps 1 the bound leaves bounded mode no room: neither a callable nor the model is asked,
+    and the search is its base policy's (tie-break mode still asks)."""
+    grid, starts, goals = lmstar.load_instance(lmstar.data_path("random-32-32-20.map"),
+                                               lmstar.data_path("random-32-32-20-random-1.scen"), 10)
+    calls = []
+
+    def scores(agents, positions, need):
+        calls.append(len(need))
+        return np.tile([0.0, 1.0, 2.0, 3.0, 4.0], (len(need), 1))
+
+    base = lmstar.solve(grid, starts, goals, planner="mstar", policy="avoid")
+    bounded = lmstar.solve(grid, starts, goals, planner="mstar", policy=scores, policy_mode="bounded",
+                           base_policy="avoid")
+    assert calls == [] and bounded.policy_queries == 0
+    assert bounded.paths == base.paths and bounded.generated == base.generated
+    lm = lmstar.solve(grid, starts, goals, planner="mstar", policy="model", race=0)
+    assert (lm.policy_queries, lm.predictions) == (0, 0) and lm.generated == base.generated
     assert_valid(grid, starts, goals, lm)
+    tie = lmstar.solve(grid, starts, goals, planner="mstar", policy=scores, policy_mode="tie-break",
+                       base_policy="avoid")
+    assert calls and tie.policy_queries > 0 and tie.sum_of_loss == base.sum_of_loss
+    above = lmstar.solve(grid, starts, goals, planner="mstar", policy="model", race=0, inflation=1.1)
+    assert above.policy_queries > 0 and above.predictions > 0
+
+
+def test_bad_avoid_follows_are_invalid_input():
+    grid, starts, goals = next(tiny_instances(1))
+    for bad in ("optimal", "", 1):
+        with pytest.raises(lmstar.InvalidInputError, match="avoid_follows must be one of paths, phi"):
+            lmstar.solve(grid, starts, goals, policy="avoid", avoid_follows=bad)
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_follows= applies to policy='avoid' or 'model'"):
+        lmstar.solve(grid, starts, goals, policy="paths", avoid_follows="phi")
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_follows= applies"):
+        lmstar.solve(grid, starts, goals, policy="model", base_policy="paths", avoid_follows="phi")
 
 
 def test_bad_avoid_horizons_are_invalid_input():

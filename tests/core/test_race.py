@@ -45,14 +45,16 @@ def test_the_raced_result_is_one_of_the_two_searches_own():
 
 
 def test_the_race_rescues_avoid_where_its_tie_choices_stall():
-    # docs/results.md, "The race": ODrM* solves this in 5,320 expansions; ODrM* + avoid alone
-    # times out after millions. Raced at equal turns, the plain search wins within its first turn.
+    # docs/results.md, "The race": ODrM* solves this in 5,320 expansions; ODrM* + avoid following
+    # phi_i (avoid until 2026-12-24; following paths it solves this) times out after millions.
+    # Raced at equal turns, the plain search wins within its first turn.
     grid, starts, goals = lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
                                                lmstar.data_path("room-32-32-4-random-1.scen"), 35)
     plain = lmstar.solve(grid, starts, goals, inflation=1.1)
-    alone = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, expansion_limit=200_000)
+    alone = lmstar.solve(grid, starts, goals, policy="avoid", avoid_follows="phi", inflation=1.1,
+                         expansion_limit=200_000)
     assert alone.status == "expansion_limit" and plain.expanded < 10_000
-    r = lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=1, time_limit=60)
+    r = lmstar.solve(grid, starts, goals, policy="avoid", avoid_follows="phi", inflation=1.1, race=1, time_limit=60)
     assert r.race_winner == "base" and r.paths == plain.paths
     assert_valid(grid, starts, goals, r)
     assert r.proven_bound is not None and r.proven_bound <= 1.1
@@ -67,8 +69,8 @@ def test_a_parallel_race_gives_the_serial_races_result():
     winners = set()
     for grid, starts, goals in (demo_instance(20), room):
         for k in (1, 4):
-            serial, parallel = (lmstar.solve(grid, starts, goals, policy="avoid", inflation=1.1, race=k,
-                                             race_parallel=p, time_limit=60) for p in (False, True))
+            serial, parallel = (lmstar.solve(grid, starts, goals, policy="avoid", avoid_follows="phi", inflation=1.1,
+                                             race=k, race_parallel=p, time_limit=60) for p in (False, True))
             assert_valid(grid, starts, goals, parallel)
             fields = ("status", "paths", "race_winner", "expanded", "generated", "max_collision_set", "memory_bytes")
             assert [getattr(parallel, f) for f in fields] == [getattr(serial, f) for f in fields]

@@ -224,6 +224,21 @@ def test_base_policy_rows():
     assert lm.label == "lmstar[others=avoid][horizon=3]"
 
 
+def test_avoid_follows_rows():
+    c = tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_follows": "phi"},
+                              {"planner": "lmstar", "avoid_follows": "phi"}])
+    phi, lm = c.planners
+    assert (phi.label, phi.solve_kwargs()) == ("odrmstar+avoid[follows=phi]",
+                                               {"planner": "odrmstar", "policy": "avoid", "avoid_follows": "phi"})
+    assert lm.label == "lmstar[follows=phi]"
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_follows needs policy = 'avoid' or 'model'"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "paths", "avoid_follows": "phi"}])
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_follows is what avoid follows"):
+        tiny_config(planners=[{"planner": "lmstar", "base_policy": "paths", "avoid_follows": "phi"}])
+    with pytest.raises(lmstar.InvalidInputError, match="avoid_follows"):
+        tiny_config(planners=[{"planner": "odrmstar", "policy": "avoid", "avoid_follows": "optimal"}])
+
+
 def test_fallback_slack_rows():
     c = tiny_config(planners=[{"planner": "lmstar", "policy_mode": "free", "fallback_slack": 1.0}])
     (lm,) = c.planners

@@ -54,8 +54,11 @@ def test_every_lmstar_solution_is_valid(planner, eps):
         assert t.policy_mode == "tie-break"
         assert_valid(grid, starts, goals, t)
         assert t.sum_of_loss <= eps * opt and (eps > 1.0 or t.sum_of_loss == opt)
-        assert 0 < r.predictions <= r.policy_asked <= r.policy_queries
-        assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s + 1e-3
+        if eps > 1.0:
+            assert 0 < r.predictions <= r.policy_asked <= r.policy_queries
+            assert 0.0 < r.model_time_s <= r.policy_time_s <= r.runtime_s + 1e-3
+        else:  # at eps 1 bounded mode leaves the model no room: the base policy alone
+            assert r.predictions == r.policy_queries == 0 and 0 < t.predictions
         # Free mode (the paper's LM*) may wait and detour: valid, no cost bound.
         f = lmstar.solve(grid, starts, goals, planner=planner, inflation=eps, time_limit=30, policy="model",
                          policy_mode="free")
@@ -89,11 +92,12 @@ def test_a_capped_bounded_fallback_solves_where_the_uncapped_one_stalls():
     eps * (g + h) leaves the model room to wait), with slack 20 (key min(f + 20, eps * (g + h)))
     it solves within the bound. Slack 20 is the learned policy's default in bounded mode.
     Measured with ``lmstar-local.onnx`` (the default model then), alone (``race=0``): the
-    default race would hand the stall to plain ODrM*."""
+    default race would hand the stall to plain ODrM*, and on the `avoid` of then, which followed
+    phi_i (`avoid_follows="phi"`; following the agents' paths, the uncapped search solves it too)."""
     unseen = Path(__file__).resolve().parents[2] / "docs" / "results" / "lmstar" / "unseen"
     grid, starts, goals = lmstar.load_instance(unseen / "unseen-000.map", unseen / "unseen-000.scen", 55)
     kw = dict(planner="odrmstar", policy="model", policy_mode="bounded", inflation=1.1, expansion_limit=100_000,
-              model="lmstar-local.onnx", race=0)
+              model="lmstar-local.onnx", race=0, avoid_follows="phi")
     capped = lmstar.solve(grid, starts, goals, fallback_slack=20.0, **kw)
     assert capped.status == "solved" and capped.proven_bound is not None and capped.proven_bound <= 1.1
     assert_valid(grid, starts, goals, capped)

@@ -18,6 +18,7 @@ use crate::obs::local::{LocalObs, LOCAL_LEN};
 use crate::obs::{ObsTables, OBS_LEN};
 use crate::policy::avoid::Avoid;
 use crate::policy::is_shortest;
+use crate::policy::paths::Paths;
 
 /// One solved instance.
 #[derive(Clone, Debug)]
@@ -53,7 +54,8 @@ pub struct LocalLabels<'a> {
     pub expert: &'a mut [u8],
     /// `phi_i`'s action.
     pub optimal: &'a mut [u8],
-    /// The `avoid` policy's action (all agents of the configuration free).
+    /// The `avoid` policy's action at its defaults (all agents of the configuration free, the
+    /// paths it follows chosen from this configuration).
     pub avoid: &'a mut [u8],
     /// `shortest[5 b + a]`: whether action `a` is a shortest move (waiting on the goal included).
     pub shortest: &'a mut [u8],
@@ -330,6 +332,9 @@ impl SampleBuilder {
                 av = Avoid::new(s.grid.num_cells());
             }
             moves.resize(n, NO_CELL);
+            // `avoid` at its defaults, as a search started from this configuration runs it: it
+            // follows the paths chosen from here.
+            av.paths = Some(Paths::plan(&s.grid, &tables, now));
             av.moves(&s.grid, &tables, &ids, now, &ids, &mut moves);
             avoid[j] = label(&s.grid, here, moves[a]);
             for (x, &q) in s.grid.moves(here).iter().enumerate() {

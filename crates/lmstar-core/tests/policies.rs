@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, SolveOutput, Status};
-use lmstar_core::policy::{Answer, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions};
+use lmstar_core::policy::{Answer, AvoidFollows, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions};
 use lmstar_core::solution::validate;
 use lmstar_core::{Cell, CoreError, Grid, Instance};
 
@@ -19,6 +19,16 @@ fn opts(planner: PlannerKind, inflation: f64, policy: PolicyOptions) -> SolveOpt
 
 fn base(base: BasePolicy) -> PolicyOptions {
     PolicyOptions { base, ..PolicyOptions::default() }
+}
+
+/// The native policies other than `phi_i`: `avoid` following `paths` (its default) and `phi_i`,
+/// and `paths`.
+fn natives() -> [(&'static str, PolicyOptions); 3] {
+    [
+        ("avoid", base(BasePolicy::Avoid)),
+        ("avoid following phi", PolicyOptions { avoid_follows: AvoidFollows::Phi, ..base(BasePolicy::Avoid) }),
+        ("paths", base(BasePolicy::Paths)),
+    ]
 }
 
 fn external(mode: PolicyMode, gate_radius: Option<u32>) -> PolicyOptions {
@@ -100,20 +110,20 @@ fn check_optimal(inst: &Instance, want: Option<u64>, out: &SolveOutput, what: &s
 #[test]
 fn avoid_and_paths_are_optimal_at_eps_one_in_every_variant() {
     let cases = random_cases(320, 7);
-    for policy in [BasePolicy::Avoid, BasePolicy::Paths] {
+    for (policy, rules) in natives() {
         let mut differs = 0;
         for (k, case) in cases.iter().enumerate() {
             let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
             let inst = case.instance();
             for planner in PlannerKind::ALL {
-                let out = solve(&inst, &opts(planner, 1.0, base(policy)), None).unwrap();
-                check_optimal(&inst, want, &out, &format!("case {k} {planner:?} {policy:?}"));
+                let out = solve(&inst, &opts(planner, 1.0, rules.clone()), None).unwrap();
+                check_optimal(&inst, want, &out, &format!("case {k} {planner:?} {policy}"));
                 let phi = solve(&inst, &opts(planner, 1.0, base(BasePolicy::Optimal)), None).unwrap();
                 differs += usize::from(phi.paths != out.paths || phi.stats.expanded != out.stats.expanded);
             }
         }
         // The stream must contain instances where the policy chooses differently from phi_i.
-        assert!(differs > 50, "{policy:?} differed from phi_i in only {differs} runs");
+        assert!(differs > 50, "{policy} differed from phi_i in only {differs} runs");
     }
 }
 
@@ -122,12 +132,10 @@ fn avoid_and_paths_stay_within_the_inflation_bound() {
     for (k, case) in random_cases(200, 11).iter().enumerate() {
         let Some(opt) = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals) else { continue };
         let inst = case.instance();
-        for (planner, policy) in
-            PlannerKind::ALL.into_iter().flat_map(|p| [(p, BasePolicy::Avoid), (p, BasePolicy::Paths)])
-        {
+        for (planner, (policy, rules)) in PlannerKind::ALL.into_iter().flat_map(|p| natives().map(|n| (p, n))) {
             for eps in [1.1, 1.5, 10.0] {
-                let out = solve(&inst, &opts(planner, eps, base(policy)), None).unwrap();
-                let what = format!("case {k} {planner:?} {policy:?} eps {eps}");
+                let out = solve(&inst, &opts(planner, eps, rules.clone()), None).unwrap();
+                let what = format!("case {k} {planner:?} {policy} eps {eps}");
                 assert_eq!(out.status, Status::Solved, "{what}");
                 assert!(validate(&inst, &out.paths).is_valid(), "{what}");
                 let cost = out.costs.unwrap().sum_of_loss as f64;
@@ -333,13 +341,13 @@ fn the_gate_asks_only_about_agents_near_another() {
 #[test]
 fn avoid_and_paths_are_phi_for_an_agent_alone_and_deterministic() {
     let inst = benchmark_instance(20);
-    for policy in [BasePolicy::Avoid, BasePolicy::Paths] {
+    for (policy, rules) in natives() {
         for planner in PlannerKind::ALL {
-            let o = opts(planner, 1.1, base(policy));
+            let o = opts(planner, 1.1, rules.clone());
             let a = solve(&inst, &o, None).unwrap();
             let b = solve(&inst, &o, None).unwrap();
-            assert_eq!(a.status, Status::Solved, "{planner:?} {policy:?}");
-            assert_eq!(a.paths, b.paths, "{planner:?} {policy:?}");
+            assert_eq!(a.status, Status::Solved, "{planner:?} {policy}");
+            assert_eq!(a.paths, b.paths, "{planner:?} {policy}");
             assert_eq!(
                 (a.stats.expanded, a.stats.generated, a.stats.conflicts),
                 (b.stats.expanded, b.stats.generated, b.stats.conflicts)
@@ -347,9 +355,9 @@ fn avoid_and_paths_are_phi_for_an_agent_alone_and_deterministic() {
             assert!(validate(&inst, &a.paths).is_valid());
         }
         let one = inst.first_agents(1).unwrap();
-        let a = solve(&one, &opts(PlannerKind::MStar, 1.0, base(policy)), None).unwrap();
+        let a = solve(&one, &opts(PlannerKind::MStar, 1.0, rules), None).unwrap();
         let b = solve(&one, &opts(PlannerKind::MStar, 1.0, base(BasePolicy::Optimal)), None).unwrap();
-        assert_eq!(a.paths, b.paths, "{policy:?}");
+        assert_eq!(a.paths, b.paths, "{policy}");
     }
 }
 

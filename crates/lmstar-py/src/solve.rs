@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use lmstar_core::dist::DistTable;
 use lmstar_core::policy::{
-    BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON, DEFAULT_FALLBACK_SLACK,
-    MAX_AVOID_HORIZON,
+    AvoidFollows, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON,
+    DEFAULT_FALLBACK_SLACK, MAX_AVOID_HORIZON,
 };
 use lmstar_core::{Instance, PlannerKind, SolveOptions, SolveOutput};
 use pyo3::prelude::*;
@@ -121,7 +121,7 @@ fn output_to_py<'py>(
 /// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
 /// base policy alone) or a callable `policy(agents, positions, need)`, see
 /// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack`,
-/// `avoid_horizon` and `base_prior` are the policy rules (lmstar-core's `PolicyOptions`; `None`
+/// `avoid_horizon`, `avoid_follows` and `base_prior` are the policy rules (lmstar-core's `PolicyOptions`; `None`
 /// is the core's default, and for `fallback_slack` with a `model` the learned policy's own:
 /// infinity, 20 in bounded mode). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
 /// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
@@ -138,11 +138,11 @@ fn output_to_py<'py>(
     signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
                  base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
                  learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, race=None,
-                 race_parallel=false),
+                 race_parallel=false, avoid_follows=None),
     text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
                       base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
                       learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, \
-                      race=None, race_parallel=False)"
+                      race=None, race_parallel=False, avoid_follows=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
@@ -168,6 +168,7 @@ pub fn solve<'py>(
     base_prior: f64,
     race: Option<i64>,
     race_parallel: bool,
+    avoid_follows: Option<&str>,
 ) -> Result<Bound<'py, PyDict>> {
     let gate_radius = match gate_radius {
         None => None,
@@ -185,6 +186,10 @@ pub fn solve<'py>(
             None => DEFAULT_AVOID_HORIZON,
             Some(h) => u32::try_from(h)
                 .map_err(|_| invalid(format!("avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {h}")))?,
+        },
+        avoid_follows: match avoid_follows {
+            None => AvoidFollows::default(),
+            Some(name) => AvoidFollows::from_name(name)?,
         },
         base_prior,
     };

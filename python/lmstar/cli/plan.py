@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import _lmstar
-from ..planner import (LMSTAR, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, SolveResult, default_race,
+from ..planner import (AVOID_FOLLOWS, LMSTAR, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, SolveResult, default_race,
                        resolve_planner, solve, write_result)
 from ..shipped import data_path
 from ..planner import DEFAULT_MEMORY_LIMIT
@@ -49,7 +49,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
                         "shortest move that no other agent occupies, heads for or can reach while coupled, looking 5 steps "
-                        "ahead; keeps every guarantee), paths (each agent's shortest path chosen before the search to "
+                        "ahead, and otherwise follows paths' choice; keeps every guarantee), paths (each agent's shortest path chosen before the search to "
                         "meet the others' least; keeps every guarantee) or model (LM*: the learned model, asked about "
                         "agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
@@ -58,7 +58,7 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--policy-mode", default=None, choices=POLICY_MODES,
                    help="for --policy model: tie-break (re-rank shortest moves only; keeps the eps "
                         "bound), free (waits and detours too, the paper's LM*) or bounded (waits and detours "
-                        "while the eps bound leaves room; keeps it) (default: bounded)")
+                        "while the eps bound leaves room; keeps it; at eps 1 the model is not asked) (default: bounded)")
     p.add_argument("--gate-radius", type=nonnegative_int, default=None, metavar="R",
                    help="for --policy model: ask the model only about agents with another agent "
                         "within R steps; 0 asks about every agent (default: 2)")
@@ -76,6 +76,10 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
     p.add_argument("--avoid-horizon", type=positive_int, default=None, metavar="STEPS",
                    help="for --policy avoid and model: how many steps avoid looks ahead, 1..32 "
                         "(1: the next step only; default: 5)")
+    p.add_argument("--avoid-follows", default=None, choices=AVOID_FOLLOWS,
+                   help="for --policy avoid and model: the move avoid takes where nothing is in the way: the "
+                        "agents' paths (shortest paths chosen before the search to meet least) or phi (phi_i's, "
+                        "avoid until 2026-12-24) (default: paths)")
     p.add_argument("--race", type=nonnegative_int, default=None, metavar="K",
                    help="for --policy avoid, paths and model: race the plain planner against the policy search, K "
                         "expansions of the policy search to 1 of the plain one, and return the first solution "
@@ -180,6 +184,9 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     if args.avoid_horizon is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
         raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar), "
                          "not with another --base-policy")
+    if args.avoid_follows is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
+        raise UsageError("--avoid-follows is used with --policy avoid or model (or --planner lmstar), "
+                         "not with another --base-policy")
     if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
     if args.race_parallel and (default_race(policy) if args.race is None else args.race) == 0:
@@ -197,6 +204,8 @@ def _run_solve(args: argparse.Namespace, map_path: str, scen_path: str) -> Tuple
                      base_prior=args.base_prior, base_policy=args.base_policy, fallback_slack=args.fallback_slack)
     if args.avoid_horizon is not None:
         extra["avoid_horizon"] = args.avoid_horizon
+    if args.avoid_follows is not None:
+        extra["avoid_follows"] = args.avoid_follows
     if args.race is not None:
         extra["race"] = args.race
     if args.race_parallel:

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 from .._lmstar import InvalidInputError
-from ..planner import (LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, default_race,
+from ..planner import (AVOID_FOLLOWS, LMSTAR, MAX_AVOID_HORIZON, NATIVE_POLICIES, PLANNERS, POLICIES, POLICY_MODES, default_race,
                        resolve_planner)
 
 from .._config import check_value, config_error, describe, read_table, read_toml, setting
@@ -56,6 +56,7 @@ _POLICY_OPTIONS: Dict[str, Tuple[Any, Dict[str, Any], Tuple[str, ...], str]] = {
     "base_policy": (str, {"choices": NATIVE_POLICIES}, ("model",), "others"),
     "fallback_slack": (float, {"minimum": 0.0}, ("model",), "slack"),
     "avoid_horizon": (int, {"minimum": 1, "below": MAX_AVOID_HORIZON + 1}, ("avoid", "model"), "horizon"),
+    "avoid_follows": (str, {"choices": AVOID_FOLLOWS}, ("avoid", "model"), "follows"),
     "race": (int, {"minimum": 0}, ("avoid", "paths", "model"), "race"),
     "race_parallel": (bool, {}, ("avoid", "paths", "model"), "parallel"),
 }
@@ -75,7 +76,8 @@ class PlannerSpec:
     model: Optional[str] = None
     label: str = ""
     #: The policy rules where set (``policy_mode``, ``gate_radius``, ``phi_prior``, ``base_prior``,
-    #: ``base_policy``, ``fallback_slack``, ``avoid_horizon``, ``race``), as sorted pairs.
+    #: ``base_policy``, ``fallback_slack``, ``avoid_horizon``, ``avoid_follows``, ``race``), as
+    #: sorted pairs.
     options: Tuple[Tuple[str, Any], ...] = ()
     #: Anytime M* (:mod:`lmstar.anytime`): the row's eps is the schedule's last inflation.
     anytime: bool = False
@@ -254,6 +256,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
     if "avoid_horizon" in t and t.get("base_policy", "avoid") != "avoid":
         raise _fail(path, f"{key}.avoid_horizon", "avoid_horizon is avoid's look-ahead; this row's base_policy is not avoid")
+    if "avoid_follows" in t and t.get("base_policy", "avoid") != "avoid":
+        raise _fail(path, f"{key}.avoid_follows", "avoid_follows is what avoid follows; this row's base_policy is not avoid")
     if "race_parallel" in t and t.get("race", default_race(policy)) == 0:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k (k >= 1; the model races by default)")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)

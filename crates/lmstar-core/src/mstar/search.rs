@@ -36,7 +36,7 @@ use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid, NO_CELL};
 use crate::instance::Instance;
-use crate::policy::{IndividualPolicy, Policy, StampMap as CellMap};
+use crate::policy::{IndividualPolicy, Policy, PolicyMode, StampMap as CellMap};
 
 /// What [`run`] hands back to [`super::solve`].
 pub(crate) struct RawOutput {
@@ -598,6 +598,12 @@ pub(super) fn run_turns(
 ) -> Result<RawOutput> {
     let grid = instance.grid();
     let n = instance.num_agents();
+    // Bounded mode at eps = 1 leaves an external policy no room: the deferred base-policy
+    // expansion of every node is keyed at its own f, so a move that leaves a shortest path only
+    // adds successors (and the collisions they reveal) next to the base policy's, and the
+    // re-ranked shortest moves measured worse than the base policy's own (docs/results.md,
+    // "`avoid` follows `paths`"). The search then runs its base policy alone.
+    let external = if opts.policy.mode == PolicyMode::Bounded && opts.inflation <= 1.0 { None } else { external };
     let policy = Policy::new(grid, tables, instance.starts(), &opts.policy, external, opts.planner.recursive())?;
     let mut ctx = Ctx {
         grid,

@@ -1,14 +1,17 @@
 //! `avoid`: a collision-aware individual optimal policy.
 //!
 //! Every agent still takes a shortest move (so M*'s guarantees are untouched), but where it has
-//! more than one it prefers a move that is unlikely to collide. The agents that need a move are
-//! taken in order; for each candidate target `q` (its shortest moves, in action order) the
-//! penalty is twice the one-step penalty plus the projected conflicts.
+//! more than one it prefers a move that is unlikely to collide. Each agent has a move it
+//! *follows* where nothing is in the way ([`super::AvoidFollows`]): by default the next cell of
+//! its [`super::paths`] (shortest paths chosen once, before the search, to meet each other
+//! least), or `phi_i`'s (`avoid` until 2026-12-24). The agents that need a move are taken in
+//! order; for each candidate target `q` (its shortest moves, the followed one first, then action
+//! order) the penalty is twice the one-step penalty plus the projected conflicts.
 //!
 //! The one-step penalty counts:
 //!
 //! - `q` already claimed by an agent decided earlier in this call (a certain vertex conflict): 8;
-//! - `q` the `phi`-next cell of an agent not decided yet: 3 per agent;
+//! - `q` the followed next cell of an agent not decided yet: 3 per agent;
 //! - `q` occupied now by an agent that is coupled (its move is unknown): 2; by an agent that
 //!   stays there or would swap with this one: 8; by one that moves on: 1;
 //! - `q` within one step of a coupled agent (its own cell included): 8. M* and ODM* try every
@@ -19,20 +22,31 @@
 //!
 //! The projected conflicts look `H` steps ahead ([`super::PolicyOptions::avoid_horizon`],
 //! default [`super::DEFAULT_AVOID_HORIZON`]; `H = 1` is the one-step penalty alone): every agent
-//! of the (sub)planner is projected along its `phi` path (staying on its goal once there), and
-//! the candidate is charged the fewest conflicts — another agent's projected cell at the same
+//! of the (sub)planner is projected along the path it follows (staying on its goal once there),
+//! and the candidate is charged the fewest conflicts — another agent's projected cell at the same
 //! step, or a swap with one — at steps `2..=H` over the agent's own shortest paths that start
 //! with `q` (a small dynamic programme over the shortest-path DAG). Step 1 is the one-step
 //! penalty's.
 //!
-//! The smallest penalty wins, ties to the first move in action order, so with no other agent
-//! around `avoid` is exactly `phi_i`. The answer depends only on the configuration and on which
-//! agents need a move, so the search stays deterministic. Measured against the one-step
-//! penalty alone (docs/results.md, "The look-ahead of `avoid`").
+//! The smallest penalty wins, ties to the followed move, so with no other agent in the way
+//! `avoid` is exactly the policy it follows (`paths`, or `phi_i`). The answer depends only on the
+//! configuration, the chosen paths and which agents need a move, so the search stays
+//! deterministic. Measured against the one-step penalty alone (docs/results.md, "The look-ahead
+//! of `avoid`") and against following `phi_i` ("`avoid` follows `paths`").
 
+use super::paths::Paths;
 use super::{is_shortest, mark_coupled_reach, StampMap, UNSET};
 use crate::dist::DistTable;
 use crate::grid::{Cell, Grid, NO_CELL};
+
+/// The next cell global agent `i` follows from `c`: its chosen path's, or `phi`'s.
+#[inline]
+fn follow(tables: &[DistTable], paths: Option<&Paths>, i: usize, c: Cell) -> Cell {
+    match paths {
+        Some(p) => p.next(tables, i, c),
+        None => tables[i].phi(c),
+    }
+}
 
 const CLAIMED: u32 = 8;
 const INTENDED: u32 = 3;
@@ -57,7 +71,7 @@ pub(crate) struct Avoid {
     future: StampMap,
     /// `(t - 1) * cells + cell` -> one local agent projected there at step `t`.
     who: StampMap,
-    /// Per local agent, its projected `phi` path, steps `1..=horizon`.
+    /// Per local agent, its projected path (the one it follows), steps `1..=horizon`.
     traj: Vec<Cell>,
     /// Cell -> the fewest projected conflicts after it (memo of one agent's programme).
     memo: StampMap,
@@ -65,7 +79,7 @@ pub(crate) struct Avoid {
     occ: StampMap,
     /// Target cell -> local agent that has been decided and moves there.
     claim: StampMap,
-    /// Target cell -> number of undecided agents whose `phi`-next it is.
+    /// Target cell -> number of undecided agents whose followed next cell it is.
     intent: StampMap,
     /// Whether cells a coupled agent reaches in one step are penalised (M*, ODM*: see the module
     /// documentation).
@@ -76,6 +90,8 @@ pub(crate) struct Avoid {
     plan: Vec<Cell>,
     /// The shortest moves of the agent being decided.
     candidates: Vec<Cell>,
+    /// The chosen paths the agents follow where nothing is in the way (`None`: `phi`).
+    pub(crate) paths: Option<Paths>,
 }
 
 impl Avoid {
@@ -101,6 +117,7 @@ impl Avoid {
             reach: StampMap::new(cells),
             plan: Vec::new(),
             candidates: Vec::new(),
+            paths: None,
         }
     }
 
@@ -109,7 +126,8 @@ impl Avoid {
         self.occ.len()
     }
 
-    /// The `avoid` moves of local agents `need` (see the module documentation).
+    /// The `avoid` moves of local agents `need` (see the module documentation), following
+    /// [`Avoid::paths`] where set, `phi` otherwise.
     pub(crate) fn moves(
         &mut self,
         grid: &Grid,
@@ -119,6 +137,9 @@ impl Avoid {
         need: &[u32],
         out: &mut [Cell],
     ) {
+        // Out of `self` for the call, so that the scratch state can be borrowed beside it.
+        let paths = self.paths.take();
+        let base = paths.as_ref();
         self.occ.clear();
         self.claim.clear();
         self.intent.clear();
@@ -130,7 +151,7 @@ impl Avoid {
             self.occ.set(c, j as u32);
         }
         for &j in need {
-            let p = tables[agents[j as usize] as usize].phi(cfg[j as usize]);
+            let p = follow(tables, base, agents[j as usize] as usize, cfg[j as usize]);
             self.plan[j as usize] = p;
             let n = self.intent.get(p);
             self.intent.set(p, if n == UNSET { 1 } else { n + 1 });
@@ -151,12 +172,16 @@ impl Avoid {
                 self.candidates.extend(
                     grid.moves(from)[1..].iter().copied().filter(|&q| q != NO_CELL && is_shortest(table, from, q)),
                 );
+                // Ties go to the move it follows.
+                if let Some(k) = self.candidates.iter().position(|&q| q == mine) {
+                    self.candidates[..=k].rotate_right(1);
+                }
             }
             let mut chosen = mine;
             if self.candidates.len() > 1 {
                 let ahead = self.horizon > 1;
                 if ahead && !self.projected {
-                    self.project(tables, agents, cfg);
+                    self.project(tables, agents, cfg, base);
                 }
                 self.memo.clear();
                 let mut best = u32::MAX;
@@ -175,20 +200,20 @@ impl Avoid {
             self.claim.set(chosen, j as u32);
             *o = chosen;
         }
+        self.paths = paths;
     }
 
-    /// Projects every local agent's `phi` path `horizon` steps ahead into `traj`, `future` and
-    /// `who`.
-    fn project(&mut self, tables: &[DistTable], agents: &[u32], cfg: &[Cell]) {
+    /// Projects every local agent's path (the one it follows) `horizon` steps ahead into `traj`,
+    /// `future` and `who`.
+    fn project(&mut self, tables: &[DistTable], agents: &[u32], cfg: &[Cell], base: Option<&Paths>) {
         let cells = self.cells();
         self.future.clear();
         self.who.clear();
         self.traj.clear();
         for (j, &c) in cfg.iter().enumerate() {
-            let table = &tables[agents[j] as usize];
             let mut p = c;
             for t in 1..=self.horizon {
-                p = table.phi(p);
+                p = follow(tables, base, agents[j] as usize, p);
                 self.traj.push(p);
                 let key = ((t - 1) * cells) as Cell + p;
                 let n = self.future.get(key);
@@ -303,6 +328,26 @@ mod tests {
         // would meet it there at step 3. Neither first move conflicts at step 1.
         assert_eq!(first_move(1, 11), 5, "one step only: phi's move (down)");
         assert_eq!(first_move(HORIZON, 11), 1, "looking ahead: along the top row");
+    }
+
+    #[test]
+    fn where_nothing_is_in_the_way_it_follows_the_chosen_paths() {
+        // As in the look-ahead test: agent 1 parks on (2, 1) at step 2, where agent 0's `phi`
+        // path down the left column meets it at step 3. `paths` sends agent 0 along the top row
+        // instead. One step ahead nothing is in the way of either first move, so `avoid`
+        // without its look-ahead takes the move it follows.
+        let grid = ring();
+        let tables = [DistTable::new(&grid, 14), DistTable::new(&grid, 11)];
+        let planned = Paths::plan(&grid, &tables, &[0, 13]);
+        assert_eq!(planned.next(&tables, 0, 0), 1, "paths: along the top row");
+        // (`planned` moves into the second `Avoid` below.)
+        let mut out = [NO_CELL; 2];
+        Avoid::with_horizon(grid.num_cells(), 1).moves(&grid, &tables, &[0, 1], &[0, 13], &[0, 1], &mut out);
+        assert_eq!(out, [5, 12], "following phi: down");
+        let mut following = Avoid::with_horizon(grid.num_cells(), 1);
+        following.paths = Some(planned);
+        following.moves(&grid, &tables, &[0, 1], &[0, 13], &[0, 1], &mut out);
+        assert_eq!(out, [1, 12], "following paths: along the top row");
     }
 
     #[test]

@@ -92,6 +92,37 @@ impl BasePolicy {
     }
 }
 
+/// The move `avoid` takes where nothing is in the way, and assumes of the others ([`avoid`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum AvoidFollows {
+    /// The agents' [`paths`]: shortest paths chosen before the search to meet each other least
+    /// (the default since 2026-12-24).
+    #[default]
+    Paths,
+    /// `phi_i`: the first shortest move in action order (`avoid` until 2026-12-24).
+    Phi,
+}
+
+impl AvoidFollows {
+    /// Parses `paths` or `phi`.
+    pub fn from_name(name: &str) -> Result<AvoidFollows> {
+        match name {
+            "paths" => Ok(AvoidFollows::Paths),
+            "phi" => Ok(AvoidFollows::Phi),
+            other => {
+                Err(CoreError::InvalidArgument(format!("unknown avoid_follows '{other}' (expected paths or phi)")))
+            }
+        }
+    }
+    /// The name accepted by [`AvoidFollows::from_name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            AvoidFollows::Paths => "paths",
+            AvoidFollows::Phi => "phi",
+        }
+    }
+}
+
 /// What an external policy may choose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PolicyMode {
@@ -103,7 +134,10 @@ pub enum PolicyMode {
     /// cost bound stays: a node's deferred base-policy expansion is keyed
     /// `min(f + fallback_slack, eps * (g + h))` (no slack at `eps = 1`), so the search never ends
     /// on a goal above `eps` times the optimum. The model may wait and detour while the bound
-    /// leaves room: `min(fallback_slack, (eps - 1) * g)` above the node's `f`.
+    /// leaves room: `min(fallback_slack, (eps - 1) * g)` above the node's `f`. At `eps = 1` that
+    /// room is nil at every node, and the external policy is not asked at all: the search runs its
+    /// base policy alone (measured in docs/results.md, "`avoid` follows `paths`"; tie-break and
+    /// free mode ask it at `eps = 1` too).
     Bounded,
 }
 
@@ -147,6 +181,9 @@ pub struct PolicyOptions {
     pub fallback_slack: f64,
     /// How many steps `avoid` looks ahead ([`avoid`]): 1 is its one-step penalty alone.
     pub avoid_horizon: u32,
+    /// The move `avoid` takes where nothing is in the way, projects the others along and breaks
+    /// its ties towards ([`avoid`]).
+    pub avoid_follows: AvoidFollows,
     /// Added to the score of the base policy's move in an external policy's
     /// [`Answer::Scores`] before the best allowed move is taken (`>= 0`; scores that are
     /// log-probabilities make the external policy override the base policy only where it is
@@ -162,6 +199,7 @@ impl Default for PolicyOptions {
             gate_radius: None,
             fallback_slack: DEFAULT_FALLBACK_SLACK,
             avoid_horizon: DEFAULT_AVOID_HORIZON,
+            avoid_follows: AvoidFollows::default(),
             base_prior: 0.0,
         }
     }
@@ -325,7 +363,8 @@ pub(crate) struct Policy<'a, 'p> {
     opts: PolicyOptions,
     external: Option<&'p mut dyn IndividualPolicy>,
     avoid: avoid::Avoid,
-    /// The chosen paths of [`BasePolicy::Paths`] (`None` for the other base policies).
+    /// The chosen paths of [`BasePolicy::Paths`] (`None` for the other base policies; `avoid`
+    /// holds its own where it follows them, [`AvoidFollows::Paths`]).
     paths: Option<paths::Paths>,
     occ: StampMap,
     /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
@@ -378,6 +417,9 @@ impl<'a, 'p> Policy<'a, 'p> {
         let horizon = opts.avoid_horizon as usize;
         let mut avoid = avoid::Avoid::with_horizon(grid.num_cells(), horizon);
         avoid.coupled_reach = !recursive;
+        if opts.base == BasePolicy::Avoid && opts.avoid_follows == AvoidFollows::Paths {
+            avoid.paths = Some(paths::Paths::plan(grid, tables, starts));
+        }
         let paths = (opts.base == BasePolicy::Paths).then(|| paths::Paths::plan(grid, tables, starts));
         Ok(Policy {
             grid,
