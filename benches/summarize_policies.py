@@ -63,8 +63,9 @@ def main() -> None:
             rt = median(b["runtime_s"] / max(1e-6, a["runtime_s"]) for a, b in both)
             rt_sum = sum(b["runtime_s"] for _, b in both) / max(1e-9, sum(a["runtime_s"] for a, _ in both))
             cost = max(b["sum_of_loss"] / a["sum_of_loss"] for a, b in both)
+            change = f"{100 * (mcs_b / mcs_a - 1):+.1f} %" if mcs_a else "base 0"
             print(f"- {ts}, eps {eps:g}, {lab} vs {base}: {len(both)} both solved; max collision set "
-                  f"{mcs_a:.2f} -> {mcs_b:.2f} ({100 * (mcs_b / mcs_a - 1):+.1f} %); median generated x{gen:.3f}, "
+                  f"{mcs_a:.2f} -> {mcs_b:.2f} ({change}); median generated x{gen:.3f}, "
                   f"runtime x{rt:.3f} (median) / x{rt_sum:.3f} (total); worst sum-of-loss ratio {cost:.3f}; fewer solved at "
                   + (", ".join(worse) if worse else "no N"))
     print()
