@@ -479,20 +479,17 @@ def solve_once(
             raise InvalidInputError(f"gate_radius must be an integer >= 0 (0: no gate), got {gate_radius!r}")
         gate_radius = int(gate_radius) if gate_radius else None
         base_prior = 0.0 if base_prior is None else check_base_prior(base_prior)
-    if avoid_horizon is not None:
-        if base != "avoid":
-            raise InvalidInputError(f"avoid_horizon= applies to policy='avoid' or 'model' (with base_policy 'avoid'), "
+    for name, value in (("avoid_horizon", avoid_horizon), ("avoid_follows", avoid_follows)):
+        if value is not None and base != "avoid":
+            raise InvalidInputError(f"{name}= applies to policy='avoid' or 'model' (with base_policy 'avoid'), "
                                     f"not {kind!r} with base {base!r}")
+    if avoid_horizon is not None:
         if (isinstance(avoid_horizon, bool) or not isinstance(avoid_horizon, (int, np.integer))
                 or not 1 <= avoid_horizon <= MAX_AVOID_HORIZON):
             raise InvalidInputError(f"avoid_horizon must be an integer 1..{MAX_AVOID_HORIZON}, got {avoid_horizon!r}")
         avoid_horizon = int(avoid_horizon)
-    if avoid_follows is not None:
-        if base != "avoid":
-            raise InvalidInputError(f"avoid_follows= applies to policy='avoid' or 'model' (with base_policy 'avoid'), "
-                                    f"not {kind!r} with base {base!r}")
-        if avoid_follows not in AVOID_FOLLOWS:
-            raise InvalidInputError(f"avoid_follows must be one of {', '.join(AVOID_FOLLOWS)}, got {avoid_follows!r}")
+    if avoid_follows is not None and avoid_follows not in AVOID_FOLLOWS:
+        raise InvalidInputError(f"avoid_follows must be one of {', '.join(AVOID_FOLLOWS)}, got {avoid_follows!r}")
     if race is None:
         race = default_race(policy)
     elif isinstance(race, bool) or not isinstance(race, (int, np.integer)) or race < 0:

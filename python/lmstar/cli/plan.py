@@ -181,12 +181,10 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
                         ("--fallback-slack", args.fallback_slack)):
         if value is not None and not learned:
             raise UsageError(f"{flag} is used with --policy model or --planner lmstar")
-    if args.avoid_horizon is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
-        raise UsageError("--avoid-horizon is used with --policy avoid or model (or --planner lmstar), "
-                         "not with another --base-policy")
-    if args.avoid_follows is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
-        raise UsageError("--avoid-follows is used with --policy avoid or model (or --planner lmstar), "
-                         "not with another --base-policy")
+    for flag, value in (("--avoid-horizon", args.avoid_horizon), ("--avoid-follows", args.avoid_follows)):
+        if value is not None and (policy not in ("avoid", "model") or args.base_policy not in (None, "avoid")):
+            raise UsageError(f"{flag} is used with --policy avoid or model (or --planner lmstar), "
+                             "not with another --base-policy")
     if args.race is not None and policy == "optimal":
         raise UsageError("--race is used with --policy avoid, paths or model (or --planner lmstar)")
     if args.race_parallel and (default_race(policy) if args.race is None else args.race) == 0:

@@ -254,10 +254,9 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         if policy not in policies:
             raise _fail(path, f"{key}.{name}", f"{name} needs policy = " + " or ".join(f"'{p}'" for p in policies))
         options.append((name, check_value(t[name], hint, f"{key}.{name}", path, meta)))
-    if "avoid_horizon" in t and t.get("base_policy", "avoid") != "avoid":
-        raise _fail(path, f"{key}.avoid_horizon", "avoid_horizon is avoid's look-ahead; this row's base_policy is not avoid")
-    if "avoid_follows" in t and t.get("base_policy", "avoid") != "avoid":
-        raise _fail(path, f"{key}.avoid_follows", "avoid_follows is what avoid follows; this row's base_policy is not avoid")
+    for name, what in (("avoid_horizon", "avoid's look-ahead"), ("avoid_follows", "what avoid follows")):
+        if name in t and t.get("base_policy", "avoid") != "avoid":
+            raise _fail(path, f"{key}.{name}", f"{name} is {what}; this row's base_policy is not avoid")
     if "race_parallel" in t and t.get("race", default_race(policy)) == 0:
         raise _fail(path, f"{key}.race_parallel", "race_parallel needs race = k (k >= 1; the model races by default)")
     rules = "".join(f"[{_POLICY_OPTIONS[name][3]}={v}]" for name, v in options)
