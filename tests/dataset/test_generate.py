@@ -120,6 +120,20 @@ def test_killed_run_resumes_to_the_same_data(small_set: Path, tmp_path: Path) ->
     assert not [p.name for p in killed.iterdir() if ".tmp-" in p.name]
 
 
+def test_a_resumed_run_removes_the_temporary_files_of_a_killed_one(small_set: Path, tmp_path: Path) -> None:
+    """A run killed while writing a shard or the manifest leaves a temporary file beside it (the
+    killed-run test above hits the manifest's now and then); the next run removes both kinds and
+    keeps the finished data."""
+    copy = tmp_path / "copy"
+    shutil.copytree(small_set, copy)
+    before = rows_of(copy)
+    (copy / ".manifest.json.tmp-99999").write_text("{")
+    (copy / ".shard-00000.parquet.tmp-99999").write_bytes(b"partial")
+    generate(SMALL, copy, workers=1, progress=False)
+    assert not [p.name for p in copy.iterdir() if ".tmp-" in p.name]
+    assert rows_of(copy) == before
+
+
 def test_rerun_with_other_settings_is_refused(small_set: Path, tmp_path: Path, lmstar_cli) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(small_set, copy)

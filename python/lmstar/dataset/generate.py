@@ -337,7 +337,8 @@ def generate(cfg: GenerateConfig, out: Path, *, workers: Optional[int] = None, r
     except OSError as e:
         raise LmstarIOError(f"cannot create {out}: {e.strerror or e}") from None
     shard_counts = _existing(out, cfg)
-    for stale in out.glob(".shard-*.tmp-*"):  # a shard being written when a run was killed
+    # A shard, or the manifest, being written when a run was killed.
+    for stale in [*out.glob(".shard-*.tmp-*"), *out.glob(f".{MANIFEST}.tmp-*")]:
         stale.unlink()
     manifest = _write_manifest(out, cfg, shard_counts, started)
     todo = [s for s in range(cfg.num_shards) if shard_name(s) not in shard_counts]
