@@ -40,7 +40,8 @@ MAPS_32 = ["maze-32-32-2", "maze-32-32-4", "random-32-32-20", "room-32-32-4"]
 MAPS_LARGE = ["warehouse-10-20-10-2-1", "room-64-64-8"]
 
 
-def instances(ns: List[int], ns_large: List[int], seed: int, scenarios: Optional[int]) -> Iterator[Tuple[str, str, int, Any]]:
+def instances(ns: List[int], ns_large: List[int], seed: int,
+              scenarios: Optional[int]) -> Iterator[Tuple[str, str, int, Any]]:
     """``(group, name, n, (grid, starts, goals))`` for every instance; prints the skipped ones."""
     for n in ns:
         for m in MAPS_32:
@@ -72,8 +73,9 @@ def run_lacam3(binary: str, grid: Any, starts: Any, goals: Any, n: int, t: float
     _lmstar.write_scen(str(scen_path), "x.map", grid, starts, goals)
     if out.exists():
         out.unlink()
-    cmd = [binary, "-m", str(map_path), "-i", str(scen_path), "-N", str(n), "-t", str(max(1, math.ceil(t))), "-s", str(seed),
-           "--no-multi-thread", "--verbose", "0", "-o", str(out)] + (["--no-all"] if first_only else [])
+    cmd = [binary, "-m", str(map_path), "-i", str(scen_path), "-N", str(n), "-t", str(max(1, math.ceil(t))),
+           "-s", str(seed), "--no-multi-thread", "--verbose", "0",
+           "-o", str(out)] + (["--no-all"] if first_only else [])
     subprocess.run(cmd, check=True, capture_output=True, timeout=t + 30)
     res = lmstar.read_result(str(out))
     if not res.get("paths"):
@@ -109,7 +111,8 @@ def summarize(rows: List[Dict[str, Any]], mode: str) -> None:
               f"{'solved ours/LaCAM3':>19}")
         for g, rs in groups.items():
             both = [r for r in rs if r["ours"]["ms"] is not None and r["lacam3"]["ms"] is not None]
-            ratio = statistics.median(r["ours"]["ms"] / max(r["lacam3"]["ms"], 1e-3) for r in both) if both else float("nan")
+            ratio = statistics.median(r["ours"]["ms"] / max(r["lacam3"]["ms"], 1e-3)
+                                      for r in both) if both else float("nan")
             ours = statistics.median(r["ours"]["ms"] for r in both) if both else float("nan")
             peer = statistics.median(r["lacam3"]["ms"] for r in both) if both else float("nan")
             solved = f"{sum(r['ours']['ms'] is not None for r in rs)}/{sum(r['lacam3']['ms'] is not None for r in rs)}"

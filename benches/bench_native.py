@@ -34,7 +34,8 @@ def main() -> None:
             model.predict_logits(x)
         dt = (time.process_time() - t0) / n
         print(f"batch {b:2d}: {dt * 1e6:6.1f} us per call, {dt * 1e6 / b:5.1f} us per observation")
-    g, s, t = lmstar.load_instance(lmstar.data_path("maze-32-32-4.map"), lmstar.data_path("maze-32-32-4-random-1.scen"), 60)
+    g, s, t = lmstar.load_instance(lmstar.data_path("maze-32-32-4.map"),
+                                   lmstar.data_path("maze-32-32-4-random-1.scen"), 60)
     for name, kw in (("ODrM*", {}), ("LM*(ODrM*)", {"policy": "model", "model": args.model})):
         r = lmstar.solve(g, s, t, planner="odrmstar", inflation=10, time_limit=10, **kw)
         assert r.solved and lmstar.validate(g, s, t, r.paths)["valid"]

@@ -1,7 +1,8 @@
 """Observation throughput, single-threaded (run: ``python benches/bench_obs.py [--quick]``).
 
-Observations (docs/architecture.md, "Observations and the expert data", 10 x 32 x 32 float32) built per second on one core, in batches of
-64, with N = 30 agents on seeded random 32 x 32 maps with 20 % blocked cells:
+Observations (docs/architecture.md, "Observations and the expert data", 10 x 32 x 32 float32)
+built per second on one core, in batches of 64, with N = 30 agents on seeded random 32 x 32 maps
+with 20 % blocked cells:
 
 * one configuration: 64 observations of one joint configuration (``ObservationBuilder.build``,
   agents 0..29 then again, tables built once per instance);
@@ -135,7 +136,8 @@ class Stacked:
 
     @staticmethod
     def of(tabs: List[Tables]) -> "Stacked":
-        return Stacked(*(np.stack([getattr(t, f) for t in tabs]) for f in ("blocked", "goals", "fields", "full_sum", "nxt")))
+        return Stacked(*(np.stack([getattr(t, f) for t in tabs])
+                         for f in ("blocked", "goals", "fields", "full_sum", "nxt")))
 
 
 def numpy_samples(st: Stacked, inst: np.ndarray, pos: np.ndarray, agent: np.ndarray) -> np.ndarray:
@@ -325,7 +327,8 @@ def main() -> None:
     print()
     print("| batch of 64 | Rust (obs/s) | NumPy (obs/s) | Rust / NumPy |")
     print("|---|---|---|---|")
-    print(f"| one configuration (ObservationBuilder.build) | {rust_cfg:,.0f} | {numpy_cfg:,.0f} | {rust_cfg / numpy_cfg:.1f} |")
+    print(f"| one configuration (ObservationBuilder.build) | {rust_cfg:,.0f} | {numpy_cfg:,.0f} "
+          f"| {rust_cfg / numpy_cfg:.1f} |")
     print(f"| random samples (SampleBuilder.fill) | {rust_smp:,.0f} | {numpy_smp:,.0f} | {rust_smp / numpy_smp:.1f} |")
     print(f"| observations(), tables rebuilt per call | {rust_once:,.0f} | - | - |")
     target = 100_000

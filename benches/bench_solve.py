@@ -41,7 +41,8 @@ def main() -> None:
     if args.model is not None and args.policy != "model":
         ap.error("--model needs --policy model")
     ns = [int(x) for x in args.N.split(",")]
-    print("| instance | eps | status | sum of loss | Python wall (ms, median) | search runtime_s (ms) | wall / runtime |")
+    print("| instance | eps | status | sum of loss | Python wall (ms, median) | search runtime_s (ms) "
+          "| wall / runtime |")
     print("|---|---|---|---|---|---|---|")
     for name, (grid, starts, goals) in instances(ns):
         optimum = None
@@ -66,7 +67,8 @@ def main() -> None:
                     assert optimum <= res.sum_of_loss <= eps * optimum
             w, r = statistics.median(walls), statistics.median(inner)
             cost = res.sum_of_loss if res.solved else "-"
-            print(f"| {name} | {eps} | {res.status} | {cost} | {w * 1e3:.2f} | {r * 1e3:.2f} | {w / max(r, 1e-9):.2f} |")
+            print(f"| {name} | {eps} | {res.status} | {cost} | {w * 1e3:.2f} | {r * 1e3:.2f} "
+                  f"| {w / max(r, 1e-9):.2f} |")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
     python benches/demo_model_share.py            # 30 solves in this process
     python benches/demo_model_share.py --runs 50 --agents 20 --eps 1.1
     python benches/demo_model_share.py --model lmstar-local-32.onnx   # a shipped name or a path
-    python benches/demo_model_share.py --model docs/experiments/defaults/lmstar-local.onnx --race 0   # the old default (archived)
+    # the old default (archived):
+    python benches/demo_model_share.py --model docs/experiments/defaults/lmstar-local.onnx --race 0
 
 Solves the instance of ``lmstar demo`` (the first N agents of the shipped
 random-32-32-20-random-1.scen, eps 1.1, LM* at its defaults) ``--runs`` times in one process and

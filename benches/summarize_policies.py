@@ -76,7 +76,8 @@ def main() -> None:
             change = f"{100 * (mcs_b / mcs_a - 1):+.1f} %" if mcs_a else "base 0"
             print(f"- {ts}, eps {eps:g}, {lab} vs {base}: {len(both)} both solved; max collision set "
                   f"{mcs_a:.2f} -> {mcs_b:.2f} ({change}); median generated x{gen:.3f}, "
-                  f"runtime x{rt:.3f} (median) / x{rt_sum:.3f} (total); worst sum-of-loss ratio {cost:.3f}; fewer solved at "
+                  f"runtime x{rt:.3f} (median) / x{rt_sum:.3f} (total); worst sum-of-loss ratio {cost:.3f}; "
+                  "fewer solved at "
                   + (", ".join(worse) if worse else "no N"))
     print()
     for lab in labels:

@@ -8,8 +8,9 @@ with that agent's first move forced to each of its other shortest moves (a polic
 tie-break mode that answers ``phi_i``'s move everywhere else), so the search keeps M*'s
 guarantees and differs from the baseline by one tie choice at the root. Reported: how often such
 a choice changes the nodes generated and the max collision set, by how much, and beside it
-what ``avoid`` (every tie chosen against the other agents) does to the same instances. Instances whose baseline generates more than
-``--max-generated`` nodes are skipped (each forced run goes through Python).
+what ``avoid`` (every tie chosen against the other agents) does to the same instances. Instances
+whose baseline generates more than ``--max-generated`` nodes are skipped (each forced run goes
+through Python).
 """
 
 from __future__ import annotations
@@ -113,7 +114,8 @@ def main() -> None:
                     for a in moves[1:]:
                         choice[a] = run(grid, starts, goals, args.eps, forced(tables, grid, starts, i, a))
                     records.append({"map": name, "scen": scen, "agents": n, "agent": i, "near": near,
-                                    "phi": moves[0], "avoid_instance": avoid, "choices": {str(a): r for a, r in choice.items()}})
+                                    "phi": moves[0], "avoid_instance": avoid,
+                                    "choices": {str(a): r for a, r in choice.items()}})
                 print(f"{name} {scen} N={n}: base {base['generated']} generated, "
                       f"{sum(1 for r in records if r['scen'] == scen and r['agents'] == n)} agents with ties",
                       flush=True)

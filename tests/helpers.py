@@ -44,7 +44,8 @@ def assert_valid(grid: np.ndarray, starts, goals, result: lmstar.SolveResult) ->
     # The search's own account (its goal node's g) is never below the paths' cost, and equal to
     # it where the search is exact (eps 1 with a policy that keeps the bound).
     assert result.search_cost is not None and costs["sum_of_loss"] <= result.search_cost, (result.search_cost, costs)
-    exact = result.inflation == 1.0 and (result.policy in lmstar.planner.NATIVE_POLICIES or result.policy_mode == "tie-break")
+    exact = result.inflation == 1.0 and (result.policy in lmstar.planner.NATIVE_POLICIES
+                                         or result.policy_mode == "tie-break")
     if exact:
         assert result.search_cost == costs["sum_of_loss"], (result.search_cost, costs)
     return costs

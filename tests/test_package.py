@@ -25,7 +25,8 @@ def test_the_package_has_its_rooms() -> None:
 
 def test_every_module_but_train_imports_with_torch_blocked() -> None:
     # (``lmstar.__main__`` runs the command line when imported.)
-    modules = [n for n in _modules() if n not in ("lmstar.train", "lmstar.__main__") and not n.startswith("lmstar.train.")]
+    modules = [n for n in _modules()
+               if n not in ("lmstar.train", "lmstar.__main__") and not n.startswith("lmstar.train.")]
     assert len(modules) > 20
     code = (
         "import sys, importlib\n"

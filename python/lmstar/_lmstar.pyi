@@ -6,7 +6,7 @@ boundary.
 """
 
 import os
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, TypedDict, Union, final
+from typing import Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple, TypedDict, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -101,48 +101,77 @@ class PolicyError(LmstarError, RuntimeError):
 class LmstarIOError(LmstarError, OSError):
     """A file could not be read or written."""
 
+class _SearchArgs(Protocol):
+    """What :func:`solve` reads of its ``search`` (``lmstar.Search``, resolved)."""
+
+    @property
+    def planner(self) -> str: ...
+    @property
+    def inflation(self) -> float: ...
+    @property
+    def time_limit(self) -> Optional[float]: ...
+    @property
+    def node_limit(self) -> Optional[int]: ...
+    @property
+    def expansion_limit(self) -> Optional[int]: ...
+    @property
+    def memory_limit(self) -> Optional[float]: ...  # bytes, an integer
+    @property
+    def anytime(self) -> bool: ...
+    @property
+    def seed(self) -> int: ...
+
+class _RuleArgs(Protocol):
+    """What :func:`solve` reads of its ``rules`` (``lmstar.PolicyOptions``, resolved)."""
+
+    @property
+    def base_policy(self) -> Optional[str]: ...
+    @property
+    def policy_mode(self) -> Optional[str]: ...
+    @property
+    def gate_radius(self) -> Optional[int]: ...
+    @property
+    def fallback_slack(self) -> Optional[float]: ...
+    @property
+    def phi_prior(self) -> Optional[float]: ...
+    @property
+    def avoid_horizon(self) -> Optional[int]: ...
+    @property
+    def race(self) -> Optional[int]: ...
+    @property
+    def race_parallel(self) -> bool: ...
+    @property
+    def learn_heuristic(self) -> bool: ...
+
 def solve(
     grid: _Grid,
     starts: _CellsLike,
     goals: _CellsLike,
-    planner: str = "odrmstar",
-    inflation: float = 1.0,
-    time_limit: Optional[float] = 60.0,
-    node_limit: Optional[int] = None,
+    search: _SearchArgs,
+    rules: _RuleArgs,
     policy: Optional[Callable[[_Pairs, _Pairs, _Pairs], Any]] = None,
-    base: str = "optimal",
-    policy_mode: str = "free",
-    gate_radius: Optional[int] = None,
-    fallback_slack: Optional[float] = None,
     model: Optional["NativeModel"] = None,
-    phi_prior: float = 0.0,
-    learn_heuristic: bool = True,
-    expansion_limit: Optional[int] = None,
-    memory_limit: Optional[int] = None,
-    avoid_horizon: Optional[int] = None,
-    base_prior: float = 0.0,
-    race: Optional[int] = None,
-    race_parallel: bool = False,
-    avoid_follows: Optional[str] = None,
-    seed: int = 0,
-    anytime: bool = False,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
+    ``search`` carries the planner (resolved: ``mstar``, ``rmstar``, ``odmstar``, ``odrmstar`` or
+    ``lacam``), the inflation, the limits (``time_limit`` ``None`` for none, ``memory_limit`` in
+    bytes), ``anytime`` and ``seed``; ``rules`` the policy rules with their defaults resolved:
+    ``base_policy`` (``optimal``, ``avoid`` or ``paths``; ``None``: ``optimal``) answers every
+    query the callable is not asked; ``policy_mode`` (``free``, ``tie-break`` or ``bounded``;
+    ``None``: ``free``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; with a ``model``,
+    infinity, or 20 in ``bounded`` mode), ``phi_prior`` (the native model's bonus on
+    ``phi_i``'s action), ``avoid_horizon`` (steps ``avoid`` looks ahead, 1..32; ``None``: 5),
+    ``learn_heuristic``. ``race`` (``k >= 1``; ``None`` or 0: none) races the plain planner
+    against the policy search at one expansion in ``k + 1`` (by turns, or at once on two cores
+    with ``race_parallel``, to the same result); the result's ``race_winner`` is then
+    ``"policy"`` or ``"base"``.
+
     ``policy(agents (n,), positions (n, 2), need (k,))`` returns ``(k,)`` integer actions
-    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``base`` (``optimal``,
-    ``avoid`` or ``paths``) answers every query the callable is not asked; ``policy_mode`` (``free``,
-    ``tie-break`` or ``bounded``), ``gate_radius``, ``fallback_slack`` (``None``: 1.0; with a
-    ``model``, infinity, or 20 in ``bounded`` mode), ``avoid_horizon`` (steps ``avoid``
-    looks ahead, 1..32; ``None``: 5), ``avoid_follows`` (``paths`` or ``phi``: what ``avoid``
-    follows where nothing is in the way; ``None``: ``paths``) and ``base_prior`` (added to the score of the base
-    policy's move in scored answers, >= 0) are the policy rules. ``race`` (``k >= 1``) races
-    the plain planner against the policy search at one expansion in ``k + 1`` (by turns, or at
-    once on two cores with ``race_parallel``, to the same result); the result's
-    ``race_winner`` is then ``"policy"`` or ``"base"``. ``planner="lacam"`` runs LaCAM*:
-    ``seed`` drives its random choices, ``anytime`` refines its first solution until proven
-    optimal or a limit (``engine_improvements``: ``(seconds, sum_of_loss)`` per improvement;
-    ``proven_optimal``: the search was exhausted with its solution).
+    (0 wait, 1 up, 2 down, 3 left, 4 right) or ``(k, 5)`` scores. ``planner="lacam"`` runs
+    LaCAM*: ``seed`` drives its random choices, ``anytime`` refines its first solution until
+    proven optimal or a limit (``engine_improvements``: ``(seconds, sum_of_loss)`` per
+    improvement; ``proven_optimal``: the search was exhausted with its solution).
     """
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:
@@ -171,6 +200,8 @@ def write_result(
     paths: _PathsLike,
     solver: str = "lmstar",
     comp_time_ms: float = 0.0,
+    proven_bound: Optional[float] = None,
+    improvements: Sequence[Tuple[float, int, float]] = ...,
 ) -> None: ...
 class _ResultFile(TypedDict):
     """What :func:`read_result` returns: only ``agents`` and the solution are required of the
@@ -185,6 +216,8 @@ class _ResultFile(TypedDict):
     makespan: Optional[int]
     sum_of_loss: Optional[int]
     comp_time_ms: Optional[float]
+    proven_bound: Optional[float]
+    improvements: List[Tuple[float, int, float]]
     starts: _Pairs
     goals: _Pairs
     paths: List[List[Tuple[int, int]]]

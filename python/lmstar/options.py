@@ -46,28 +46,30 @@ class PolicyOptions:
     """
 
     policy_mode: Optional[str] = option(
-        None, choices=POLICY_MODES, policies=("model", "callable"), planners=MSTAR, label="policy",
-        default_text="bounded for the model, free for a callable",
+        None, choices=POLICY_MODES, policies=("model", "callable"), planners=MSTAR + ("lacam",), label="policy",
+        default_text="bounded for the model in the M* family, free for the model in lacam and for a callable",
         help="What the external policy (the model or a callable) may choose: tie-break re-ranks the shortest "
              "moves only (the eps bound stays); free takes any legal move (the paper's LM*; where two agents' "
              "best-scored moves meet, the later one takes its next-best move that meets none); bounded takes "
              "any legal move while the eps bound leaves room (the bound stays; at eps 1 it leaves none, and "
-             "the search runs its base policy).")
+             "the search runs its base policy). In lacam the policy orders PIBT's candidates: free by its "
+             "scores (the distance breaks their ties), tie-break by the distance (its scores break the ties); "
+             "bounded has no bound to keep there and is refused.")
     gate_radius: Optional[int] = option(
-        None, minimum=0, policies=("model", "callable"), planners=MSTAR, label="gate", metavar="R",
+        None, minimum=0, policies=("model", "callable"), planners=MSTAR + ("lacam",), label="gate", metavar="R",
         default_text="2 for the model, 0 (no gate) for a callable",
         help="Ask the external policy only about agents with another agent within this many steps; 0 asks "
              "about every agent.")
     phi_prior: Optional[float] = option(
-        None, minimum=0.0, policies=("model",), planners=MSTAR, label="phi", metavar="P",
+        None, minimum=0.0, policies=("model",), planners=MSTAR + ("lacam",), label="phi", metavar="P",
         default_text="2 for a model run in Python, 0 for the native evaluator",
         help="The log-probability bonus the learned model's scores give the optimal policy's action "
              "(0: the model's top action, as in the paper's LM*).")
     base_policy: Optional[str] = option(
-        None, choices=NATIVE_POLICIES, policies=("model", "callable"), planners=MSTAR, label="others",
-        default_text="avoid for the model, optimal for a callable",
+        None, choices=NATIVE_POLICIES, policies=("model", "callable"), planners=MSTAR + ("lacam",),
+        label="others", default_text="avoid for the model in the M* family, optimal otherwise",
         help="The native policy whose move the agents the external policy is not asked about take; it also "
-             "serves the completeness fallback.")
+             "serves the completeness fallback (in lacam: the order of stuck agents; optimal or paths there).")
     fallback_slack: Optional[float] = option(
         None, minimum=0.0, allow_inf=True, policies=("model", "callable"), planners=MSTAR, label="slack",
         metavar="S", default_text="for the model 20 in bounded mode, inf in free and tie-break mode; 1 for a "

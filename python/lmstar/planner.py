@@ -52,8 +52,8 @@ POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths", "model")
 #: optimum, optimal at ``eps = 1``).
 BOUND_MODES: Tuple[str, ...] = ("tie-break", "bounded")
 
-#: The policies LaCAM* takes as PIBT's order (the others are the M* family's).
-LACAM_POLICIES: Tuple[str, ...] = ("optimal", "paths")
+#: The named policies LaCAM* takes as PIBT's order (and callables; ``avoid`` is the M* family's).
+LACAM_POLICIES: Tuple[str, ...] = ("optimal", "paths", "model")
 
 #: A callable individual policy: ``policy(agents, positions, need) -> actions``.
 #: ``agents`` is ``int64 (n,)`` global agent ids, ``positions`` ``int64 (n, 2)`` their
@@ -212,12 +212,13 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
     elif callable(policy):
         kind = "callable"
     else:
-        raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, got {type(policy).__name__}")
+        raise InvalidInputError(f"policy must be one of {', '.join(POLICIES)} or a callable, "
+                                f"got {type(policy).__name__}")
     if kind != "model" and s.model is not None:
         raise InvalidInputError("model= is only used with policy='model' (LM*)")
     external = kind in ("model", "callable")
     if external:
-        base = o.base_policy or ("avoid" if kind == "model" else "optimal")
+        base = o.base_policy or ("avoid" if kind == "model" and planner != LACAM else "optimal")
     else:
         base = kind if kind in ("avoid", "paths") else "optimal"
     why = check_applies(o.given(), planner=planner, policy=kind, base=base, anytime=bool(s.anytime))
@@ -244,7 +245,7 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
         else:
             learned = ModelPolicy(np.asarray(grid), goals, handle, phi_prior=prior)
             callable_policy = learned
-        mode = DEFAULT_MODE if mode is None else mode
+        mode = (DEFAULT_MODE if planner != LACAM else "free") if mode is None else mode
         gate = DEFAULT_GATE_RADIUS if gate is None else gate
     elif kind == "callable":
         callable_policy = policy
@@ -259,32 +260,11 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
     time_limit = s.time_limit
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
         time_limit = None  # no limit
-    raw = _lmstar.solve(
-        grid,
-        starts,
-        goals,
-        planner=planner,
-        inflation=s.inflation,
-        time_limit=time_limit,
-        node_limit=s.node_limit,
-        expansion_limit=s.expansion_limit,
-        memory_limit=memory_limit_bytes(s.memory_limit),
-        policy=callable_policy,
-        base=base,
-        policy_mode=mode or "free",
-        gate_radius=gate,
-        fallback_slack=None if slack is None else float(slack),
-        model=native,
-        phi_prior=float(prior),
-        learn_heuristic=bool(o.learn_heuristic),
-        avoid_horizon=o.avoid_horizon,
-        avoid_follows="paths",  # avoid follows the agents' paths (phi_i's move lost: docs/experiments/follows)
-        base_prior=0.0,  # the score prior on the base policy's move: an experiment, fixed at 0
-        race=race,
-        race_parallel=bool(o.race_parallel),
-        seed=check_seed(s.seed),
-        anytime=bool(s.anytime) and planner == LACAM,
-    )
+    native_search = replace(s, planner=planner, time_limit=time_limit, memory_limit=memory_limit_bytes(s.memory_limit),
+                            seed=check_seed(s.seed), anytime=bool(s.anytime) and planner == LACAM)
+    rules = replace(o, base_policy=base, policy_mode=mode or "free", gate_radius=gate, race=race,
+                    fallback_slack=None if slack is None else float(slack), phi_prior=float(prior))
+    raw = _lmstar.solve(grid, starts, goals, native_search, rules, policy=callable_policy, model=native)
     fields: Dict[str, Any] = dict(raw)
     engine_improvements = fields.pop("engine_improvements")
     proven_optimal = fields.pop("proven_optimal")
@@ -317,12 +297,11 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
 
 def check_lacam(policy: Any, inflation: Any) -> None:
     """Rejects what ``planner="lacam"`` does not take: a policy other than :data:`LACAM_POLICIES`
-    or an inflation other than 1 (LaCAM* is anytime toward the optimum, not eps-bounded). The
+    or a callable, or an inflation other than 1 (LaCAM* is anytime toward the optimum, not eps-bounded). The
     M* family's options (a race among them) are :func:`lmstar.options.check_applies`'s."""
-    if not (isinstance(policy, str) and policy in LACAM_POLICIES):
-        name = policy if isinstance(policy, str) else "a callable"
-        raise InvalidInputError(f"planner 'lacam' takes policy {' or '.join(LACAM_POLICIES)} as PIBT's order, not "
-                                f"{name!r} (avoid, model and callables run in the M* family: mstar, rmstar, odmstar, "
+    if isinstance(policy, str) and policy not in LACAM_POLICIES:
+        raise InvalidInputError(f"planner 'lacam' takes policy {', '.join(LACAM_POLICIES)} or a callable as PIBT's "
+                                f"order, not {policy!r} ({policy!r} runs in the M* family: mstar, rmstar, odmstar, "
                                 "odrmstar)")
     if isinstance(inflation, (int, float)) and not isinstance(inflation, bool) and inflation != 1:
         raise InvalidInputError(f"planner 'lacam' takes no inflation (got {inflation!r}): its first solution has no "

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -170,20 +169,9 @@ def write_result(path: Union[str, "os.PathLike[str]"], map_file: Union[str, "os.
         solver = f"lmstar-{result.planner}" if solver is None else solver
         comp_time_ms = result.runtime_s * 1000.0 if comp_time_ms is None else comp_time_ms
         paths = result.paths
+    # lmstar's own keys (readers of the format ignore unknown keys): the proven bound and, for
+    # anytime runs, every improvement as seconds:sum_of_loss:bound.
     _lmstar.write_result(path, os.fspath(map_file), grid, starts, goals, paths, solver=solver or "lmstar",
-                         comp_time_ms=0.0 if comp_time_ms is None else comp_time_ms)
-    if result is not None and (result.proven_bound is not None or result.improvements):
-        # lmstar's own keys, before the solution (readers of the format ignore unknown keys):
-        # the proven bound and, for anytime runs, every improvement as seconds:sum_of_loss:bound.
-        extra = []
-        if result.proven_bound is not None:
-            extra.append(f"proven_bound={result.proven_bound:.6g}")
-        if result.improvements:
-            extra.append("improvements=" + ",".join(f"{t:.6g}:{c}:{b:.6g}" for t, c, b in result.improvements))
-        target = Path(os.fspath(path))
-        lines = target.read_text(encoding="utf-8").splitlines(keepends=True)
-        at = next((i for i, line in enumerate(lines) if line.startswith("solution=")), len(lines))
-        lines[at:at] = [line + "\n" for line in extra]
-        tmp = target.with_name(target.name + ".tmp")
-        tmp.write_text("".join(lines), encoding="utf-8")
-        tmp.replace(target)
+                         comp_time_ms=0.0 if comp_time_ms is None else comp_time_ms,
+                         proven_bound=None if result is None else result.proven_bound,
+                         improvements=() if result is None else tuple(result.improvements))

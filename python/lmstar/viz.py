@@ -145,8 +145,8 @@ def svg_animation(grid: npt.NDArray[np.bool_], starts: Sequence[Cell], goals: Se
             shown = ";".join("1" if i in c else "0" for c in sets)
             out += [f'<circle class="coupled" r="{_CELL * 0.55:g}" fill="none" stroke="#d02020" stroke-width="2" '
                     f'opacity="{1 if i in sets[0] else 0}">'
-                    + ("" if steps == 1 else f'<animate attributeName="opacity" values="{shown}" keyTimes="{key_times}" '
-                       f'calcMode="discrete" dur="{dur:g}s" repeatCount="indefinite"/>')
+                    + ("" if steps == 1 else f'<animate attributeName="opacity" values="{shown}" '
+                       f'keyTimes="{key_times}" calcMode="discrete" dur="{dur:g}s" repeatCount="indefinite"/>')
                     + "</circle>"]
         out += [
                 f'<animateTransform attributeName="transform" type="translate" values="{values}" '
@@ -155,7 +155,8 @@ def svg_animation(grid: npt.NDArray[np.bool_], starts: Sequence[Cell], goals: Se
     out += ["</g>",
             f'<rect class="time" x="0" y="{h * _CELL + 4}" width="0" height="{_BAR - 8}" fill="#3070b0" '
             'fill-opacity="0.5">',
-            f'<animate attributeName="width" values="{";".join(f"{width * t / max(steps - 1, 1):g}" for t in range(steps))}" '
+            '<animate attributeName="width" '
+            f'values="{";".join(f"{width * t / max(steps - 1, 1):g}" for t in range(steps))}" '
             f'keyTimes="{key_times}" calcMode="{calc}" dur="{dur:g}s" repeatCount="indefinite"/>',
             "</rect>",
             '<g class="clock" font-family="sans-serif" font-size="11" fill="#000000">']

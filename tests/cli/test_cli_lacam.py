@@ -43,8 +43,8 @@ def test_solve_lacam_anytime_lists_improvements(lmstar_cli, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--policy", "avoid"], ["lacam", "optimal or paths"]),
-    (["--policy", "model"], ["lacam", "optimal or paths"]),
+    (["--policy", "avoid"], ["lacam", "optimal, paths, model or a callable"]),
+    (["--policy", "model", "--policy-mode", "bounded"], ["lacam", "bounded"]),
     (["-e", "1.5"], ["lacam", "inflation"]),
     (["--policy", "paths", "--race", "1"], ["race"]),
     (["--seed", "-1"], ["--seed"]),
@@ -52,6 +52,15 @@ def test_solve_lacam_anytime_lists_improvements(lmstar_cli, tmp_path):
 def test_solve_lacam_refuses_what_it_does_not_take(lmstar_cli, tmp_path, args, words):
     lmstar_cli("solve", "-m", MAP, "-i", SCEN, "-N", 5, "--planner", "lacam", *args,
                cwd=tmp_path).assert_bad_input(*words)
+
+
+def test_solve_lacam_with_the_model_as_pibts_order(lmstar_cli, tmp_path):
+    r = lmstar_cli("solve", "-m", MAP, "-i", SCEN, "-N", 60, "--planner", "lacam", "--policy", "model",
+                   "--policy-mode", "tie-break", "--json", cwd=tmp_path)
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
+    assert d["status"] == "solved" and d["policy"] == "model" and d["predictions"] > 0
+    assert d["options"]["policy_mode"] == "tie-break"
 
 
 def test_seed_on_an_m_star_planner_is_a_note(lmstar_cli, tmp_path):

@@ -89,6 +89,49 @@ def test_paths_policy_as_pibt_order(shipped_random):
     assert_valid(grid, starts, goals, r)
 
 
+@pytest.mark.parametrize("mode", ["free", "tie-break"])
+def test_the_learned_model_as_pibts_order(shipped_random, mode):
+    grid, starts, goals = lmstar.load_instance(*shipped_random, 150)
+    opts = lmstar.PolicyOptions(policy_mode=mode)
+    r = lmstar.solve(grid, starts, goals, planner="lacam", policy="model", options=opts, time_limit=30)
+    assert r.policy == "model" and r.options.policy_mode == mode and r.options.base_policy == "optimal"
+    assert_valid(grid, starts, goals, r)
+    assert r.predictions > 0 and 0 < r.policy_asked <= r.policy_queries
+    again = lmstar.solve(grid, starts, goals, planner="lacam", policy="model", options=opts, time_limit=30)
+    assert again.paths == r.paths and again.expanded == r.expanded
+
+
+def test_a_callable_as_pibts_order_is_asked_and_stays_complete():
+    """A callable that always answers "wait" cannot stop LaCAM*: stuck agents take the distance
+    order, and the anytime refinement still proves the brute-force optimum."""
+    rng = np.random.default_rng(3)
+    calls = []
+
+    def wait(agents, positions, need):
+        calls.append(len(need))
+        return np.zeros(len(need), dtype=np.int64)
+
+    checked = 0
+    while checked < 12:
+        inst = _random_instance(rng, 4, 4, 3)
+        if inst is None:
+            continue
+        grid, starts, goals = inst
+        want = brute_force_sum_of_loss(grid, starts, goals)
+        try:
+            r = lmstar.solve(grid, starts, goals, planner="lacam", policy=wait, anytime=True, time_limit=10)
+        except lmstar.InvalidInputError as e:  # a goal its agent cannot reach is bad input
+            assert "unreachable" in str(e) and want is None
+            continue
+        if want is None:
+            assert r.status == "infeasible"
+        else:
+            assert_valid(grid, starts, goals, r)
+            assert r.sum_of_loss == want and r.proven_bound == 1.0
+        checked += 1
+    assert calls and all(k > 0 for k in calls)
+
+
 def test_limits_are_results_not_errors(shipped_random):
     grid, starts, goals = lmstar.load_instance(*shipped_random, 300)
     r = lmstar.solve(grid, starts, goals, planner="lacam", node_limit=2)
@@ -96,9 +139,10 @@ def test_limits_are_results_not_errors(shipped_random):
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    (dict(policy="avoid"), ["lacam", "optimal or paths"]),
-    (dict(policy="model"), ["lacam", "optimal or paths"]),
-    (dict(policy=lambda *a: None), ["lacam", "callable"]),
+    (dict(policy="avoid"), ["lacam", "optimal, paths, model or a callable"]),
+    (dict(policy="model", options=lmstar.PolicyOptions(policy_mode="bounded")), ["lacam", "bounded"]),
+    (dict(policy="model", options=lmstar.PolicyOptions(base_policy="avoid")), ["lacam", "avoid"]),
+    (dict(options=lmstar.PolicyOptions(gate_radius=2)), ["gate_radius", "'optimal'"]),
     (dict(inflation=1.5), ["lacam", "inflation"]),
     (dict(seed=-1), ["seed"]),
     (dict(seed=True), ["seed"]),
@@ -120,3 +164,8 @@ def test_result_file_round_trips(tmp_path, shipped_random):
     back = lmstar.read_result(str(out))
     assert back["solver"] == "lmstar-lacam"
     assert [list(map(tuple, p)) for p in back["paths"]] == [list(p) for p in r.paths]
+    # The core's writer carries lmstar's own keys, and they read back exactly.
+    assert back["proven_bound"] == r.proven_bound and r.improvements
+    assert back["improvements"] == [tuple(i) for i in r.improvements]
+    with pytest.raises(lmstar.InvalidInputError, match="proven bounds"):
+        lmstar._lmstar.write_result(str(out), "m.map", grid, starts, goals, r.paths, proven_bound=0.5)

@@ -103,7 +103,8 @@ def test_node_limit_is_a_status(shipped_random):
 
 
 def _hard_instance():
-    return lmstar.load_instance(lmstar.data_path("maze-32-32-2.map"), lmstar.data_path("maze-32-32-2-random-1.scen"), 60)
+    return lmstar.load_instance(lmstar.data_path("maze-32-32-2.map"),
+                                lmstar.data_path("maze-32-32-2-random-1.scen"), 60)
 
 
 def test_time_limit_is_a_status_and_is_kept():
@@ -140,8 +141,8 @@ def test_result_has_the_spec_fields_and_round_trips_to_json(open_grid):
     assert names[:11] == ["status", "paths", "soc", "sum_of_loss", "makespan", "soc_lb", "runtime_s",
                           "expanded", "generated", "max_collision_set", "conflicts"]
     assert set(names[11:]) == {"conflict_cells", "policy_time_s", "policy_queries", "policy_asked", "subplanners",
-                               "memory_bytes", "planner", "inflation", "policy", "model_time_s", "predictions", "cache_hits",
-                               "policy_mode", "gate_radius", "base_policy", "proven_bound", "anytime",
+                               "memory_bytes", "planner", "inflation", "policy", "model_time_s", "predictions",
+                               "cache_hits", "policy_mode", "gate_radius", "base_policy", "proven_bound", "anytime",
                                "improvements", "seed",
                                "search_cost", "policy_overrides", "coupled", "race_winner", "options"}
     assert (r.policy, r.model_time_s, r.predictions) == ("optimal", 0.0, 0)

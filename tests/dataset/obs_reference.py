@@ -1,4 +1,5 @@
-"""A plain NumPy reference of the observation (docs/architecture.md, "Observations and the expert data"), written from the documented definition (docs/architecture.md).
+"""A plain NumPy reference of the observation (docs/architecture.md, "Observations and the
+expert data"), written from the documented definition (docs/architecture.md).
 
 Clarity over speed: one breadth-first search per agent with ``collections.deque`` and explicit
 per-agent loops. The tests compare the Rust builder against it. All cells are ``(row, col)``;

@@ -217,7 +217,8 @@ def test_maps_from_a_users_files_of_any_size(tmp_path: Path, lmstar_cli) -> None
     assert r.code == 0, r.err
     rows = rows_of(out)
     # Map m is file m mod 2 of the sorted list: empty-48-48 first, then room-64-64-8.
-    assert [(row["map_index"], row["height"], row["width"]) for row in rows if row["n"] == 2] == [(0, 48, 48), (1, 64, 64)]
+    assert [(row["map_index"], row["height"], row["width"]) for row in rows if row["n"] == 2] == \
+        [(0, 48, 48), (1, 64, 64)]
     assert all(row["status"] == "solved" for row in rows)
     for row in rows:
         grid = grid_array(row["map"], row["height"], row["width"])
@@ -250,7 +251,8 @@ def test_room_and_maze_maps_of_any_size(tmp_path: Path, lmstar_cli) -> None:
             # p is the blocked fraction of a room or maze map
             assert row["p"] == pytest.approx(1.0 - grid.mean(), abs=0.006)
             paths = paths_array(row["paths"], row["steps"], row["n"])
-            assert lmstar.validate(grid, paths[0], paths[-1], [list(map(tuple, paths[:, i])) for i in range(row["n"])])["valid"]
+            assert lmstar.validate(grid, paths[0], paths[-1],
+                                   [list(map(tuple, paths[:, i])) for i in range(row["n"])])["valid"]
         # the maps are the core generator's, seeded by (seed, map index)
         p, g = lmstar._lmstar.training_map(0, 1, kind, int(h), int(w or h))
         assert np.array_equal(grids[1], g)
@@ -300,7 +302,8 @@ def test_an_avoid_expert_keeps_the_costs_and_changes_the_ties(small_set: Path, t
     assert r.code == 0, r.err
     assert json.loads((out / "manifest.json").read_text())["config"]["expert_policy"] == "avoid"
     phi, avoid = rows_of(small_set), rows_of(out)
-    assert [(a["map_index"], a["n"], a["status"]) for a in avoid] == [(p["map_index"], p["n"], p["status"]) for p in phi]
+    assert [(a["map_index"], a["n"], a["status"]) for a in avoid] == \
+        [(p["map_index"], p["n"], p["status"]) for p in phi]
     differs = 0
     for a, p in zip(avoid, phi):
         if a["status"] != "solved":

@@ -33,7 +33,8 @@ def test_local_samples_are_the_interacting_ones_with_agent_centred_observations(
     assert np.array_equal(expert, e2) and np.array_equal(optimal, o2)
     for b in range(0, len(local), max(1, len(local) // 50)):
         k, t, a = local.samples[b]
-        direct = lmstar._lmstar.local_observations(instances[k].grid, instances[k].paths[t], instances[k].goals, agents=[a])
+        direct = lmstar._lmstar.local_observations(instances[k].grid, instances[k].paths[t], instances[k].goals,
+                                                   agents=[a])
         assert np.array_equal(obs[b], direct[0])
 
 

@@ -1,5 +1,6 @@
-"""The observation builder (docs/architecture.md, "Observations and the expert data"): hand-computed cases, agreement with the NumPy
-reference on random instances, bad inputs, and training samples. All cells are (row, col)."""
+"""The observation builder (docs/architecture.md, "Observations and the expert data"):
+hand-computed cases, agreement with the NumPy reference on random instances, bad inputs, and
+training samples. All cells are (row, col)."""
 
 from __future__ import annotations
 

@@ -203,7 +203,8 @@ def test_race_rows():
                                    "options": PolicyOptions(race_parallel=True)}
     with pytest.raises(lmstar.InvalidInputError, match="race_parallel needs a race"):
         tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 0, "race_parallel": True}])
-    (par,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 1, "race_parallel": True}]).planners
+    (par,) = tiny_config(planners=[{"planner": "odrmstar", "policy": "model", "race": 1,
+                                    "race_parallel": True}]).planners
     assert par.label == "lm-odrmstar[race=1][parallel=True]"
     assert par.solve_kwargs() == {"planner": "odrmstar", "policy": "model",
                                   "options": PolicyOptions(race=1, race_parallel=True)}
@@ -300,7 +301,8 @@ def test_a_movingai_layout_folder_and_a_loose_scenario_are_test_sets(tmp_path):
         ("random-32-32-20", "scen-random/random-32-32-20-random-1.scen"),
         ("random-64-64-10", "scen-random/random-64-64-10-generated-1.scen")]
     assert all(Path(s.map_path).parent.name == "mapf-map" for s in scenarios)
-    loose = tiny_config(test_sets=[{"name": "one", "source": str(root / "scen-random" / "random-32-32-20-random-1.scen")}])
+    loose = tiny_config(test_sets=[{"name": "one",
+                                    "source": str(root / "scen-random" / "random-32-32-20-random-1.scen")}])
     (only,) = resolve_test_set(loose.test_sets[0])
     assert only.map == "random-32-32-20" and Path(only.map_path).parent.name == "mapf-map"
     # The same map name in two places, neither next to the scenario: ambiguous, said so.
@@ -374,6 +376,8 @@ def test_lacam_rows_run_at_eps_1_and_take_no_m_star_options():
     first, anytime = c.planners
     assert (first.label, first.eps, anytime.label, anytime.eps) == ("lacam", (1.0,), "lacam+paths[anytime]", (1.0,))
     assert anytime.solve_kwargs() == {"planner": "lacam", "policy": "paths", "anytime": True}
+    model = tiny_config(planners=[{"planner": "lacam", "policy": "model", "policy_mode": "tie-break"}]).planners[0]
+    assert model.solve_kwargs()["policy"] == "model"
     for row, key in (({"planner": "lacam", "policy": "avoid"}, "policy"),
                      ({"planner": "lacam", "policy": "paths", "race": 1}, "race"),
                      ({"planner": "lacam", "eps": [1.1]}, "eps")):

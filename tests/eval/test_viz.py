@@ -73,7 +73,8 @@ def test_viz_finds_the_map_next_to_the_result_or_fails_clearly(lmstar_cli, tmp_p
     assert counts == [3]
     (tmp_path / "elsewhere").mkdir()
     shutil.move(str(tmp_path / "r.txt"), tmp_path / "elsewhere" / "r.txt")
-    line = lmstar_cli("viz", tmp_path / "elsewhere" / "r.txt", "-o", tmp_path / "x.svg", cwd=tmp_path / "elsewhere").assert_bad_input()
+    line = lmstar_cli("viz", tmp_path / "elsewhere" / "r.txt", "-o", tmp_path / "x.svg",
+                      cwd=tmp_path / "elsewhere").assert_bad_input()
     assert "tiny.map" in line and "not found" in line
     line = lmstar_cli("viz", tmp_path / "missing.txt", "-o", tmp_path / "x.svg").assert_bad_input()
     assert "missing.txt" in line
@@ -89,7 +90,8 @@ def test_the_viewer_shows_time_ids_and_trails(tmp_path):
     clock = [t.text.strip() for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
     assert clock == [f"t = {t} / {steps - 1}" for t in range(steps)]
     # Exactly one counter is visible at each key time.
-    shown = [t.find("svg:animate", NS).get("values").split(";") for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
+    shown = [t.find("svg:animate", NS).get("values").split(";")
+             for t in svg.findall(".//svg:g[@class='clock']/svg:text", NS)]
     assert all(sum(int(v[k]) for v in shown) == 1 for k in range(steps))
     goal_ids = [t.text for t in svg.findall(".//svg:g[@class='goal-ids']/svg:text", NS)]
     assert goal_ids == [str(i) for i in range(12)]

@@ -127,7 +127,8 @@ def test_bad_input_is_one_line_exit_2(expert_dir: Path, tmp_path: Path, lmstar_c
     junk = tmp_path / "junk.onnx"
     junk.write_bytes(b"not a model")
     lmstar_cli("accuracy", expert_dir, "--model", junk).assert_bad_input("junk.onnx")
-    lmstar_cli("accuracy", expert_dir, "--model", tmp_path / "nope.onnx").assert_bad_input("nope.onnx", "no such model file")
+    lmstar_cli("accuracy", expert_dir, "--model", tmp_path / "nope.onnx").assert_bad_input("nope.onnx",
+                                                                                         "no such model file")
     lmstar_cli("accuracy", expert_dir, "--split", "validation").assert_bad_input("--split")
     lmstar_cli("accuracy", expert_dir, "--base-prior", "-1").assert_bad_input("--base-prior")
     lmstar_cli("accuracy", expert_dir, "--base-prior", "inf").assert_bad_input("--base-prior")

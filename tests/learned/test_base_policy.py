@@ -23,7 +23,8 @@ def tiny_instances(count):
 
 @pytest.fixture(scope="module")
 def room20():
-    return lmstar.load_instance(lmstar.data_path("room-32-32-4.map"), lmstar.data_path("room-32-32-4-random-2.scen"), 20)
+    return lmstar.load_instance(lmstar.data_path("room-32-32-4.map"),
+                                lmstar.data_path("room-32-32-4-random-2.scen"), 20)
 
 
 @pytest.mark.parametrize("mode", ["tie-break", "bounded"])

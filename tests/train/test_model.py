@@ -1,5 +1,6 @@
-"""The model of docs/architecture.md, "The model, training and inference": shapes, the shared tokenizer, presets and the paper's size; and
-the MLP over the agent-centred observation (preset ``local``)."""
+"""The model of docs/architecture.md, "The model, training and inference": shapes, the shared
+tokenizer, presets and the paper's size; and the MLP over the agent-centred observation (preset
+``local``)."""
 
 from __future__ import annotations
 

@@ -23,6 +23,8 @@ pub mod grid;
 pub mod instance;
 pub mod io;
 mod lacam;
+#[cfg(feature = "onnx")]
+pub mod model;
 pub mod mstar;
 pub mod obs;
 pub mod policy;

@@ -346,6 +346,8 @@ fn sample_result() -> ResultFile {
         comp_time_ms: Some(1.5),
         starts: vec![(1, 4), (0, 0)],
         goals: vec![(0, 4), (0, 2)],
+        proven_bound: None,
+        improvements: vec![],
         solution: vec![vec![(1, 4), (0, 0)], vec![(0, 4), (0, 1)], vec![(0, 4), (0, 2)]],
     }
 }
@@ -368,6 +370,32 @@ fn result_write_exact_text_and_round_trip() {
     let u = ResultFile { solved: false, solution: vec![], ..sample_result() };
     assert!(write_result(&u).ends_with("solution=\n"));
     assert_eq!(parse_result(&write_result(&u), p()).unwrap(), u);
+}
+
+#[test]
+fn result_proven_bound_and_improvements_round_trip_before_the_solution() {
+    let r = ResultFile {
+        proven_bound: Some(1.25),
+        improvements: vec![(0.001, 5, 1.5), (0.25, 4, 1.25)],
+        ..sample_result()
+    };
+    let text = write_result(&r);
+    assert!(
+        text.contains("goals=(4,0),(2,0),\nproven_bound=1.25\nimprovements=0.001:5:1.5,0.25:4:1.25\nsolution=\n"),
+        "{text}"
+    );
+    assert_eq!(parse_result(&text, p()).unwrap(), r);
+    // Exact floats read back exactly; an unbounded run writes inf.
+    let odd = ResultFile {
+        proven_bound: Some(f64::INFINITY),
+        improvements: vec![(1.0 / 3.0, 7, 7.0 / 6.0)],
+        ..sample_result()
+    };
+    assert_eq!(parse_result(&write_result(&odd), p()).unwrap(), odd);
+    let replace = |from: &str, to: &str| text.replace(from, to);
+    parse_err(parse_result(&replace("proven_bound=1.25", "proven_bound=0.5"), p()), 12, "proven_bound must be");
+    parse_err(parse_result(&replace("0.001:5:1.5", "0.001:5"), p()), 13, "malformed improvement '0.001:5'");
+    parse_err(parse_result(&replace("0.001:5:1.5", "0.001:x:1.5"), p()), 13, "malformed improvement");
 }
 
 #[test]

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use lmstar_core::mstar::{solve, PlannerKind, SolveOptions, SolveOutput, Status};
-use lmstar_core::policy::{Answer, AvoidFollows, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions};
+use lmstar_core::policy::{Answer, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions};
 use lmstar_core::solution::validate;
 use lmstar_core::{Cell, CoreError, Grid, Instance};
 
@@ -21,14 +21,9 @@ fn base(base: BasePolicy) -> PolicyOptions {
     PolicyOptions { base, ..PolicyOptions::default() }
 }
 
-/// The native policies other than `phi_i`: `avoid` following `paths` (its default) and `phi_i`,
-/// and `paths`.
-fn natives() -> [(&'static str, PolicyOptions); 3] {
-    [
-        ("avoid", base(BasePolicy::Avoid)),
-        ("avoid following phi", PolicyOptions { avoid_follows: AvoidFollows::Phi, ..base(BasePolicy::Avoid) }),
-        ("paths", base(BasePolicy::Paths)),
-    ]
+/// The native policies other than `phi_i`: `avoid` and `paths`.
+fn natives() -> [(&'static str, PolicyOptions); 2] {
+    [("avoid", base(BasePolicy::Avoid)), ("paths", base(BasePolicy::Paths))]
 }
 
 fn external(mode: PolicyMode, gate_radius: Option<u32>) -> PolicyOptions {
@@ -275,48 +270,6 @@ fn an_external_optimal_policy_reproduces_the_builtin_one() {
     }
 }
 
-/// Scores that prefer waiting by a margin of 4 over every move (log-probability-like).
-struct WaitBy4;
-impl IndividualPolicy for WaitBy4 {
-    fn answer(&mut self, _: &[u32], _: &[Cell], _: &[u32], out: &mut [Answer]) -> lmstar_core::Result<()> {
-        out.fill(Answer::Scores([0.0, -4.0, -4.0, -4.0, -4.0]));
-        Ok(())
-    }
-}
-
-#[test]
-fn the_base_prior_lets_the_base_move_win_where_the_scores_are_closer_than_it() {
-    // One agent at a time, so the collision shield (free mode) has nothing to do.
-    let full = benchmark_instance(10);
-    for (planner, i) in PlannerKind::ALL.into_iter().zip(0..) {
-        let one = |v: &[Cell]| vec![v[i]];
-        let inst = Instance::from_cells(full.grid_arc().clone(), one(full.starts()), one(full.goals())).unwrap();
-        for b in [BasePolicy::Optimal, BasePolicy::Avoid] {
-            let alone = solve(&inst, &opts(planner, 1.1, base(b)), None).unwrap();
-            let with = |prior: f64| {
-                let o =
-                    PolicyOptions { base: b, mode: PolicyMode::Free, base_prior: prior, ..PolicyOptions::default() };
-                solve(&inst, &opts(planner, 1.1, o), Some(&mut WaitBy4)).unwrap()
-            };
-            // A prior above the margin: every asked agent takes the base move (a wait where the
-            // base policy waits, so nothing is overridden), i.e. the base policy's search.
-            let above = with(4.5);
-            assert_eq!(above.paths, alone.paths, "{planner:?} {b:?}");
-            assert_eq!((above.stats.expanded, above.stats.generated), (alone.stats.expanded, alone.stats.generated));
-            assert!(above.stats.policy_asked > 0, "{planner:?} {b:?}");
-            // Below the margin the scores win: the agents wait (a different search, still valid).
-            let below = with(3.5);
-            assert_eq!(below.status, Status::Solved, "{planner:?} {b:?}");
-            assert!(validate(&inst, &below.paths).is_valid());
-            assert_ne!(
-                (below.stats.expanded, below.stats.generated),
-                (alone.stats.expanded, alone.stats.generated),
-                "{planner:?} {b:?}"
-            );
-        }
-    }
-}
-
 #[test]
 fn the_gate_asks_only_about_agents_near_another() {
     let inst = benchmark_instance(20);
@@ -402,8 +355,6 @@ fn bad_policy_options_are_errors() {
         PolicyOptions { fallback_slack: f64::NAN, ..PolicyOptions::default() },
         PolicyOptions { gate_radius: Some(0), ..PolicyOptions::default() },
         PolicyOptions { gate_radius: Some(1000), ..PolicyOptions::default() },
-        PolicyOptions { base_prior: -0.5, ..PolicyOptions::default() },
-        PolicyOptions { base_prior: f64::INFINITY, ..PolicyOptions::default() },
     ] {
         let err = solve(&inst, &opts(PlannerKind::MStar, 1.0, bad.clone()), None).unwrap_err();
         assert!(matches!(err, CoreError::InvalidArgument(_)), "{bad:?}: {err}");

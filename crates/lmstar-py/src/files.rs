@@ -165,9 +165,11 @@ fn dense_in_bounds(grid: &Grid, paths: &[Vec<(i64, i64)>]) -> Result<Vec<Vec<Cel
 
 /// Writes a LaCAM-style `result.txt` (mapf-visualizer's format; cells written `(x,y)` =
 /// `(col,row)`), atomically. `paths` has one `(row, col)` path per agent, or is empty for an
-/// unsolved instance; the costs are computed from the paths.
+/// unsolved instance; the costs are computed from the paths. `proven_bound` and `improvements`
+/// (`(seconds, sum_of_loss, bound)` each) are written as lmstar's own keys where given.
 #[pyfunction]
-#[pyo3(signature = (path, map_file, grid, starts, goals, paths, solver="lmstar", comp_time_ms=0.0))]
+#[pyo3(signature = (path, map_file, grid, starts, goals, paths, solver="lmstar", comp_time_ms=0.0, proven_bound=None,
+                    improvements=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub fn write_result(
     path: PathBuf,
@@ -178,6 +180,8 @@ pub fn write_result(
     paths: &Bound<'_, PyAny>,
     solver: &str,
     comp_time_ms: f64,
+    proven_bound: Option<f64>,
+    improvements: Vec<(f64, u64, f64)>,
 ) -> Result<()> {
     let inst: Instance = crate::solve::instance_from_py(grid, starts, goals)?;
     let pairs = paths_from_py(paths, "paths")?;
@@ -194,8 +198,17 @@ pub fn write_result(
     if map_file.contains('\n') || solver.contains('\n') {
         return Err(invalid("map_file and solver must be one line each"));
     }
+    let is_bound = |b: f64| b >= 1.0; // false for NaN; inf is a bound (none proven)
+    if proven_bound.is_some_and(|b| !is_bound(b)) || improvements.iter().any(|&(_, _, b)| !is_bound(b)) {
+        return Err(invalid("proven bounds must be numbers >= 1 (or inf)"));
+    }
+    if improvements.iter().any(|&(t, _, _)| !(t.is_finite() && t >= 0.0)) {
+        return Err(invalid("improvement times must be non-negative numbers of seconds"));
+    }
     let dense = dense_in_bounds(inst.grid(), &pairs)?;
-    let r = ResultFile::from_paths(&inst, map_file, solver, &dense, comp_time_ms);
+    let mut r = ResultFile::from_paths(&inst, map_file, solver, &dense, comp_time_ms);
+    r.proven_bound = proven_bound;
+    r.improvements = improvements;
     Ok(io::write_result_file(&r, &path)?)
 }
 
@@ -204,8 +217,10 @@ fn usize_pairs(v: &[(usize, usize)]) -> Vec<(i64, i64)> {
 }
 
 /// Reads a LaCAM-style `result.txt`: a dict with `map_file, agents, solver, solved, soc,
-/// soc_lb, makespan, sum_of_loss, comp_time_ms` (each `None` where the file has no such key;
-/// only `agents=` and `solution=` are required), `starts`/`goals` `(N, 2)` int64 `(row, col)`
+/// soc_lb, makespan, sum_of_loss, comp_time_ms, proven_bound` (each `None` where the file has no
+/// such key), `improvements` (a list of `(seconds, sum_of_loss, bound)`; only `agents=` and
+/// `solution=` are required of the file;
+/// `starts`/`goals` `(N, 2)` int64 `(row, col)`
 /// (the first / last solution line where the file has no `starts=` / `goals=`) and `paths`
 /// (one list of `(row, col)` tuples per agent; empty when unsolved).
 #[pyfunction]
@@ -221,6 +236,8 @@ pub fn read_result<'py>(py: Python<'py>, path: PathBuf) -> Result<Bound<'py, PyD
     d.set_item("makespan", r.makespan)?;
     d.set_item("sum_of_loss", r.sum_of_loss)?;
     d.set_item("comp_time_ms", r.comp_time_ms)?;
+    d.set_item("proven_bound", r.proven_bound)?;
+    d.set_item("improvements", &r.improvements)?;
     d.set_item("starts", pairs_to_py(py, &usize_pairs(&r.starts))?)?;
     d.set_item("goals", pairs_to_py(py, &usize_pairs(&r.goals))?)?;
     let paths = (0..r.agents)

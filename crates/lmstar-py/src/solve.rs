@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use lmstar_core::dist::DistTable;
 use lmstar_core::policy::{
-    AvoidFollows, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON,
-    DEFAULT_FALLBACK_SLACK, MAX_AVOID_HORIZON,
+    BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions, DEFAULT_AVOID_HORIZON, DEFAULT_FALLBACK_SLACK,
+    MAX_AVOID_HORIZON,
 };
 use lmstar_core::{Instance, PlannerKind, SolveOptions, SolveOutput};
 use pyo3::prelude::*;
@@ -117,111 +117,115 @@ fn output_to_py<'py>(
     Ok(d)
 }
 
-/// Solves a MAPF instance with an M*-family planner.
+/// One search's settings, read from the attributes of `lmstar.Search` (the Python caller passes
+/// it with the planner resolved, `time_limit` `None` for none and `memory_limit` in bytes).
+#[derive(FromPyObject)]
+pub struct SearchArgs<'py> {
+    planner: String,
+    inflation: f64,
+    time_limit: Option<f64>,
+    node_limit: Option<Bound<'py, PyAny>>,
+    expansion_limit: Option<Bound<'py, PyAny>>,
+    memory_limit: Option<Bound<'py, PyAny>>,
+    anytime: bool,
+    seed: u64,
+}
+
+/// The policy rules, read from the attributes of `lmstar.PolicyOptions` (the Python caller
+/// passes them resolved; `None` is the core's default): lmstar-core's `PolicyOptions` and the
+/// M* family's race and heuristic learning.
+#[derive(FromPyObject)]
+pub struct RuleArgs {
+    base_policy: Option<String>,
+    policy_mode: Option<String>,
+    gate_radius: Option<i64>,
+    fallback_slack: Option<f64>,
+    phi_prior: Option<f64>,
+    avoid_horizon: Option<i64>,
+    race: Option<i64>,
+    race_parallel: bool,
+    learn_heuristic: bool,
+}
+
+impl RuleArgs {
+    /// lmstar-core's policy options, checked.
+    fn policy_options(&self) -> Result<PolicyOptions> {
+        let gate_radius = match self.gate_radius {
+            None => None,
+            Some(r) => Some(
+                u32::try_from(r)
+                    .map_err(|_| invalid(format!("gate_radius must be a positive integer or None, got {r}")))?,
+            ),
+        };
+        let opts = PolicyOptions {
+            base: BasePolicy::from_name(self.base_policy.as_deref().unwrap_or("optimal"))?,
+            mode: PolicyMode::from_name(self.policy_mode.as_deref().unwrap_or("free"))?,
+            gate_radius,
+            fallback_slack: self.fallback_slack.unwrap_or(DEFAULT_FALLBACK_SLACK),
+            avoid_horizon: match self.avoid_horizon {
+                None => DEFAULT_AVOID_HORIZON,
+                Some(h) => u32::try_from(h)
+                    .map_err(|_| invalid(format!("avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {h}")))?,
+            },
+        };
+        opts.check()?;
+        Ok(opts)
+    }
+
+    /// `SolveOptions::race`: `None` or 0 is no race.
+    fn race(&self) -> Result<Option<u32>> {
+        match self.race {
+            None | Some(0) => Ok(None),
+            Some(k) => u32::try_from(k)
+                .map(Some)
+                .map_err(|_| invalid(format!("race must be a non-negative integer or None, got {k}"))),
+        }
+    }
+}
+
+/// Solves a MAPF instance with an M*-family planner or LaCAM*.
 ///
 /// `grid` is an `(H, W)` bool array indexed `grid[row, col]` (True = free); `starts` and
-/// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `policy` is `None` (the
-/// base policy alone) or a callable `policy(agents, positions, need)`, see
-/// `lmstar._lmstar.solve`'s stub; `base`, `policy_mode`, `gate_radius`, `fallback_slack`,
-/// `avoid_horizon`, `avoid_follows` and `base_prior` are the policy rules (lmstar-core's `PolicyOptions`; `None`
-/// is the core's default, and for `fallback_slack` with a `model` the learned policy's own:
-/// infinity, 20 in bounded mode). `learn_heuristic` is lmstar-core's `SolveOptions::learn_heuristic` (the
-/// sub-planners' heuristic learning at `inflation == 1`; it changes the expanded and generated
-/// counts, not the cost). Returns a dict of the result, whose `search_cost` is the sum of loss
-/// accumulated by the search (the goal node's `g`, `None` unless solved); running out of time,
-/// nodes, expansions or memory is a status, not an error. `expansion_limit` and `memory_limit`
-/// (bytes of the search graph, as `memory_bytes` counts it) are lmstar-core's
-/// `SolveOptions::expansion_limit` / `memory_limit`; `None` is no limit here (`lmstar.solve`
-/// defaults the memory limit to half the physical memory). `race` is
-/// `SolveOptions::race` (`None`: no race) and `race_parallel` `SolveOptions::race_parallel`;
-/// the result's `race_winner` says which search won.
+/// `goals` are `(N, 2)` integer arrays or sequences of `(row, col)`. `search` carries the
+/// planner, inflation, limits, anytime and seed ([`SearchArgs`]); `rules` the policy rules
+/// ([`RuleArgs`]). `policy` is `None` (the base policy alone) or a callable
+/// `policy(agents, positions, need)`, see `lmstar._lmstar.solve`'s stub; `model` a
+/// `NativeModel` (the learned policy run in the core; `rules.fallback_slack` `None` is then the
+/// learned policy's own: infinity, 20 in bounded mode). Returns a dict of the result, whose
+/// `search_cost` is the sum of loss accumulated by the search (the goal node's `g`, `None`
+/// unless solved); running out of time, nodes, expansions or memory is a status, not an error.
+/// `memory_limit` counts bytes of the search graph, as `memory_bytes` does.
 #[pyfunction]
-#[pyo3(
-    signature = (grid, starts, goals, planner="odrmstar", inflation=1.0, time_limit=Some(60.0), node_limit=None, policy=None,
-                 base="optimal", policy_mode="free", gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0,
-                 learn_heuristic=true, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, race=None,
-                 race_parallel=false, avoid_follows=None, seed=0, anytime=false),
-    text_signature = "(grid, starts, goals, planner='odrmstar', inflation=1.0, time_limit=60.0, node_limit=None, policy=None, \
-                      base='optimal', policy_mode='free', gate_radius=None, fallback_slack=None, model=None, phi_prior=0.0, \
-                      learn_heuristic=True, expansion_limit=None, memory_limit=None, avoid_horizon=None, base_prior=0.0, \
-                      race=None, race_parallel=False, avoid_follows=None, seed=0, anytime=False)"
-)]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (grid, starts, goals, search, rules, policy=None, model=None))]
 pub fn solve<'py>(
-    py: Python<'py>,
     grid: &Bound<'py, PyAny>,
     starts: &Bound<'py, PyAny>,
     goals: &Bound<'py, PyAny>,
-    planner: &str,
-    inflation: f64,
-    time_limit: Option<f64>,
-    node_limit: Option<&Bound<'py, PyAny>>,
+    search: SearchArgs<'py>,
+    rules: RuleArgs,
     policy: Option<&Bound<'py, PyAny>>,
-    base: &str,
-    policy_mode: &str,
-    gate_radius: Option<i64>,
-    fallback_slack: Option<f64>,
     model: Option<PyRef<'py, NativeModel>>,
-    phi_prior: f64,
-    learn_heuristic: bool,
-    expansion_limit: Option<&Bound<'py, PyAny>>,
-    memory_limit: Option<&Bound<'py, PyAny>>,
-    avoid_horizon: Option<i64>,
-    base_prior: f64,
-    race: Option<i64>,
-    race_parallel: bool,
-    avoid_follows: Option<&str>,
-    seed: u64,
-    anytime: bool,
 ) -> Result<Bound<'py, PyDict>> {
-    let gate_radius = match gate_radius {
-        None => None,
-        Some(r) => Some(
-            u32::try_from(r)
-                .map_err(|_| invalid(format!("gate_radius must be a positive integer or None, got {r}")))?,
-        ),
-    };
-    let policy_opts = PolicyOptions {
-        base: BasePolicy::from_name(base)?,
-        mode: PolicyMode::from_name(policy_mode)?,
-        gate_radius,
-        fallback_slack: fallback_slack.unwrap_or(DEFAULT_FALLBACK_SLACK),
-        avoid_horizon: match avoid_horizon {
-            None => DEFAULT_AVOID_HORIZON,
-            Some(h) => u32::try_from(h)
-                .map_err(|_| invalid(format!("avoid_horizon must be 1..={MAX_AVOID_HORIZON}, got {h}")))?,
-        },
-        avoid_follows: match avoid_follows {
-            None => AvoidFollows::default(),
-            Some(name) => AvoidFollows::from_name(name)?,
-        },
-        base_prior,
-    };
-    policy_opts.check()?;
+    let py = grid.py();
+    let inflation = search.inflation;
     let opts = SolveOptions {
-        planner: PlannerKind::from_name(planner)?,
+        planner: PlannerKind::from_name(&search.planner)?,
         inflation,
-        time_limit: time_limit_from(time_limit)?,
-        node_limit: node_limit_from(node_limit)?,
-        expansion_limit: limit_from(expansion_limit, "expansion_limit")?,
-        memory_limit: limit_from(memory_limit, "memory_limit")?,
+        time_limit: time_limit_from(search.time_limit)?,
+        node_limit: node_limit_from(search.node_limit.as_ref())?,
+        expansion_limit: limit_from(search.expansion_limit.as_ref(), "expansion_limit")?,
+        memory_limit: limit_from(search.memory_limit.as_ref(), "memory_limit")?,
         cancel: Some(Arc::new(AtomicBool::new(false))),
-        policy: policy_opts,
-        learn_heuristic,
+        policy: rules.policy_options()?,
+        learn_heuristic: rules.learn_heuristic,
         race_slice: lmstar_core::mstar::RACE_SLICE,
-        race_parallel,
-        seed,
-        anytime,
-        race: match race {
-            None => None,
-            Some(k) => Some(
-                u32::try_from(k)
-                    .ok()
-                    .filter(|&k| k > 0)
-                    .ok_or_else(|| invalid(format!("race must be a positive integer or None, got {k}")))?,
-            ),
-        },
+        race_parallel: rules.race_parallel,
+        seed: search.seed,
+        anytime: search.anytime,
+        race: rules.race()?,
     };
+    let phi_prior = rules.phi_prior.unwrap_or(0.0);
+    let fallback_slack = rules.fallback_slack;
     if !(inflation.is_finite() && inflation >= 1.0) {
         return Err(invalid(format!("inflation must be a finite number >= 1, got {inflation}")));
     }

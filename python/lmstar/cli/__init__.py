@@ -1,7 +1,8 @@
 """The ``lmstar`` command line. Each command group has its own module with ``register(sub)``:
-:mod:`lmstar.cli.plan` (``solve``, ``demo``), :mod:`lmstar.cli.files` (``gen``, ``validate``, ``maps``), :mod:`lmstar.cli.data`
-(``data``), :mod:`lmstar.cli.eval` (``eval``, ``report``, ``viz``) and :mod:`lmstar.cli.learn`
-(``train``, ``export``, ``accuracy``); :mod:`lmstar.cli.common` holds the argument types.
+:mod:`lmstar.cli.plan` (``solve``, ``demo``), :mod:`lmstar.cli.files` (``gen``, ``validate``,
+``maps``), :mod:`lmstar.cli.data` (``data``), :mod:`lmstar.cli.eval` (``eval``, ``report``,
+``viz``) and :mod:`lmstar.cli.learn` (``train``, ``export``, ``accuracy``);
+:mod:`lmstar.cli.common` holds the argument types.
 
 Bad input (a missing or malformed file, an invalid instance, an argument out of range) exits
 with status 2 and one ``lmstar: error: ...`` line on stderr, never a traceback.

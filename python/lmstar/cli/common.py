@@ -12,8 +12,9 @@ from typing import Any, Mapping, NoReturn, Optional
 
 from ..shipped import find_input, find_map
 
-__all__ = ["UsageError", "Parser", "fail", "os_error_text", "input_file", "number", "positive_float", "inflation", "int_at_least", "positive_int",
-           "nonnegative_int", "probability", "seed", "result_map", "memory_size", "format_bytes", "MEMORY_LIMIT_HELP"]
+__all__ = ["UsageError", "Parser", "fail", "os_error_text", "input_file", "number", "positive_float", "inflation",
+           "int_at_least", "positive_int", "nonnegative_int", "probability", "seed", "result_map", "memory_size",
+           "format_bytes", "MEMORY_LIMIT_HELP"]
 
 
 class UsageError(Exception):

@@ -156,14 +156,15 @@ def register(sub: Any) -> None:
     from .common import Parser, inflation, positive_float, positive_int, seed
 
     data = sub.add_parser("data", help="expert data: generate, stats, testsets",
-                          description="The expert data set (docs/data.md) and the test sets (docs/architecture.md, 'Evaluation').")
+                          description="The expert data set (docs/data.md) and the test sets "
+                                      "(docs/architecture.md, 'Evaluation').")
     dsub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True, parser_class=Parser)
 
     p = dsub.add_parser("generate", help="generate and solve training instances (resumable)",
                         description="Generate training maps (random 32x32 by default; rooms or mazes of any size with "
-                                    "--map-kind / --map-size; or your own, --maps-from) and instances and solve them with the "
-                                    "expert (ODrM*, eps 1.1). Writes Parquet shards and manifest.json to DIR; "
-                                    "rerunning in DIR resumes where it stopped.")
+                                    "--map-kind / --map-size; or your own, --maps-from) and instances and solve "
+                                    "them with the expert (ODrM*, eps 1.1). Writes Parquet shards and manifest.json "
+                                    "to DIR; rerunning in DIR resumes where it stopped.")
     p.add_argument("--config", default=None, metavar="FILE.toml", help="settings (flags override them)")
     p.add_argument("--out", default=None, metavar="DIR", help="data-set folder")
     p.add_argument("--maps", type=positive_int, default=None, metavar="M", help="number of maps (default: 10)")
@@ -200,7 +201,8 @@ def register(sub: Any) -> None:
     p.add_argument("--maps-from", nargs="+", default=None, metavar="DIR_OR_FILE",
                    help="use these MovingAI .map files (or every .map under these folders; any size) "
                         "instead of generated maps: map m is file m mod count; --maps sets how many")
-    p.add_argument("--workers", type=positive_int, default=None, metavar="K", help="local processes (default: all cores)")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="K",
+                   help="local processes (default: all cores)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (ADDRESS as for ray.init, or 'local' for a local Ray)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -6,7 +6,8 @@
 - ``lmstar viz RESULT.txt -o out.svg`` animates a ``result.txt`` solution on its map.
 
 Bad input raises :class:`lmstar.InvalidInputError`, which the command line turns into one
-``lmstar: error: ...`` line and exit status 2. ``eval`` exits 1 when a solution fails validation or a row failed to run (error, crashed).
+``lmstar: error: ...`` line and exit status 2. ``eval`` exits 1 when a solution fails validation
+or a row failed to run (error, crashed).
 """
 
 from __future__ import annotations

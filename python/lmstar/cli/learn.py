@@ -40,7 +40,8 @@ def register(sub: Any) -> None:
                        description="Train (or with --resume continue) the model that a TOML config describes. "
                                    "Writes DIR/checkpoint.safetensors, DIR/metrics.jsonl and DIR/curves.png. "
                                    "Multi-GPU / multi-node: torchrun --nproc_per_node=K -m lmstar train ...")
-    p.add_argument("--config", required=True, metavar="CONFIG.toml", help="training config, e.g. configs/train/paper.toml")
+    p.add_argument("--config", required=True, metavar="CONFIG.toml",
+                   help="training config, e.g. configs/train/paper.toml")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: runs/<config name>)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.safetensors")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-epoch lines")
@@ -126,7 +127,8 @@ def _register_accuracy(sub: Any) -> None:
                                    "set (by default its held-out maps, as the trainer splits them), on all and "
                                    "on interacting samples, with paired standard errors. Needs no torch.")
     p.add_argument("data_dir", metavar="DATA_DIR", help="expert data-set folder (lmstar data generate)")
-    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model, or the name of a shipped one (default: the shipped default model)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx",
+                   help="an exported model, or the name of a shipped one (default: the shipped default model)")
     p.add_argument("--split", default="test", choices=SPLITS,
                    help="test: the held-out maps of the trainer's split (default); train: its training maps; "
                         "all: every map")

@@ -5,8 +5,9 @@ Every map and scenario argument is a path or, where no file is there, the name o
 with lmstar (``lmstar maps`` lists them): ``-m room-32-32-4.map`` works from any directory.
 
 Running out of time, nodes, expansions or memory is a result (exit 0, status reported). The policy
-flags come from the one options table, :mod:`lmstar.options`. MovingAI files use ``x = col, y = row``; everything printed here is ``(row, col)``
-except the ``result.txt`` file, which keeps the LaCAM ``(x,y)`` convention that mapf-visualizer reads.
+flags come from the one options table, :mod:`lmstar.options`. MovingAI files use
+``x = col, y = row``; everything printed here is ``(row, col)`` except the ``result.txt`` file,
+which keeps the LaCAM ``(x,y)`` convention that mapf-visualizer reads.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from typing import Any, Dict, List, Optional, Tuple
 from .. import _lmstar
 from ..limits import DEFAULT_MEMORY_LIMIT
 from ..options import PolicyOptions, add_cli_arguments, check_applies, cli_options, option_specs
-from ..planner import LACAM, LMSTAR, MSTAR_PLANNERS, PLANNERS, POLICIES, SolveResult, resolve_planner, solve, write_result
+from ..planner import (LACAM, LMSTAR, MSTAR_PLANNERS, PLANNERS, POLICIES, SolveResult, resolve_planner, solve,
+                       write_result)
 from ..shipped import data_path, find_map
 from .common import (MEMORY_LIMIT_HELP, UsageError, format_bytes, inflation, input_file, memory_size, positive_float,
                      positive_int, seed)
@@ -59,13 +61,14 @@ def _add_search_options(p: argparse.ArgumentParser, eps: float = 1.0) -> None:
                         "(the same seed gives the same solution) (default: 0)")
     p.add_argument("--policy", default=None, choices=POLICIES,
                    help="individual policy of the uncoupled agents: optimal (BFS, default), avoid (a "
-                        "shortest move that no other agent occupies, heads for or can reach while coupled, looking 5 steps "
-                        "ahead, and otherwise follows paths' choice; keeps every guarantee), paths (each agent's shortest path chosen before the search to "
-                        "meet the others' least; keeps every guarantee) or model (LM*: the learned model, asked about "
-                        "agents near another)")
+                        "shortest move that no other agent occupies, heads for or can reach while coupled, looking "
+                        "5 steps ahead, and otherwise follows paths' choice; keeps every guarantee), paths (each "
+                        "agent's shortest path chosen before the search to meet the others' least; keeps every "
+                        "guarantee) or model (LM*: the learned model, asked about agents near another)")
     p.add_argument("--model", default=None, metavar="MODEL.onnx",
                    help="an exported model for --policy model, or the file name of a model shipped with lmstar, e.g. "
-                        "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped lmstar-local-32.onnx)")
+                        "lmstar-local-avoid-mean3.onnx (docs/model-card.md) (default: the shipped "
+                        "lmstar-local-32.onnx)")
     add_cli_arguments(p)
 
 
@@ -114,7 +117,8 @@ def register(sub: Any) -> None:
     _add_work_limits(p)
     p.add_argument("--lm-planner", default="odrmstar", choices=MSTAR_PLANNERS,
                    help="the M* variant LM* runs in (default: odrmstar)")
-    p.add_argument("--model", default=None, metavar="MODEL.onnx", help="an exported model, or the name of a shipped one (default: the shipped default model)")
+    p.add_argument("--model", default=None, metavar="MODEL.onnx",
+                   help="an exported model, or the name of a shipped one (default: the shipped default model)")
     p.set_defaults(run=_cmd_demo)
 
 def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
@@ -137,7 +141,7 @@ def _notes(args: argparse.Namespace, policy: str) -> List[str]:
     """One line per option given that has no effect at the settings chosen (printed to stderr as
     ``lmstar: note: ...``; the run goes on)."""
     notes: List[str] = []
-    if policy == "model":
+    if policy == "model" and args.planner != LACAM:
         from ..learned.policy import DEFAULT_MODE
 
         mode = args.policy_mode or DEFAULT_MODE
@@ -155,9 +159,9 @@ def _notes(args: argparse.Namespace, policy: str) -> List[str]:
 
         rounds = schedule_for(args.eps)
         if len(rounds) == 1:
-            notes.append(f"--anytime at eps {args.eps:g} is a single round (the schedule is cut at -e, and no inflation "
-                         "of it is larger), the same search as without --anytime; leave -e at 1 for the schedule "
-                         "10, 3, ..., 1")
+            notes.append(f"--anytime at eps {args.eps:g} is a single round (the schedule is cut at -e, and no "
+                         "inflation of it is larger), the same search as without --anytime; leave -e at 1 for the "
+                         "schedule 10, 3, ..., 1")
         else:
             notes.append(f"--anytime runs eps {', '.join(f'{e:g}' for e in rounds)} and stops there (the schedule is "
                          "cut at -e); leave -e at 1 to go on to a proven optimum")
@@ -228,7 +232,8 @@ def _print_table(result: SolveResult, map_path: str, scen_path: str, n: int, mod
         rows.append(("policy", f"{result.policy_mode}, gate radius {result.gate_radius or 'none'}, "
                                f"others {result.base_policy}"))
         rows.append(("model time", f"{_seconds(result.model_time_s)} ({result.predictions} predictions)"))
-        rows.append(("policy queries", f"{result.policy_queries} ({_share_without_inference(result)} without inference)"))
+        rows.append(("policy queries", f"{result.policy_queries} "
+                                       f"({_share_without_inference(result)} without inference)"))
         rows.append(("policy overrides", f"{result.policy_overrides} (answers the search replaced: a move into a wall, "
                                          "or off every shortest path in tie-break mode)"))
     if result.race_winner is not None:

@@ -107,7 +107,8 @@ class GenerateConfig:
         if self.map_kind not in MAP_KINDS:
             raise InvalidInputError(f"map_kind must be one of {', '.join(MAP_KINDS)}, got {self.map_kind!r}")
         if not (1 <= self.map_height <= 4096 and 1 <= self.map_width <= 4096):
-            raise InvalidInputError(f"map size must be 1..4096 x 1..4096 cells, got {self.map_height} x {self.map_width}")
+            raise InvalidInputError("map size must be 1..4096 x 1..4096 cells, "
+                                    f"got {self.map_height} x {self.map_width}")
         if self.maps_from and (self.map_kind, self.map_height, self.map_width) != ("random", 32, 32):
             raise InvalidInputError("maps_from uses the given map files: leave map_kind and the map size unset")
         for f in self.maps_from:

@@ -14,8 +14,8 @@ not needed here.
 
 Two observation kinds (``observation=``):
 
-- ``"paper"`` (default): the whole-map ``(B, 10, 32, 32)`` observation of docs/architecture.md, "Observations and the expert data", on
-  every sample of the 30 % / 30 % rule;
+- ``"paper"`` (default): the whole-map ``(B, 10, 32, 32)`` observation of docs/architecture.md,
+  "Observations and the expert data", on every sample of the 30 % / 30 % rule;
 - ``"local"``: the agent-centred ``(B, 8, 11, 11)`` window (any map size), by default only on
   the *interacting* samples -- those with another agent within ``radius`` (Manhattan) steps of
   the sampled agent at ``t``. The expert's uncoupled agents follow ``phi_i``, so the other
@@ -220,7 +220,8 @@ class ExpertSamples:
             raise InvalidInputError(f"sample indices must be in [0, {len(self)}), got {idx.min()}..{idx.max()}")
         return self.samples[idx]
 
-    def batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    def batch(self, indices: Iterable[int]) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int64],
+                                                     npt.NDArray[np.int64]]:
         """``(obs, expert action (B,), optimal-policy action (B,))``; ``obs`` is
         ``(B, 10, 32, 32)`` (paper) or ``(B, 8, 11, 11)`` (local)."""
         rows = self._rows(indices)

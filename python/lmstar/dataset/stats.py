@@ -47,7 +47,8 @@ def dataset_stats(directory: Path, seed: int = 0) -> Dict[str, Any]:
         "solve_rate": status.get("solved", 0) / attempted if attempted else 0.0,
         "expert_seconds": round(sum(r["runtime_s"] or 0.0 for r in rows), 3),
         "maps_by_p": {f"{p:.1f}": c for p, c in sorted(Counter(p_of_map.values()).items())},
-        "solved_by_n": dict(sorted(Counter(str(r["n"]) for r in rows if r["status"] == "solved").items(), key=lambda kv: int(kv[0]))),
+        "solved_by_n": dict(sorted(Counter(str(r["n"]) for r in rows if r["status"] == "solved").items(),
+                                   key=lambda kv: int(kv[0]))),
         "solved_by_p_n": dict(sorted(solved_by.items())),
         "samples": len(samples),
         "sample_seed": seed,
@@ -70,7 +71,8 @@ def format_stats(s: Dict[str, Any]) -> str:
     ]
     total = max(1, s["samples"])
     lines.append("expert actions  " + ", ".join(f"{a} {100 * c / total:.1f} %" for a, c in s["actions"].items()))
-    lines.append(f"optimal policy  agrees with the expert on {100 * s['optimal_policy_agreement']:.1f} % of the samples")
+    lines.append(f"optimal policy  agrees with the expert on {100 * s['optimal_policy_agreement']:.1f} % "
+                 "of the samples")
     return "\n".join(lines)
 
 

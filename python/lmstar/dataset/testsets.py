@@ -52,8 +52,8 @@ def _write_set(out: Path, kind: str, maps: int, agents: int, grid_of: Callable[[
     return sizes
 
 
-def write_testsets(out: Path, *, seed: int = 0, maps: int = 100, agents: int = 60, which: Tuple[str, ...] = ("seen", "unseen"),
-                   progress: bool = True) -> Dict[str, Any]:
+def write_testsets(out: Path, *, seed: int = 0, maps: int = 100, agents: int = 60,
+                   which: Tuple[str, ...] = ("seen", "unseen"), progress: bool = True) -> Dict[str, Any]:
     """Writes the test sets to ``out/seen`` and ``out/unseen``; returns the summary that is
     also written to ``out/testsets.json``."""
     if maps < 1 or agents < 1:

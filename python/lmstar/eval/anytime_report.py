@@ -49,7 +49,8 @@ def _f(x: Optional[float], fmt: str) -> str:
     return "-" if x is None else format(x, fmt)
 
 
-def _groups(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, List[Dict[str, Any]], Dict[float, List[Dict[str, Any]]]]]:
+def _groups(rows: Sequence[Dict[str, Any]]) -> List[Tuple[str, List[Dict[str, Any]],
+                                                          Dict[float, List[Dict[str, Any]]]]]:
     """``(anytime label, its rows, {eps: one-shot rows of the same planner and policy})``."""
     out = []
     for label in sorted({r["label"] for r in rows if r.get("anytime")}):
@@ -135,7 +136,8 @@ def _plot(label: str, mine: List[Dict[str, Any]], peers: Dict[float, List[Dict[s
             grid = [10 ** x for x in [i / 20.0 for i in range(-60, 1 + int(20 * math.log10(max(limit, 1e-3))))]]
             curve = []
             for t in grid:
-                best = [min([c for s, c, _ in r["improvements"] if s <= t], default=math.nan) / r["soc_lb"] for r in rows]
+                best = [min([c for s, c, _ in r["improvements"] if s <= t], default=math.nan) / r["soc_lb"]
+                        for r in rows]
                 reached = [b for b in best if not math.isnan(b)]
                 curve.append(sum(reached) / len(reached) if len(reached) == len(rows) else math.nan)
             ax.step(grid, curve, where="post", label=f"{label} (mean of {len(rows)})")

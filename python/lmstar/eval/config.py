@@ -219,7 +219,8 @@ def _external(path: str, value: Dict[str, Any], key: str) -> PlannerSpec:
         raise _fail(path, f"{key}.command", "must write its result.txt to {out}")
     eps = None
     if "eps" in t:
-        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0}) for v in _array(path, t["eps"], f"{key}.eps"))
+        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0})
+                    for v in _array(path, t["eps"], f"{key}.eps"))
     return PlannerSpec("external", "external", None, name, (), False, eps, command)
 
 
@@ -228,7 +229,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         value = {"planner": value}
     if isinstance(value, dict) and "command" in value:
         return _external(path, value, key)
-    t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + tuple(_POLICY_OPTIONS), ("planner",))
+    t = _table(path, value, key, ("planner", "policy", "model", "label", "anytime", "eps") + tuple(_POLICY_OPTIONS),
+               ("planner",))
     planner = _string(path, t["planner"], f"{key}.planner")
     given = _string(path, t["policy"], f"{key}.policy") if "policy" in t else None
     try:
@@ -242,8 +244,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         raise _fail(path, f"{key}.policy", f"expected {expected}, got {policy!r}")
     if planner == LACAM:
         if policy not in LACAM_POLICIES:
-            raise _fail(path, f"{key}.policy", f"planner 'lacam' takes policy {' or '.join(map(repr, LACAM_POLICIES))} "
-                        "(PIBT's order)")
+            raise _fail(path, f"{key}.policy", f"planner 'lacam' takes policy "
+                        f"{', '.join(map(repr, LACAM_POLICIES))} (PIBT's order)")
         if "eps" in t and [float(e) for e in _array(path, t["eps"], f"{key}.eps")] != [1.0]:
             raise _fail(path, f"{key}.eps", "planner 'lacam' runs at eps 1 only (no inflation): eps = [1.0] or no eps")
     model = t.get("model")
@@ -283,7 +285,8 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
         label += "[anytime]"
     eps = (1.0,) if planner == LACAM else None  # LaCAM* has no inflation: its rows are at eps 1
     if "eps" in t:
-        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0}) for v in _array(path, t["eps"], f"{key}.eps"))
+        eps = tuple(check_value(v, float, f"{key}.eps", path, {"minimum": 1.0})
+                    for v in _array(path, t["eps"], f"{key}.eps"))
         if len(set(eps)) != len(eps):
             raise _fail(path, f"{key}.eps", "values must be distinct")
     return PlannerSpec(planner, policy, model, label, tuple(sorted(options)), anytime, eps)
@@ -330,11 +333,13 @@ def parse_config(data: Dict[str, Any], path: str) -> EvalConfig:
     for key in structured[1:5]:
         if key not in data:
             raise _fail(path, key, "missing")
-    test_sets = tuple(_test_set(path, v, f"test_sets[{i}]") for i, v in enumerate(_array(path, data["test_sets"], "test_sets")))
+    test_sets = tuple(_test_set(path, v, f"test_sets[{i}]")
+                      for i, v in enumerate(_array(path, data["test_sets"], "test_sets")))
     names = [t.name for t in test_sets]
     if len(set(names)) != len(names):
         raise _fail(path, "test_sets", f"test set names must be distinct, got {names}")
-    planners = tuple(_planner(path, v, f"planners[{i}]") for i, v in enumerate(_array(path, data["planners"], "planners")))
+    planners = tuple(_planner(path, v, f"planners[{i}]")
+                     for i, v in enumerate(_array(path, data["planners"], "planners")))
     labels = [p.label for p in planners]
     if len(set(labels)) != len(labels):
         raise _fail(path, "planners", f"planner labels must be distinct (set 'label'), got {labels}")

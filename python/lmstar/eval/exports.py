@@ -76,7 +76,8 @@ def write_csv(rows: Sequence[Dict[str, Any]], pairs: Sequence[Tuple[str, str]], 
     return ["summary.csv", "side-by-side.csv", "pairs.csv"]
 
 
-def _pair_groups(rows: Sequence[Dict[str, Any]], pairs: Sequence[Tuple[str, str]]) -> List[Tuple[str, str, str, str, Any]]:
+def _pair_groups(rows: Sequence[Dict[str, Any]],
+                 pairs: Sequence[Tuple[str, str]]) -> List[Tuple[str, str, str, str, Any]]:
     """The lines of Tables I-III: per pair, every (test set, eps) where both ran, then ``all``
     (none for a pair that never ran at the same test set and eps: it would be an empty line)."""
     out = []

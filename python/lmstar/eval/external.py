@@ -98,7 +98,8 @@ def run_external(task: Dict[str, Any]) -> Dict[str, Any]:
         wall = time.perf_counter() - started
         tail = " ".join((err or "").split())[-300:]
         if proc.returncode != 0:
-            return {"status": "error", "message": f"exit code {proc.returncode}" + (f"; stderr: {tail}" if tail else ""),
+            return {"status": "error",
+                    "message": f"exit code {proc.returncode}" + (f"; stderr: {tail}" if tail else ""),
                     "runtime_s": wall}
         if not out.is_file():
             return {"status": "error", "message": f"the command exited 0 but wrote no result file at {out}",

@@ -198,7 +198,8 @@ def _check_agents(config: EvalConfig, ts: TestSetSpec, scenarios: List[Scenario]
         return
     worst = min(short, key=lambda s: (s.size, s.scen_path))
     too_many = [n for n in config.agents if n > worst.size]
-    others = f"; {len(short) - 1} other scenario(s) of this test set have fewer than {largest} too" if len(short) > 1 else ""
+    others = (f"; {len(short) - 1} other scenario(s) of this test set have fewer than {largest} too"
+              if len(short) > 1 else "")
     raise InvalidInputError(
         f"{config.path}: agents: N = {', '.join(map(str, too_many))} but scenario {worst.scen_path} (test set "
         f"'{ts.name}') has {worst.size} agent{'s' if worst.size != 1 else ''}{others}; keep agents at most "

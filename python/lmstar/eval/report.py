@@ -231,7 +231,8 @@ def _plot_conflicts(rows: Sequence[Dict[str, Any]], chosen: Problem, results: Pa
 
     mine = [r for r in rows if problem(r) == chosen and r.get("conflict_cells") is not None]
     if not mine:
-        raise InvalidInputError(f"{results}: no planner recorded conflict cells on instance {'/'.join(map(str, chosen))}")
+        raise InvalidInputError(f"{results}: no planner recorded conflict cells on instance "
+                                f"{'/'.join(map(str, chosen))}")
     map_path = find_map(str(mine[0].get("map_file") or ""), results)
     grid = None
     note = ""
@@ -278,7 +279,8 @@ def _header(rows: Sequence[Dict[str, Any]], results: Path, out: Path, command: O
     workers = sorted({int(r["workers"]) for r in rows if r.get("workers") is not None})
     if command is None:
         files = sorted({str(r.get("config_file")) for r in rows})
-        command = " && ".join(f"lmstar eval --config {f} --out {results.parent} --workers {workers[0] if workers else 1}"
+        command = " && ".join(f"lmstar eval --config {f} --out {results.parent} "
+                              f"--workers {workers[0] if workers else 1}"
                               + (" --resume --force-append" if i else "") for i, f in enumerate(files))
         command += f" && lmstar report {results} -o {out}"
     times = sorted(str(r["finished_at"]) for r in rows if r.get("finished_at"))

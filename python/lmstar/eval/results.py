@@ -75,7 +75,8 @@ def read_rows(path: Union[str, Path], required: Sequence[str] = REQUIRED_FIELDS)
             raise InvalidInputError(f"{p}:{number}: malformed row (missing {', '.join(missing)})")
         if row["status"] not in STATUSES:
             raise InvalidInputError(f"{p}:{number}: malformed row (unknown status {row['status']!r})")
-        if not isinstance(row["agents"], int) or isinstance(row["eps"], bool) or not isinstance(row["eps"], (int, float)):
+        if not isinstance(row["agents"], int) or isinstance(row["eps"], bool) or \
+                not isinstance(row["eps"], (int, float)):
             raise InvalidInputError(f"{p}:{number}: malformed row (agents must be an integer, eps a number)")
         row["_line"] = number
         rows.append(row)

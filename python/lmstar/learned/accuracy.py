@@ -253,7 +253,8 @@ def format_accuracy(r: Dict[str, Any]) -> str:
     """The report as a readable table (percentages)."""
     where = {"test": "held-out maps", "train": "training maps"}.get(r["split"], "all maps")
     lines = [f"lmstar accuracy: {r['data']} ({where}: {r['maps']} maps, {r['instances']} solved instances, "
-             f"data seed {r['seed']}" + (f", {r['test_fraction']:g} of the maps held out" if r["split"] != "all" else "")
+             f"data seed {r['seed']}"
+             + (f", {r['test_fraction']:g} of the maps held out" if r["split"] != "all" else "")
              + ")",
              f"model: {r['model_path']} ({r['model_observation']} observation, {r['model_runtime']}"
              + (f", preset {r['model_preset']}" if r["model_preset"] else "")
@@ -275,8 +276,8 @@ def format_accuracy(r: Dict[str, Any]) -> str:
             lines.append(f"  model - {other}: no interacting samples")
             continue
         se = "-" if d["se"] is None else f"{100 * d['se']:.2f}"
-        lines.append(f"  model - {other:<6} {100 * d['diff']:+6.2f} +- {se}   (only the model right: {d['model_only']}, "
-                     f"only {other} right: {d['other_only']})")
+        lines.append(f"  model - {other:<6} {100 * d['diff']:+6.2f} +- {se}   "
+                     f"(only the model right: {d['model_only']}, only {other} right: {d['other_only']})")
     lines.append("")
     lines.append("by obstacle probability p (interacting samples, %):")
     lines.append(f"  {'p':>4} {'samples':>8} {'interacting':>11}  {'model':>6} {'tie-brk':>7} {'phi_i':>6} "

@@ -31,8 +31,8 @@ wait or detour, and the search's completeness fallback (the base policy where th
 every shortest path, after ``fallback_slack``; infinite by default, as in the paper's LM*)
 keeps LM* complete; in ``bounded`` mode (:data:`DEFAULT_MODE`) it may wait or detour too, and
 the fallback, queued at ``min(f + fallback_slack, eps * (g + h))`` (slack 20 by default),
-keeps the cost bound (docs/architecture.md, "Individual policies"). The rules live in the core (lmstar-core's ``policy`` module,
-docs/architecture.md).
+keeps the cost bound (docs/architecture.md, "Individual policies"). The rules live in the core
+(lmstar-core's ``policy`` module, docs/architecture.md).
 
 **The race.** By default (:data:`DEFAULT_RACE`) :func:`lmstar.solve` races the model's search
 against the plain planner (``phi_i``), one expansion each by turns, and returns whichever solves
@@ -57,8 +57,9 @@ from .._lmstar import InvalidInputError, NativeModel, ObservationBuilder
 from .onnx import OnnxModel, log_probabilities
 from ..planner import DEFAULT_RACE
 
-__all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "model_file", "shipped_models", "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR",
-           "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR", "DEFAULT_RACE"]
+__all__ = ["ModelPolicy", "default_model_path", "load_model", "load_policy_model", "model_file", "shipped_models",
+           "DEFAULT_MODEL", "DEFAULT_PHI_PRIOR", "DEFAULT_MODE", "DEFAULT_GATE_RADIUS", "DEFAULT_NATIVE_PHI_PRIOR",
+           "DEFAULT_RACE"]
 
 #: The model shipped inside the package (see docs/model-card.md).
 DEFAULT_MODEL = "lmstar-local-32.onnx"

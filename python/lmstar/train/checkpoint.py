@@ -122,7 +122,8 @@ def read_checkpoint(path: "str | Path", *, weights_only: bool = False) -> Checkp
     except Exception as e:  # safetensors raises its own error types for every kind of damage
         raise InvalidInputError(f"{path}: not a readable lmstar checkpoint ({type(e).__name__}: {e})") from None
     if meta.get("format") != FORMAT:
-        raise InvalidInputError(f"{path}: not an lmstar checkpoint (format {meta.get('format')!r}, expected {FORMAT!r})")
+        raise InvalidInputError(f"{path}: not an lmstar checkpoint (format {meta.get('format')!r}, "
+                                f"expected {FORMAT!r})")
     try:
         config = ModelConfig.from_json(meta["model_config"])
     except (KeyError, ValueError, TypeError) as e:

@@ -1,6 +1,7 @@
 """Training configuration: TOML files (``configs/train/<name>.toml``) parsed into dataclasses.
 
-A config has four tables; every key is optional and defaults to the paper protocol (docs/architecture.md, "The model, training and inference") where the protocol says something::
+A config has four tables; every key is optional and defaults to the paper protocol
+(docs/architecture.md, "The model, training and inference") where the protocol says something::
 
     [model]            # preset = "paper" | "cpu-small" | "cpu-tiny" | "local", plus ModelConfig fields
     preset = "paper"
@@ -125,7 +126,8 @@ def _model_table(table: Any, source: str) -> Dict[str, Any]:
     overrides = read_table(ModelConfig, table, source, "model.", skip=("preset",))
     for key in _DERIVED_MODEL_KEYS:
         if key in overrides:
-            raise config_error(source, f"model.{key}", "follows from the preset's observation; choose the preset instead")
+            raise config_error(source, f"model.{key}",
+                               "follows from the preset's observation; choose the preset instead")
     try:
         dataclasses.replace(PRESETS[model["preset"]], **overrides)
     except InvalidInputError as e:

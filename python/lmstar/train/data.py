@@ -71,7 +71,8 @@ class EpochBatches(Sampler[np.ndarray]):
 
     def __init__(self, n: int, batch_size: int, *, rank: int, world: int, seed: int, epoch: int,
                  skip: int = 0, shuffle: bool = True) -> None:
-        self.n, self.batch_size, self.rank, self.world, self.seed, self.shuffle = n, batch_size, rank, world, seed, shuffle
+        self.n, self.batch_size, self.rank, self.world, self.seed, self.shuffle = \
+            n, batch_size, rank, world, seed, shuffle
         self.set_epoch(epoch, skip)
 
     def set_epoch(self, epoch: int, skip: int = 0) -> None:

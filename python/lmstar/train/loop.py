@@ -1,4 +1,5 @@
-"""Training (docs/architecture.md, "The model, training and inference"): cross-entropy, Adam, batch 64, lr 0.003 x 0.992 every 10 k steps.
+"""Training (docs/architecture.md, "The model, training and inference"): cross-entropy, Adam,
+batch 64, lr 0.003 x 0.992 every 10 k steps.
 
 Run it with ``lmstar train --config configs/train/<name>.toml [--resume] [--out DIR]``, or on
 several GPUs / nodes with ``torchrun --nproc_per_node=K -m lmstar train ...`` (one process per
@@ -43,8 +44,8 @@ from .data import EpochBatches, SampleSource, SubsetSource, evaluate, make_loade
 from .config import DataConfig, TrainConfig, diff_keys
 from .metrics import MetricsLog, plot_curves
 
-__all__ = ["SampleSource", "open_data", "check_observation", "model_config_of", "train", "check_resumable", "TrainResult",
-           "CHECKPOINT_NAME"]
+__all__ = ["SampleSource", "open_data", "check_observation", "model_config_of", "train", "check_resumable",
+           "TrainResult", "CHECKPOINT_NAME"]
 
 CHECKPOINT_NAME = "checkpoint.safetensors"
 
@@ -87,7 +88,8 @@ def open_data(data: DataConfig, observation: str = "paper") -> Tuple[SampleSourc
     if data.max_test_samples and data.max_test_samples < len(test_src):
         test_src = SubsetSource(test_src, data.max_test_samples, data.seed + 1)
     if len(train_src) == 0 or len(test_src) == 0:
-        raise InvalidInputError(f"{', '.join([data.dir, *data.extra_dirs])}: empty split ({len(train_src)} training, {len(test_src)} held-out samples)")
+        raise InvalidInputError(f"{', '.join([data.dir, *data.extra_dirs])}: empty split ({len(train_src)} training, "
+                                f"{len(test_src)} held-out samples)")
     return train_src, test_src
 
 
@@ -372,10 +374,11 @@ def check_resumable(cfg: TrainConfig, out: Path, resume: bool) -> Optional[Path]
             differs = [k for k in diff_keys(config_from_dict(recorded, str(path)), cfg)
                        if not k.startswith("train.") or k in ("train.seed",)]
             if differs:
-                raise InvalidInputError(f"{path}: the checkpoint was trained with different settings ({', '.join(differs)}); "
-                                        "resume with the same config or choose another --out")
+                raise InvalidInputError(f"{path}: the checkpoint was trained with different settings "
+                                        f"({', '.join(differs)}); resume with the same config or choose another --out")
         return path
     if path.exists():
-        raise InvalidInputError(f"{out} already holds {CHECKPOINT_NAME}; pass --resume to continue it or choose another --out")
+        raise InvalidInputError(f"{out} already holds {CHECKPOINT_NAME}; pass --resume to continue it or choose "
+                                "another --out")
     return None
 

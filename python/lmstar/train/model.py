@@ -3,9 +3,9 @@
 Two architectures (:attr:`ModelConfig.arch`), both with ``(B, 5)`` logits in the fixed action
 order ``0 wait, 1 up, 2 down, 3 left, 4 right``:
 
-- ``"lmstar"`` (docs/architecture.md, "The model, training and inference", the default): the attention model over the whole-map
-  ``(B, 10, 32, 32)`` float32 observation of section 4 (presets ``paper``, ``cpu-small``,
-  ``cpu-tiny``);
+- ``"lmstar"`` (docs/architecture.md, "The model, training and inference", the default): the
+  attention model over the whole-map ``(B, 10, 32, 32)`` float32 observation of section 4
+  (presets ``paper``, ``cpu-small``, ``cpu-tiny``);
 - ``"local-mlp"``: a small MLP over the agent-centred ``(B, 8, 11, 11)`` observation
   (:func:`lmstar._lmstar.local_observations`, any map size): flatten -> ``mlp_hidden`` fully
   connected ReLU layers -> 5 logits (preset ``local``). An MLP rather than a CNN because the
@@ -24,8 +24,9 @@ The attention network, in order:
 - **head**: FC -> ReLU -> FC on the class token -> 5 logits.
 
 Every preset (:data:`PRESETS`) is a :class:`ModelConfig` of :class:`LmstarNet`; ``paper`` is the
-paper's. Both live in :mod:`lmstar.train.presets`, which needs no torch. This module needs torch (the ``train`` extra); planning uses the exported ONNX file
-through :mod:`lmstar.learned.onnx` instead.
+paper's. Both live in :mod:`lmstar.train.presets`, which needs no torch. This module needs torch
+(the ``train`` extra); planning uses the exported ONNX file through
+:mod:`lmstar.learned.onnx` instead.
 """
 
 from __future__ import annotations
@@ -85,9 +86,10 @@ class StaticTokenizer(nn.Module):
 class LmstarNet(nn.Module):
     """The policy network of one :class:`ModelConfig`: ``(B, C, S, S) -> (B, 5)``.
 
-    With ``arch = "lmstar"`` the model of docs/architecture.md, "The model, training and inference" over ``(B, 10, 32, 32)``; with
-    ``arch = "local-mlp"`` the MLP (``self.mlp``: Flatten, then Linear + ReLU per
-    ``mlp_hidden`` width, then Linear to the logits) over ``(B, 8, 11, 11)``.
+    With ``arch = "lmstar"`` the model of docs/architecture.md, "The model, training and
+    inference" over ``(B, 10, 32, 32)``; with ``arch = "local-mlp"`` the MLP (``self.mlp``:
+    Flatten, then Linear + ReLU per ``mlp_hidden`` width, then Linear to the logits) over
+    ``(B, 8, 11, 11)``.
     """
 
     def __init__(self, config: ModelConfig) -> None:

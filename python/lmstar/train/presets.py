@@ -132,10 +132,11 @@ class ModelConfig:
         return cls.from_dict(json.loads(text))
 
 
-#: Named configurations. ``paper`` is the paper's model exactly (docs/architecture.md, "The model, training and inference"); the ``cpu-*`` presets were chosen by
-#: measuring training throughput and batch-1..64 inference latency on a 2-core CPU
-#: (see docs/benchmarks.md, "Model inference and training"). ``local`` is the MLP over the
-#: agent-centred observation (968 -> 128 -> 64 -> 5, 132,613 parameters).
+#: Named configurations. ``paper`` is the paper's model exactly (docs/architecture.md, "The
+#: model, training and inference"); the ``cpu-*`` presets were chosen by measuring training
+#: throughput and batch-1..64 inference latency on a 2-core CPU (see docs/benchmarks.md, "Model
+#: inference and training"). ``local`` is the MLP over the agent-centred observation
+#: (968 -> 128 -> 64 -> 5, 132,613 parameters).
 PRESETS: Dict[str, ModelConfig] = {
     "paper": ModelConfig(),
     "cpu-small": ModelConfig(stem_channels=16, stage_channels=(16, 32, 64), stage_blocks=(1, 1, 1),

@@ -20,7 +20,7 @@ mod result;
 mod scen;
 
 pub use map::{parse_map, read_map, write_map, write_map_file};
-pub use result::{parse_result, read_result, write_result, write_result_file, ResultFile};
+pub use result::{parse_result, read_result, write_result, write_result_file, Improvement, ResultFile};
 pub use scen::{parse_scen, read_scen, scen_instance, scen_map_mismatch, write_scen, write_scen_file, ScenEntry};
 
 // ---------------------------------------------------------------------------------------------

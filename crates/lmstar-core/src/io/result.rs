@@ -39,9 +39,18 @@ pub struct ResultFile {
     pub starts: Vec<(usize, usize)>,
     /// Goals, `(row, col)` (read: the file's `goals=`, or the last solution line).
     pub goals: Vec<(usize, usize)>,
+    /// lmstar's own key `proven_bound=`: the solution's proven bound on `sum_of_loss` over the
+    /// optimum (other readers of the format ignore it).
+    pub proven_bound: Option<f64>,
+    /// lmstar's own key `improvements=`: an anytime run's incumbents, each `(seconds, sum_of_loss,
+    /// proven bound)`, written `t:cost:bound` and comma-separated (empty: not written).
+    pub improvements: Vec<Improvement>,
     /// `solution[t][agent]`: the agent's `(row, col)` at time `t` (empty when unsolved).
     pub solution: Vec<Vec<(usize, usize)>>,
 }
+
+/// One improvement of an anytime run: `(seconds since the start, sum_of_loss, proven bound)`.
+pub type Improvement = (f64, u64, f64);
 
 impl ResultFile {
     /// Builds the result of `paths` on `instance`. `paths[i]` is agent `i`'s dense cells
@@ -51,6 +60,7 @@ impl ResultFile {
     ///
     /// # Panics
     /// If `paths` is not empty but has a different number of paths than agents, or an empty path.
+    /// The result has no `proven_bound` and no `improvements`; set them on it where known.
     pub fn from_paths(
         instance: &Instance,
         map_file: impl Into<String>,
@@ -82,6 +92,8 @@ impl ResultFile {
             comp_time_ms: Some(comp_time_ms),
             starts: instance.starts().iter().map(|&c| rc(c)).collect(),
             goals: instance.goals().iter().map(|&c| rc(c)).collect(),
+            proven_bound: None,
+            improvements: Vec::new(),
             solution,
         }
     }
@@ -96,9 +108,10 @@ fn push_xy_list(s: &mut String, cells: &[(usize, usize)]) {
 
 /// The text of a result file: `agents=`, `map_file=`, `solver=`, `solved=` (1/0), `soc=`,
 /// `soc_lb=`, `makespan=`, `sum_of_loss=`, `comp_time=` (milliseconds), `starts=`, `goals=`,
-/// `solution=`, then one line `t:(x,y),(x,y),...,` per time step. Every `(row, col)` is written
-/// `(x,y)` = `(col,row)`, each pair followed by a comma, as LaCAM writes it. Keys whose value is
-/// `None` are left out.
+/// lmstar's `proven_bound=` and `improvements=` where known, `solution=`, then one line
+/// `t:(x,y),(x,y),...,` per time step. Every `(row, col)` is written `(x,y)` = `(col,row)`, each
+/// pair followed by a comma, as LaCAM writes it. Keys whose value is `None` are left out; numbers
+/// are written in the shortest form that reads back exactly.
 pub fn write_result(r: &ResultFile) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "agents={}", r.agents);
@@ -122,7 +135,15 @@ pub fn write_result(r: &ResultFile) -> String {
     push_xy_list(&mut s, &r.starts);
     s.push_str("\ngoals=");
     push_xy_list(&mut s, &r.goals);
-    s.push_str("\nsolution=\n");
+    s.push('\n');
+    if let Some(b) = r.proven_bound {
+        let _ = writeln!(s, "proven_bound={b}");
+    }
+    if !r.improvements.is_empty() {
+        let list: Vec<String> = r.improvements.iter().map(|(t, c, b)| format!("{t}:{c}:{b}")).collect();
+        let _ = writeln!(s, "improvements={}", list.join(","));
+    }
+    s.push_str("solution=\n");
     for (t, config) in r.solution.iter().enumerate() {
         let _ = write!(s, "{t}:");
         push_xy_list(&mut s, config);
@@ -181,6 +202,8 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
     let mut solved = None;
     let (mut soc, mut soc_lb, mut makespan, mut sum_of_loss) = (None, None, None, None);
     let mut comp_time_ms = None;
+    let mut proven_bound = None;
+    let mut improvements = Vec::new();
     // Coordinate lists with the line they came from.
     type Listed = (Vec<(usize, usize)>, usize);
     let mut starts: Option<Listed> = None;
@@ -230,6 +253,13 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
                         err(no, format!("comp_time must be a non-negative number of milliseconds, got '{value}'"))
                     })?)
             }
+            "proven_bound" => {
+                proven_bound =
+                    Some(value.parse::<f64>().ok().filter(|v| *v >= 1.0).ok_or_else(|| {
+                        err(no, format!("proven_bound must be a number >= 1 (or inf), got '{value}'"))
+                    })?)
+            }
+            "improvements" => improvements = parse_improvements(value).map_err(|m| err(no, m))?,
             "starts" => starts = Some((parse_xy_list(value).map_err(|m| err(no, m))?, no)),
             "goals" => goals = Some((parse_xy_list(value).map_err(|m| err(no, m))?, no)),
             "solution" => {
@@ -280,8 +310,29 @@ pub fn parse_result(text: &str, path: &Path) -> Result<ResultFile> {
         comp_time_ms,
         starts,
         goals,
+        proven_bound,
+        improvements,
         solution: solution.into_iter().map(|(c, _)| c).collect(),
     })
+}
+
+/// `t:cost:bound,...` (seconds >= 0, an integer sum of loss, a bound >= 1) as improvements.
+fn parse_improvements(value: &str) -> std::result::Result<Vec<Improvement>, String> {
+    let bad = |item: &str| format!("malformed improvement '{item}' (expected seconds:sum_of_loss:bound)");
+    value
+        .split(',')
+        .filter(|item| !item.trim().is_empty())
+        .map(|item| {
+            let mut parts = item.trim().split(':');
+            let (Some(t), Some(c), Some(b), None) = (parts.next(), parts.next(), parts.next(), parts.next()) else {
+                return Err(bad(item));
+            };
+            let t = t.parse::<f64>().ok().filter(|t| t.is_finite() && *t >= 0.0).ok_or_else(|| bad(item))?;
+            let c = c.parse::<u64>().map_err(|_| bad(item))?;
+            let b = b.parse::<f64>().ok().filter(|b| *b >= 1.0).ok_or_else(|| bad(item))?;
+            Ok((t, c, b))
+        })
+        .collect()
 }
 
 /// Reads a result file (see [`parse_result`]; `(x,y)` is `(row, col) = (y, x)`).

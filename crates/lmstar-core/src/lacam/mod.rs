@@ -6,8 +6,8 @@
 //!   LaCAM*'s refinement after the first solution (prune at the incumbent, relax `g` and parents
 //!   through the known graph) that makes it eventually optimal in sum of loss;
 //! - [`pibt`]: PIBT with the swap technique, its candidates ordered by a [`pibt::Ranking`]: the
-//!   distance to the goal with a seeded tie-break (plain LaCAM) or the `paths` policy's move
-//!   first.
+//!   distance to the goal with a seeded tie-break (plain LaCAM), the `paths` policy's move first,
+//!   or an external policy's answers (the learned model, a callable), see [`order`].
 //!
 //! It runs through [`crate::mstar::solve`] with [`crate::PlannerKind::LaCAM`] and returns the
 //! same [`SolveOutput`]: `expanded` counts configuration-generator calls (high-level visits),
@@ -15,6 +15,7 @@
 //! solution; `true` refines it until proven optimal or a limit ends the search, and the output
 //! lists every improvement.
 
+mod order;
 mod pibt;
 mod search;
 
@@ -26,18 +27,16 @@ use crate::mstar::{SolveOptions, SolveOutput};
 use crate::policy::paths::Paths;
 use crate::policy::{BasePolicy, IndividualPolicy};
 use crate::solution;
+use order::{PathsOrder, PolicyOrder};
 use pibt::{DistanceOrder, Ranking};
 
-/// The `paths` policy as PIBT's first candidate.
-struct PathsOrder<'a> {
-    paths: Paths,
-    tables: &'a [DistTable],
-}
+/// A ranking that needs no preparation, borrowed.
+struct Fixed<'a>(&'a dyn Ranking);
 
-impl Ranking for PathsOrder<'_> {
+impl Ranking for Fixed<'_> {
     #[inline]
-    fn preferred(&self, i: usize, from: Cell) -> Cell {
-        self.paths.next(self.tables, i, from)
+    fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
+        self.0.rank(i, from, a)
     }
 }
 
@@ -45,8 +44,9 @@ impl Ranking for PathsOrder<'_> {
 /// goal (checked by the caller).
 ///
 /// # Errors
-/// [`CoreError::InvalidArgument`] for an inflation other than 1, an external policy or the
-/// `avoid` base policy (not PIBT orders yet); [`CoreError::Cancelled`] when cancelled.
+/// [`CoreError::InvalidArgument`] for an inflation other than 1, the `avoid` base policy (not a
+/// PIBT order) or bounded mode; [`CoreError::Cancelled`] when cancelled; the external policy's
+/// errors.
 pub(crate) fn solve(
     instance: &Instance,
     tables: &[DistTable],
@@ -60,23 +60,32 @@ pub(crate) fn solve(
             opts.inflation
         )));
     }
-    if policy.is_some() {
-        return Err(CoreError::InvalidArgument(
-            "lacam orders PIBT's candidates by distance (policy 'optimal') or by 'paths'; \
-             a model or callable policy is not supported by lacam yet"
-                .into(),
-        ));
-    }
-    let found = match opts.policy.base {
-        BasePolicy::Optimal => search::run(instance, tables, opts, &DistanceOrder)?,
+    let grid = instance.grid();
+    let paths;
+    let base: &dyn Ranking = match opts.policy.base {
+        BasePolicy::Optimal => &DistanceOrder,
         BasePolicy::Paths => {
-            let paths = Paths::plan(instance.grid(), tables, instance.starts());
-            search::run(instance, tables, opts, &PathsOrder { paths, tables })?
+            paths = PathsOrder { grid, paths: Paths::plan(grid, tables, instance.starts()), tables };
+            &paths
         }
         BasePolicy::Avoid => {
             return Err(CoreError::InvalidArgument(
-                "lacam orders PIBT's candidates by distance (policy 'optimal') or by 'paths', not 'avoid'".into(),
+                "lacam orders PIBT's candidates by distance (policy 'optimal'), by 'paths' or by an external \
+                 policy, not by 'avoid'"
+                    .into(),
             ))
+        }
+    };
+    let found = match policy {
+        None => search::run(instance, tables, opts, &mut Fixed(base))?,
+        Some(p) => {
+            let mut order =
+                PolicyOrder::new(grid, instance.goals(), base, p, opts.policy.mode, opts.policy.gate_radius)?;
+            let mut found = search::run(instance, tables, opts, &mut order)?;
+            let ps = order.stats;
+            (found.stats.policy_queries, found.stats.policy_asked) = (ps.queries, ps.asked);
+            (found.stats.policy_overrides, found.stats.policy_time_s) = (ps.overrides, ps.time_s);
+            found
         }
     };
     let n = instance.num_agents();

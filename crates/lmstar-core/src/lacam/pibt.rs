@@ -21,15 +21,31 @@
 //! may move).
 
 use crate::dist::DistTable;
+use crate::error::Result;
 use crate::grid::{Cell, Grid, NO_CELL};
 use crate::policy::{StampMap, UNSET};
 use crate::rng::Rng;
 
-/// How an agent orders its candidate cells.
+/// How an agent orders its candidate cells: by [`Ranking::rank`]'s major key, then by distance
+/// to the goal, then by its minor key, then in a seeded random order.
 pub(crate) trait Ranking {
-    /// The preferred next cell of agent `i` on `from` (its first candidate), or [`NO_CELL`] for
-    /// none: the distance order alone.
-    fn preferred(&self, i: usize, from: Cell) -> Cell;
+    /// Agent `i`'s `(major, minor)` keys for taking action `a` (`0` wait, `1` up, `2` down, `3`
+    /// left, `4` right) from `from`, in the configuration last [`Ranking::prepare`]d.
+    fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8);
+
+    /// Called before each generation from high-level node `id`, whose configuration is `from`;
+    /// `ancestors` are the configurations of its parent and grandparent where it has them.
+    ///
+    /// # Errors
+    /// What the ranking's policy reports.
+    fn prepare(&mut self, _id: u32, _from: &[Cell], _ancestors: [Option<&[Cell]>; 2]) -> Result<()> {
+        Ok(())
+    }
+
+    /// Bytes the ranking holds per node (counted in the search's memory).
+    fn bytes(&self) -> u64 {
+        0
+    }
 }
 
 /// Distance order alone (plain LaCAM).
@@ -37,8 +53,8 @@ pub(crate) struct DistanceOrder;
 
 impl Ranking for DistanceOrder {
     #[inline]
-    fn preferred(&self, _i: usize, _from: Cell) -> Cell {
-        NO_CELL
+    fn rank(&self, _i: usize, _from: Cell, _a: usize) -> (u8, u8) {
+        (0, 0)
     }
 }
 
@@ -120,21 +136,21 @@ struct Gen<'a, 'r> {
 }
 
 impl Gen<'_, '_> {
-    /// Agent `i`'s candidates, best first: the ranking's preferred cell, then by distance to
-    /// the goal, ties in a random order.
+    /// Agent `i`'s candidates, best first: by the ranking's major key, the distance to the
+    /// goal, its minor key, ties in a random order.
     fn candidates(&mut self, i: usize) -> ([Cell; 5], usize) {
         let v = self.from[i];
         let table = &self.tables[i];
-        let preferred = self.ranking.preferred(i, v);
-        let mut keys = [(0u64, NO_CELL); 5];
+        let mut keys = [(0u128, NO_CELL); 5];
         let mut k = 0;
-        for &u in self.grid.moves(v) {
+        for (a, &u) in self.grid.moves(v).iter().enumerate() {
             if u == NO_CELL {
                 continue;
             }
-            let first = u64::from(u != preferred);
-            let tie = self.rng.next_u64() >> 32;
-            keys[k] = ((first << 63) | (u64::from(table.dist(u)) << 32) | tie, u);
+            let (major, minor) = self.ranking.rank(i, v, a);
+            let tie = u128::from(self.rng.next_u64() >> 32);
+            let key = (u128::from(major) << 96) | (u128::from(table.dist(u)) << 64) | (u128::from(minor) << 32) | tie;
+            keys[k] = (key, u);
             k += 1;
         }
         keys[..k].sort_unstable();

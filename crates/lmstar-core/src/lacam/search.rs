@@ -179,7 +179,7 @@ pub(crate) fn run(
     instance: &Instance,
     tables: &[DistTable],
     opts: &SolveOptions,
-    ranking: &dyn Ranking,
+    ranking: &mut dyn Ranking,
 ) -> Result<Found> {
     let t0 = Instant::now();
     let deadline = opts.time_limit.map(|d| t0 + d);
@@ -236,7 +236,7 @@ pub(crate) fn run(
             status = Some(Status::ExpansionLimit);
             break;
         }
-        if opts.memory_limit.is_some_and(|l| s.bytes >= l) {
+        if opts.memory_limit.is_some_and(|l| s.bytes + ranking.bytes() >= l) {
             status = Some(Status::MemoryLimit);
             break;
         }
@@ -262,9 +262,13 @@ pub(crate) fn run(
             s.bytes += (m * (std::mem::size_of::<Constraint>() + 4)) as u64;
         }
         s.fixed(c, &mut fixed);
-        let from = &s.configs[top as usize * n..(top as usize + 1) * n];
+        let parent = s.nodes[top as usize].parent;
+        let grandparent = if parent == NONE { NONE } else { s.nodes[parent as usize].parent };
+        let ancestors = [parent, grandparent].map(|a| (a != NONE).then(|| s.config(a)));
+        ranking.prepare(top, s.config(top), ancestors)?;
+        let from = s.config(top);
         let order = &s.nodes[top as usize].order;
-        if !pibt.generate(grid, tables, ranking, &mut rng, from, order, &fixed, &mut next) {
+        if !pibt.generate(grid, tables, &*ranking, &mut rng, from, order, &fixed, &mut next) {
             continue;
         }
         let cost = s.edge(s.config(top), &next);
@@ -306,7 +310,7 @@ pub(crate) fn run(
         }
     }
     stats.runtime_s = t0.elapsed().as_secs_f64();
-    stats.memory_bytes = s.bytes + s.configs.capacity() as u64 * 4 + s.index.capacity() as u64 * 4;
+    stats.memory_bytes = s.bytes + ranking.bytes() + s.configs.capacity() as u64 * 4 + s.index.capacity() as u64 * 4;
     let solved = goal_node != NONE;
     let exhausted = status.is_none() && open.is_empty();
     let status = if solved { Status::Solved } else { status.unwrap_or(Status::Infeasible) };

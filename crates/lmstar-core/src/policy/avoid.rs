@@ -2,9 +2,9 @@
 //!
 //! Every agent still takes a shortest move (so M*'s guarantees are untouched), but where it has
 //! more than one it prefers a move that is unlikely to collide. Each agent has a move it
-//! *follows* where nothing is in the way ([`super::AvoidFollows`]): by default the next cell of
-//! its [`super::paths`] (shortest paths chosen once, before the search, to meet each other
-//! least), or `phi_i`'s move (the older rule, `avoid_follows = phi`). The agents that need a move are taken in
+//! *follows* where nothing is in the way: the next cell of its [`super::paths`] (shortest paths
+//! chosen once, before the search, to meet each other least; without them, as in the unit tests
+//! below, `phi_i`'s move). The agents that need a move are taken in
 //! order; for each candidate target `q` (its shortest moves, the followed one first, then action
 //! order) the penalty is twice the one-step penalty plus the projected conflicts.
 //!
@@ -29,10 +29,10 @@
 //! penalty's.
 //!
 //! The smallest penalty wins, ties to the followed move, so with no other agent in the way
-//! `avoid` is exactly the policy it follows (`paths`, or `phi_i`). The answer depends only on the
-//! configuration, the chosen paths and which agents need a move, so the search stays
-//! deterministic. Measured against the one-step penalty alone (docs/results.md, "The look-ahead
-//! of `avoid`") and against following `phi_i` ("`avoid` follows `paths`").
+//! `avoid` is exactly the policy it follows. The answer depends only on the configuration, the
+//! chosen paths and which agents need a move, so the search stays deterministic. Measured against
+//! the one-step penalty alone (docs/results.md, "The look-ahead of `avoid`"); following `phi_i`
+//! instead of the chosen paths lost (docs/experiments/follows).
 
 use super::paths::Paths;
 use super::{is_shortest, mark_coupled_reach, StampMap, UNSET};

@@ -6,8 +6,8 @@
 use std::time::Instant;
 
 use super::{
-    avoid, is_shortest, mark_coupled_reach, paths, Answer, AvoidFollows, BasePolicy, IndividualPolicy, PolicyMode,
-    PolicyOptions, PolicyStats, StampMap, UNSET,
+    avoid, is_shortest, mark_coupled_reach, paths, Answer, BasePolicy, IndividualPolicy, PolicyMode, PolicyOptions,
+    PolicyStats, StampMap, UNSET,
 };
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
@@ -30,7 +30,7 @@ pub(crate) struct Policy<'a, 'p> {
     external: Option<&'p mut dyn IndividualPolicy>,
     avoid: avoid::Avoid,
     /// The chosen paths of [`BasePolicy::Paths`] (`None` for the other base policies; `avoid`
-    /// holds its own where it follows them, [`AvoidFollows::Paths`]).
+    /// holds its own: it follows them).
     paths: Option<paths::Paths>,
     occ: StampMap,
     /// The collision shield's scratch (`Policy::shield`): target cell -> local agent.
@@ -83,7 +83,7 @@ impl<'a, 'p> Policy<'a, 'p> {
         let horizon = opts.avoid_horizon as usize;
         let mut avoid = avoid::Avoid::with_horizon(grid.num_cells(), horizon);
         avoid.coupled_reach = !recursive;
-        if opts.base == BasePolicy::Avoid && opts.avoid_follows == AvoidFollows::Paths {
+        if opts.base == BasePolicy::Avoid {
             avoid.paths = Some(paths::Paths::plan(grid, tables, starts));
         }
         let paths = (opts.base == BasePolicy::Paths).then(|| paths::Paths::plan(grid, tables, starts));
@@ -168,19 +168,9 @@ impl<'a, 'p> Policy<'a, 'p> {
             let from = cfg[j];
             let table = &self.tables[global as usize];
             let allowed = |q: Cell| q != NO_CELL && (!tie_break || is_shortest(table, from, q));
+            check_answer(self.grid, global, from, answer)?;
             let (chosen, overridden) = match answer {
                 Answer::Cell(to) => {
-                    if to == NO_CELL || self.grid.action_between(from, to).is_none() {
-                        return Err(CoreError::Policy(format!(
-                            "the individual policy moved agent {global} from cell {:?} to {}, which is not a legal move",
-                            self.grid.row_col(from),
-                            if (to as usize) < self.grid.num_cells() {
-                                format!("{:?}", self.grid.row_col(to))
-                            } else {
-                                format!("cell index {to}, outside the map")
-                            }
-                        )));
-                    }
                     if allowed(to) {
                         (Some(to), false)
                     } else {
@@ -188,11 +178,6 @@ impl<'a, 'p> Policy<'a, 'p> {
                     }
                 }
                 Answer::Action(a) => {
-                    if a as usize >= 5 {
-                        return Err(CoreError::Policy(format!(
-                            "the individual policy gave agent {global} action {a}; actions are 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)"
-                        )));
-                    }
                     let q = self.grid.step(from, a as usize);
                     if allowed(q) {
                         (Some(q), false)
@@ -200,18 +185,7 @@ impl<'a, 'p> Policy<'a, 'p> {
                         (None, true)
                     }
                 }
-                Answer::Scores(mut scores) => {
-                    if let Some((a, s)) = scores.iter().enumerate().find(|(_, s)| !s.is_finite()) {
-                        return Err(CoreError::Policy(format!(
-                            "the individual policy gave agent {global} the score {s} for action {a}; scores must be finite"
-                        )));
-                    }
-                    if self.opts.base_prior > 0.0 {
-                        // `out[k]` still holds the base policy's move.
-                        if let Some(a) = self.grid.action_between(from, out[k]) {
-                            scores[a as usize] += self.opts.base_prior as f32;
-                        }
-                    }
+                Answer::Scores(scores) => {
                     *self.scored.last_mut().expect("pushed above") = scores;
                     let top = (1..5).fold(0, |b, a| if scores[a] > scores[b] { a } else { b });
                     let mut best: Option<(usize, f32)> = None;
@@ -347,6 +321,35 @@ impl<'a, 'p> Policy<'a, 'p> {
             self.ask.push(j);
             self.ask_at.push(k);
         }
+    }
+}
+
+/// The [`CoreError::Policy`] error of an answer for agent `global` on `from` that no search can
+/// take: a cell that is not `from` or a neighbour, an action outside 0..4, a non-finite score.
+/// (A legal move the rules forbid is replaced, not an error.)
+pub(crate) fn check_answer(grid: &Grid, global: u32, from: Cell, answer: Answer) -> Result<()> {
+    match answer {
+        Answer::Cell(to) if to == NO_CELL || grid.action_between(from, to).is_none() => {
+            Err(CoreError::Policy(format!(
+                "the individual policy moved agent {global} from cell {:?} to {}, which is not a legal move",
+                grid.row_col(from),
+                if (to as usize) < grid.num_cells() {
+                    format!("{:?}", grid.row_col(to))
+                } else {
+                    format!("cell index {to}, outside the map")
+                }
+            )))
+        }
+        Answer::Action(a) if a as usize >= 5 => Err(CoreError::Policy(format!(
+            "the individual policy gave agent {global} action {a}; actions are 0..4 (0 wait, 1 up, 2 down, 3 left, 4 right)"
+        ))),
+        Answer::Scores(scores) => match scores.iter().enumerate().find(|(_, s)| !s.is_finite()) {
+            Some((a, s)) => Err(CoreError::Policy(format!(
+                "the individual policy gave agent {global} the score {s} for action {a}; scores must be finite"
+            ))),
+            None => Ok(()),
+        },
+        _ => Ok(()),
     }
 }
 

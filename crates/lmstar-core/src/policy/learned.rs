@@ -20,13 +20,12 @@ use std::time::Instant;
 
 use hashbrown::HashMap;
 
-pub use super::mlp::Kernel;
-use super::mlp::Scratch;
-pub use super::model::PolicyModel;
 use super::{Answer, IndividualPolicy, PolicyMode};
 use crate::dist::DistTable;
 use crate::error::Result;
 use crate::grid::{Cell, Grid};
+use crate::model::Scratch;
+pub use crate::model::{Kernel, PolicyModel};
 use crate::obs::local::{LocalObs, LOCAL_LEN, LOCAL_PLANE};
 
 /// The learned policy's own [`super::PolicyOptions::fallback_slack`] (its

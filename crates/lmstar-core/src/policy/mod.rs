@@ -13,7 +13,6 @@
 //!   ([`PolicyOptions::gate_radius`]: another agent within that many steps) and, in
 //!   [`PolicyMode::TieBreak`], only agents with more than one shortest move. Its answers are
 //!   checked for legality here, and in tie-break mode they may only re-rank shortest moves;
-//!   scored answers may get a bonus on the base policy's move ([`PolicyOptions::base_prior`]);
 //! - the **collision shield** ([`PolicyMode::Free`] and [`PolicyMode::Bounded`]): where scored
 //!   answers of two uncoupled agents meet (the same target, or a swap), the later agent takes
 //!   its next-best scored move that meets none; in M* and ODM* it also keeps out of a coupled
@@ -34,17 +33,13 @@ pub mod avoid;
 mod engine;
 #[cfg(feature = "onnx")]
 pub mod learned;
-#[cfg(feature = "onnx")]
-mod mlp;
-#[cfg(feature = "onnx")]
-mod model;
 pub mod paths;
 
 use crate::dist::{DistTable, UNREACHABLE};
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid, NO_CELL};
 
-pub(crate) use engine::Policy;
+pub(crate) use engine::{check_answer, Policy};
 
 /// The default [`PolicyOptions::fallback_slack`], for an external policy that does not state its
 /// own ([`IndividualPolicy::fallback_slack`]; the learned policy does: `learned`'s
@@ -91,37 +86,6 @@ impl BasePolicy {
             BasePolicy::Optimal => "optimal",
             BasePolicy::Avoid => "avoid",
             BasePolicy::Paths => "paths",
-        }
-    }
-}
-
-/// The move `avoid` takes where nothing is in the way, and assumes of the others ([`avoid`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum AvoidFollows {
-    /// The agents' [`paths`]: shortest paths chosen before the search to meet each other least
-    /// (the default).
-    #[default]
-    Paths,
-    /// `phi_i`: the first shortest move in action order (the older rule, `avoid_follows = phi`).
-    Phi,
-}
-
-impl AvoidFollows {
-    /// Parses `paths` or `phi`.
-    pub fn from_name(name: &str) -> Result<AvoidFollows> {
-        match name {
-            "paths" => Ok(AvoidFollows::Paths),
-            "phi" => Ok(AvoidFollows::Phi),
-            other => {
-                Err(CoreError::InvalidArgument(format!("unknown avoid_follows '{other}' (expected paths or phi)")))
-            }
-        }
-    }
-    /// The name accepted by [`AvoidFollows::from_name`].
-    pub fn name(self) -> &'static str {
-        match self {
-            AvoidFollows::Paths => "paths",
-            AvoidFollows::Phi => "phi",
         }
     }
 }
@@ -184,14 +148,6 @@ pub struct PolicyOptions {
     pub fallback_slack: f64,
     /// How many steps `avoid` looks ahead ([`avoid`]): 1 is its one-step penalty alone.
     pub avoid_horizon: u32,
-    /// The move `avoid` takes where nothing is in the way, projects the others along and breaks
-    /// its ties towards ([`avoid`]).
-    pub avoid_follows: AvoidFollows,
-    /// Added to the score of the base policy's move in an external policy's
-    /// [`Answer::Scores`] before the best allowed move is taken (`>= 0`; scores that are
-    /// log-probabilities make the external policy override the base policy only where it is
-    /// `exp(base_prior)` times more confident). `0` takes the external policy's scores as given.
-    pub base_prior: f64,
 }
 
 impl Default for PolicyOptions {
@@ -202,8 +158,6 @@ impl Default for PolicyOptions {
             gate_radius: None,
             fallback_slack: DEFAULT_FALLBACK_SLACK,
             avoid_horizon: DEFAULT_AVOID_HORIZON,
-            avoid_follows: AvoidFollows::default(),
-            base_prior: 0.0,
         }
     }
 }
@@ -215,12 +169,6 @@ impl PolicyOptions {
             return Err(CoreError::InvalidArgument(format!(
                 "fallback_slack must be a number >= 0, got {}",
                 self.fallback_slack
-            )));
-        }
-        if !(self.base_prior.is_finite() && self.base_prior >= 0.0) {
-            return Err(CoreError::InvalidArgument(format!(
-                "base_prior must be a finite number >= 0, got {}",
-                self.base_prior
             )));
         }
         if self.avoid_horizon == 0 || self.avoid_horizon > MAX_AVOID_HORIZON {

@@ -1,23 +1,28 @@
-//! The model of the learned policy: an exported ONNX graph loaded into `tract` (pure Rust) and,
-//! where it is a plain MLP, the native sparse evaluator of [`super::mlp`] checked against it.
+//! The learned policy's model: an exported ONNX graph loaded into `tract` (pure Rust) and, where
+//! it is a plain MLP, the native sparse evaluator of `model/mlp.rs` checked against it. The policy that
+//! runs it in the search is [`crate::policy::learned`].
 
 use std::path::Path;
 use std::sync::Arc;
 
 use tract_onnx::prelude::*;
 
-use super::mlp::{Kernel, Mlp};
+mod mlp;
+
 use crate::error::{CoreError, Result};
 use crate::obs::local::{LOCAL_CHANNELS, LOCAL_LEN, LOCAL_SIDE};
+pub use mlp::Kernel;
+use mlp::Mlp;
+pub(crate) use mlp::Scratch;
 
 /// A loaded, optimised model: `obs (B, 8, 11, 11) f32 -> logits (B, 5)`.
 ///
 /// A plain MLP graph (what `lmstar export` writes for the `local` preset) runs on the native
-/// sparse evaluator of [`super::mlp`] once its logits agree with tract's at load; any other
+/// sparse evaluator (`model/mlp.rs`) once its logits agree with tract's at load; any other
 /// graph runs on tract.
 pub struct PolicyModel {
     plan: Arc<TypedRunnableModel>,
-    pub(super) mlp: Option<Mlp>,
+    pub(crate) mlp: Option<Mlp>,
     name: String,
 }
 
@@ -139,7 +144,7 @@ impl PolicyModel {
     }
 
     /// [`PolicyModel::run`] on tract.
-    pub(super) fn run_tract(&self, obs: &[f32], b: usize) -> Result<Vec<f32>> {
+    pub(crate) fn run_tract(&self, obs: &[f32], b: usize) -> Result<Vec<f32>> {
         let fail = |e: String| CoreError::Policy(format!("model {}: {e}", self.name));
         let input =
             Tensor::from_shape(&[b, LOCAL_CHANNELS, LOCAL_SIDE, LOCAL_SIDE], obs).map_err(|e| fail(e.to_string()))?;

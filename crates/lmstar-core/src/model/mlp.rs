@@ -14,7 +14,7 @@
 //! costs what its blocks cost, to a tile; a dense row's span is the whole row. The tile sums are
 //! compiled for the target's baseline, AVX2 and AVX-512F, and run in the widest the CPU has
 //! ([`Kernel`]; the same operations in the same order in each, so the same bits).
-//! [`super::learned::PolicyModel`] uses it where the graph has exactly this shape and its
+//! [`super::PolicyModel`] uses it where the graph has exactly this shape and its
 //! outputs agree with tract's at load; any other graph runs through tract.
 
 use tract_onnx::pb::{GraphProto, ModelProto, NodeProto, TensorProto};
