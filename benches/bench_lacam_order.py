@@ -7,7 +7,8 @@ the distance breaks their ties); docs/architecture.md, "The LaCAM engine", says 
 applied. Instances: the first N agents of every shipped scenario of the four 32 x 32 MovingAI
 maps (``-N``, default 200, 300, 400: the dense ones). Each order runs once per seed
 (``--seeds``, default 0,1: the seeded tie-break is the run-to-run noise) with ``-t`` seconds to
-its first solution, and, with ``--anytime-t T``, ``anytime=True`` for ``T`` seconds as well.
+its first solution, and, with ``--anytime-t T``, ``anytime=True`` for ``T`` seconds as well
+(``--orders`` picks the orders beside the distance).
 
 Per N and order: instances solved (over all seeds), the median ``sum_of_loss / soc_lb`` of the
 first solution and its median time over the instances every order solved, and, paired per
@@ -77,11 +78,14 @@ def main() -> None:
     ap.add_argument("-t", type=float, default=5.0, help="time limit to the first solution (s)")
     ap.add_argument("--anytime-t", type=float, default=0.0, help="also run anytime for this long (0: not)")
     ap.add_argument("--seeds", default="0,1", help="LaCAM's seeds")
+    ap.add_argument("--orders", default=",".join(ORDERS), help="the orders to run (distance is always run)")
     ap.add_argument("--scenarios", type=int, default=None, help="the first K scenarios of each map (default: all)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     args = ap.parse_args()
     ns = [int(x) for x in args.N.split(",")]
     seeds = [int(x) for x in args.seeds.split(",")]
+    for o in [o for o in ORDERS if o != "distance" and o not in args.orders.split(",")]:
+        del ORDERS[o]
     rows: List[Dict[str, Any]] = []
     for group, name, n, (grid, starts, goals) in instances(ns, [], 0, args.scenarios):
         for seed in seeds:

@@ -50,12 +50,12 @@ def test_a_new_field_gives_its_flag_config_key_row_field_and_docs_entry():
     assert Extended(detour_bonus=2).detour_bonus == 2.0
     with pytest.raises(lmstar.InvalidInputError, match="detour_bonus must be a finite number >= 0"):
         Extended(detour_bonus=-1.0)
-    assert check_applies({"detour_bonus": 1.0}, planner="mstar", policy="avoid", base="avoid", anytime=False,
+    assert check_applies({"detour_bonus": 1.0}, planner="mstar", policy="avoid", base="avoid",
                          specs=specs) is None
-    name, why = check_applies({"detour_bonus": 1.0}, planner="mstar", policy="paths", base="paths", anytime=False,
+    name, why = check_applies({"detour_bonus": 1.0}, planner="mstar", policy="paths", base="paths",
                               specs=specs)
     assert name == "detour_bonus" and "'paths'" in why
-    name, why = check_applies({"detour_bonus": 1.0}, planner="lacam", policy="avoid", base="avoid", anytime=False,
+    name, why = check_applies({"detour_bonus": 1.0}, planner="lacam", policy="avoid", base="avoid",
                               specs=specs)
     assert name == "detour_bonus" and "lacam" in why
 
@@ -99,7 +99,6 @@ def test_options_are_checked_on_creation_and_against_the_run():
         PolicyOptions(gate_radius=-1)
     with pytest.raises(lmstar.InvalidInputError, match="policy_mode must be one of"):
         PolicyOptions(policy_mode="loose")
-    assert PolicyOptions(schedule=[4, 2, 1]).schedule == (4.0, 2.0, 1.0)
     assert PolicyOptions(race=2).given() == {"race": 2}
     grid = lmstar.random_map(8, 8, 0.0, 1)
     with pytest.raises(lmstar.InvalidInputError, match="policy_mode applies to"):

@@ -9,7 +9,7 @@ import dataclasses
 import math
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, Optional, Tuple, Union
 
 import numpy as np
 
@@ -59,8 +59,8 @@ class OptionSpec:
     """One option of :class:`PolicyOptions`: the table row everything else derives from."""
 
     name: str
-    #: ``int``, ``float``, ``str``, ``bool`` or ``Tuple[float, ...]`` (``None`` is always allowed
-    #: where the default is ``None``).
+    #: ``int``, ``float``, ``str`` or ``bool`` (``None`` is always allowed where the default is
+    #: ``None``).
     type: Any
     default: Any
     #: What the default means (``None`` often stands for the policy's own default).
@@ -77,8 +77,6 @@ class OptionSpec:
     base: Optional[str] = None
     #: It needs a race (``race >= 1``, given or the policy's default).
     needs_race: bool = False
-    #: It needs ``anytime`` (and the M* family's schedule of rounds).
-    needs_anytime: bool = False
     #: A value that means "off" and is accepted wherever the option is not otherwise allowed.
     neutral: Any = UNSET
     #: Its word in an eval row's label (``[word=value]``).
@@ -90,21 +88,11 @@ class OptionSpec:
         """The ``lmstar solve`` flag."""
         return "--" + self.name.replace("_", "-")
 
-    @property
-    def item(self) -> Any:
-        """The scalar type (the item type of a sequence option)."""
-        args = typing.get_args(self.type)
-        return args[0] if typing.get_origin(self.type) is tuple else self.type
-
-    @property
-    def is_sequence(self) -> bool:
-        return typing.get_origin(self.type) is tuple
-
     def kind_text(self) -> str:
         """The value's kind and bounds in words (``an integer 1..32``, ``one of paths, phi``)."""
         if self.choices:
             return "one of " + ", ".join(map(str, self.choices))
-        item = self.item
+        item = self.type
         noun = {int: "an integer", float: "a finite number", bool: "True or False", str: "a string"}[item]
         if item is float and self.allow_inf:
             noun = "a number"
@@ -114,9 +102,6 @@ class OptionSpec:
             noun += f" >= {self.minimum:g}"
         if item is float and self.allow_inf:
             noun += " (inf included)"
-        if self.is_sequence:
-            noun = "a non-empty sequence of " + noun.replace("an integer", "integers").replace("a finite number",
-                                                                                              "finite numbers")
         return noun
 
     def applies_text(self) -> str:
@@ -130,8 +115,6 @@ class OptionSpec:
             extra += f", where the base policy is {self.base!r}"
         if self.needs_race:
             extra += ", with a race"
-        if self.needs_anytime:
-            extra += ", with anytime"
         return f"{planners}; {policies}{extra}"
 
 
@@ -165,34 +148,19 @@ def _specs(cls: type) -> Tuple[OptionSpec, ...]:
 
 def check_value(spec: OptionSpec, value: Any) -> Any:
     """``value`` checked against ``spec``'s type and bounds, normalised (numpy scalars to Python,
-    ints to floats where a float is asked, a sequence to a tuple); ``None`` passes where the
+    ints to floats where a float is asked); ``None`` passes where the
     default is ``None``. Raises :class:`lmstar.InvalidInputError` ``"<name> must be ..."``."""
     if value is None and spec.default is None:
         return None
-    if spec.is_sequence:
-        items = None if isinstance(value, (str, bytes)) else _items(value)
-        if not items:
-            raise InvalidInputError(f"{spec.name} must be {spec.kind_text()}, got {value!r}")
-        checked = [_scalar(spec, v) for v in items]
-        if any(v is UNSET for v in checked):
-            raise InvalidInputError(f"{spec.name} must be {spec.kind_text()}, got {value!r}")
-        return tuple(checked)
     checked = _scalar(spec, value)
     if checked is UNSET:
         raise InvalidInputError(f"{spec.name} must be {spec.kind_text()}, got {value!r}")
     return checked
 
 
-def _items(value: Any) -> Optional[List[Any]]:
-    try:
-        return list(value)
-    except TypeError:
-        return None
-
-
 def _scalar(spec: OptionSpec, value: Any) -> Any:
     """``value`` as the spec's scalar type within bounds, or ``UNSET``."""
-    item = spec.item
+    item = spec.type
     if item is bool:
         return bool(value) if isinstance(value, (bool, np.bool_)) else UNSET
     if item is str:

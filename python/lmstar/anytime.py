@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple
 
 from ._lmstar import InvalidInputError
 from .planner import BOUND_MODES, NATIVE_POLICIES, Search, SolveResult, proven_bound, solve_once
@@ -48,20 +48,13 @@ DEFAULT_SCHEDULE: Tuple[float, ...] = (10.0, 3.0, 2.0, 1.5, 1.2, 1.1, 1.05, 1.0)
 FIRST_SLICE = 0.1
 
 
-def schedule_for(inflation: float, schedule: Optional[Sequence[float]] = None) -> Tuple[float, ...]:
-    """The inflations an anytime run tries: ``schedule`` (checked: finite, >= 1, strictly
-    decreasing) or the default one's entries above ``inflation``, then ``inflation`` itself."""
-    if schedule is None:
-        if not (isinstance(inflation, (int, float)) and math.isfinite(inflation) and inflation >= 1.0):
-            raise InvalidInputError(f"inflation must be a finite number >= 1, got {inflation!r}")
-        return tuple(e for e in DEFAULT_SCHEDULE if e > inflation) + (float(inflation),)
-    values = list(schedule)
-    if not values or not all(isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e)
-                             and e >= 1.0 for e in values):
-        raise InvalidInputError(f"schedule must be a non-empty sequence of finite inflations >= 1, got {schedule!r}")
-    if any(b >= a for a, b in zip(values, values[1:])):
-        raise InvalidInputError(f"schedule must be strictly decreasing, got {schedule!r}")
-    return tuple(float(e) for e in values)
+def schedule_for(inflation: float) -> Tuple[float, ...]:
+    """The inflations an anytime run tries: :data:`DEFAULT_SCHEDULE`'s entries above
+    ``inflation``, then ``inflation`` itself. (A schedule of one's own was an option; it never
+    beat this one: docs/results.md, "Anytime ODrM* against one-shot ODrM*".)"""
+    if not (isinstance(inflation, (int, float)) and math.isfinite(inflation) and inflation >= 1.0):
+        raise InvalidInputError(f"inflation must be a finite number >= 1, got {inflation!r}")
+    return tuple(e for e in DEFAULT_SCHEDULE if e > inflation) + (float(inflation),)
 
 
 def _keeps_bound(result: SolveResult) -> bool:
@@ -73,12 +66,11 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
     """Runs the anytime schedule of ``search`` (a :class:`lmstar.planner.Search`; ``None``: the
     defaults) with ``changes`` (its fields, :func:`lmstar.solve`'s keywords) applied, and yields
     the best result after every round that improved the cost or the proven bound (the last one
-    yielded is what :func:`solve_anytime` returns, unless no round solved the instance). The
-    schedule is ``search.options.schedule`` (``None``: :data:`DEFAULT_SCHEDULE`)."""
+    yielded is what :func:`solve_anytime` returns, unless no round solved the instance)."""
     search = replace(Search() if search is None else search, **{"anytime": True, **changes})
     inflation, time_limit = search.inflation, search.time_limit
     node_limit, expansion_limit = search.node_limit, search.expansion_limit
-    rounds = schedule_for(inflation, search.options.schedule)
+    rounds = schedule_for(inflation)
     if time_limit is not None and time_limit == float("inf"):
         time_limit = None
     start = time.perf_counter()

@@ -5,7 +5,7 @@ bounds or choices, the policies and planners it applies to, a help paragraph). E
 is derived from that one table:
 
 - the checks: :func:`check_value` (type and bounds) and :func:`check_applies` (which option
-  needs which planner, policy, base policy, race or anytime), used by :func:`lmstar.solve`, the
+  needs which planner, policy, base policy or race), used by :func:`lmstar.solve`, the
   command line and eval configs alike;
 - the flags of ``lmstar solve`` (:func:`add_cli_arguments`, :func:`cli_options`);
 - the planner-row keys of eval configs and the words of their labels (:func:`config_keys`);
@@ -47,7 +47,8 @@ class PolicyOptions:
 
     policy_mode: Optional[str] = option(
         None, choices=POLICY_MODES, policies=("model", "callable"), planners=MSTAR + ("lacam",), label="policy",
-        default_text="bounded for the model in the M* family, free for the model in lacam and for a callable",
+        default_text="bounded for the model in the M* family, tie-break for the model in lacam, free for a "
+                     "callable",
         help="What the external policy (the model or a callable) may choose: tie-break re-ranks the shortest "
              "moves only (the eps bound stays); free takes any legal move (the paper's LM*; where two agents' "
              "best-scored moves meet, the later one takes its next-best move that meets none); bounded takes "
@@ -99,11 +100,6 @@ class PolicyOptions:
         help="At inflation 1, the recursive variants' sub-planners raise the heuristic of the nodes a "
              "sub-query expanded to what that query proved (still admissible); it changes the expanded and "
              "generated counts, never the cost. False turns it off.")
-    schedule: Optional[Tuple[float, ...]] = option(
-        None, minimum=1.0, planners=MSTAR, needs_anytime=True, label="schedule", metavar="EPS,...",
-        default_text="10, 3, 2, 1.5, 1.2, 1.1, 1.05, cut at the inflation, then the inflation",
-        help="The inflations of the M* family's anytime rounds, strictly decreasing.")
-
     def __post_init__(self) -> None:
         for spec in option_specs(type(self)):
             object.__setattr__(self, spec.name, check_value(spec, getattr(self, spec.name)))
@@ -117,7 +113,7 @@ class PolicyOptions:
 OPTIONS: Tuple[OptionSpec, ...] = option_specs(PolicyOptions)
 
 
-def check_applies(given: Mapping[str, Any], *, planner: str, policy: str, base: str, anytime: bool,
+def check_applies(given: Mapping[str, Any], *, planner: str, policy: str, base: str,
                   specs: Sequence[OptionSpec] = OPTIONS) -> Optional[Tuple[str, str]]:
     """The first option in ``given`` (name -> value) that does not apply to this run, as
     ``(name, why)`` (``why`` reads after the option's name: ``"applies to ..."``), or ``None``.
@@ -141,8 +137,6 @@ def check_applies(given: Mapping[str, Any], *, planner: str, policy: str, base: 
                                f"or a callable with base_policy {spec.base!r}), not {policy!r} with base {base!r}")
         if spec.needs_race and not racing:
             return spec.name, "needs a race: race >= 1 (the model races by default; race 0 is none)"
-        if spec.needs_anytime and not anytime:
-            return spec.name, "applies with anytime=True (--anytime; anytime = true in a sweep's planner row)"
     return None
 
 
@@ -154,8 +148,6 @@ def _parser(spec: OptionSpec) -> Callable[[str], Any]:
     """The argparse ``type`` of a valued option: text -> checked value."""
     def parse(text: str) -> Any:
         try:
-            if spec.is_sequence:
-                return check_value(spec, tuple(_word(spec, t.strip()) for t in text.split(",")))
             return check_value(spec, _word(spec, text))
         except (ValueError, InvalidInputError):
             raise argparse.ArgumentTypeError(f"must be {spec.kind_text()}, got {text}") from None
@@ -164,7 +156,7 @@ def _parser(spec: OptionSpec) -> Callable[[str], Any]:
 
 
 def _word(spec: OptionSpec, text: str) -> Any:
-    item = spec.item
+    item = spec.type
     return int(text) if item is int else float(text) if item is float else text
 
 
@@ -178,7 +170,7 @@ def add_cli_arguments(p: argparse.ArgumentParser, specs: Sequence[OptionSpec] = 
     """Adds one flag per option to ``p`` (``dest`` the option's name, default ``None``: not given)."""
     group = p.add_argument_group("policy options", "the rules of lmstar.PolicyOptions (docs/usage.md)")
     for spec in specs:
-        if spec.item is bool:
+        if spec.type is bool:
             group.add_argument(spec.flag, dest=spec.name, default=None, action=argparse.BooleanOptionalAction,
                                help=cli_help(spec))
         else:

@@ -157,7 +157,7 @@ def solve(
         anytime: ``planner="lacam"``: refine the first solution until ``time_limit`` or a proven
             optimum (one search; ``improvements`` lists every better solution). The M* family:
             return the best of a schedule of searches with decreasing inflation
-            (``options.schedule``), run until ``time_limit`` / ``node_limit`` /
+            (10, 3, 2, 1.5, 1.2, 1.1, 1.05, cut at ``inflation``), run until ``time_limit`` / ``node_limit`` /
             ``expansion_limit`` or until one proves its solution optimal (see
             :mod:`lmstar.anytime`); ``inflation`` is then the last (smallest) eps tried.
             ``memory_limit`` applies to each round.
@@ -221,7 +221,7 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
         base = o.base_policy or ("avoid" if kind == "model" and planner != LACAM else "optimal")
     else:
         base = kind if kind in ("avoid", "paths") else "optimal"
-    why = check_applies(o.given(), planner=planner, policy=kind, base=base, anytime=bool(s.anytime))
+    why = check_applies(o.given(), planner=planner, policy=kind, base=base)
     if why is not None:
         raise InvalidInputError(f"{why[0]} {why[1]}")
     learned: Any = None
@@ -245,7 +245,9 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
         else:
             learned = ModelPolicy(np.asarray(grid), goals, handle, phi_prior=prior)
             callable_policy = learned
-        mode = (DEFAULT_MODE if planner != LACAM else "free") if mode is None else mode
+        # In lacam the model breaks the distance's ties: cheaper first solutions than its scores
+        # first (docs/results.md, "LaCAM*").
+        mode = (DEFAULT_MODE if planner != LACAM else "tie-break") if mode is None else mode
         gate = DEFAULT_GATE_RADIUS if gate is None else gate
     elif kind == "callable":
         callable_policy = policy

@@ -103,12 +103,12 @@ def test_schedules():
     assert schedule_for(1.0) == DEFAULT_SCHEDULE
     assert schedule_for(1.5) == (10.0, 3.0, 2.0, 1.5)
     assert schedule_for(1.3) == (10.0, 3.0, 2.0, 1.5, 1.3)
-    assert schedule_for(1.0, [4, 2, 1]) == (4.0, 2.0, 1.0)
-    for bad in ([], [2, 2], [1, 2], [0.5], [float("nan")]):
-        with pytest.raises(lmstar.InvalidInputError, match="schedule"):
-            schedule_for(1.0, bad)
-    with pytest.raises(lmstar.InvalidInputError, match="anytime=True"):
-        lmstar.solve(ROOM, [(0, 0)], [(4, 4)], options=lmstar.PolicyOptions(schedule=[2, 1]))
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(lmstar.InvalidInputError, match="inflation"):
+            schedule_for(bad)
+    # A schedule of one's own was an option; it never beat the default (docs/results.md).
+    with pytest.raises(TypeError):
+        lmstar.PolicyOptions(schedule=(2.0, 1.0))  # type: ignore[call-arg]
 
 
 def test_an_infeasible_instance_is_infeasible():

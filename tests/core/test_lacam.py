@@ -146,7 +146,6 @@ def test_limits_are_results_not_errors(shipped_random):
     (dict(inflation=1.5), ["lacam", "inflation"]),
     (dict(seed=-1), ["seed"]),
     (dict(seed=True), ["seed"]),
-    (dict(anytime=True, options=lmstar.PolicyOptions(schedule=[2.0, 1.0])), ["schedule"]),
 ])
 def test_what_lacam_does_not_take_is_one_clear_error(kwargs, words):
     grid = np.ones((4, 4), dtype=bool)

@@ -130,7 +130,7 @@ def _check_policy(args: argparse.Namespace) -> Tuple[str, str]:
     base = policy if policy in ("avoid", "paths") else "optimal"
     if policy == "model":
         base = args.base_policy or "avoid"
-    why = check_applies(cli_options(args), planner=planner, policy=policy, base=base, anytime=args.anytime)
+    why = check_applies(cli_options(args), planner=planner, policy=policy, base=base)
     if why is not None:
         flag = next(s.flag for s in option_specs(PolicyOptions) if s.name == why[0])
         raise UsageError(f"{flag} {why[1]}")

@@ -266,7 +266,7 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
     base = policy if policy in ("avoid", "paths") else "optimal"
     if policy == "model":
         base = dict(options).get("base_policy") or "avoid"
-    why = check_applies(dict(options), planner=planner, policy=policy, base=base, anytime=anytime)
+    why = check_applies(dict(options), planner=planner, policy=policy, base=base)
     if why is not None:
         raise _fail(path, f"{key}.{why[0]}", f"{why[0]} {why[1]}")
     rules = "".join(f"[{_POLICY_OPTIONS[name].label or name}={_word(v)}]" for name, v in options)
@@ -293,13 +293,13 @@ def _planner(path: str, value: Any, key: str) -> PlannerSpec:
 
 
 def _option_value(spec: OptionSpec, value: Any) -> Any:
-    """A planner row's value of an option, checked by the options table (TOML arrays as tuples)."""
-    return check_option(spec, tuple(value) if isinstance(value, list) else value)
+    """A planner row's value of an option, checked by the options table."""
+    return check_option(spec, value)
 
 
 def _word(value: Any) -> str:
-    """An option's value in a row's label (``[race=1]``, ``[schedule=4,2,1]``)."""
-    return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
+    """An option's value in a row's label (``[race=1]``)."""
+    return str(value)
 
 
 def _test_set(path: str, value: Any, key: str) -> TestSetSpec:
