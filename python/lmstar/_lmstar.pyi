@@ -24,6 +24,7 @@ __all__ = [
     "dataset_instance",
     "derive_seed",
     "learned_fallback_slack",
+    "lower_bound",
     "load_instance",
     "local_observations",
     "native_kernel",
@@ -173,6 +174,22 @@ def solve(
     proven optimal or a limit (``engine_improvements``: ``(seconds, sum_of_loss)`` per
     improvement; ``proven_optimal``: the search was exhausted with its solution).
     """
+
+class _LowerBound(TypedDict):
+    """What :func:`lower_bound` returns."""
+
+    value: int
+    soc_lb: int
+    candidates: int
+    solved: int
+    matched: int
+    complete: bool
+    infeasible: bool
+
+def lower_bound(
+    grid: _Grid, starts: _CellsLike, goals: _CellsLike, time_limit: Optional[float] = None
+) -> _LowerBound:
+    """The pairwise lower bound on the optimal sum of loss (docs/architecture.md, "The certificate")."""
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:
     """``{"valid": bool, "violations": [str], "costs": {soc, sum_of_loss, makespan, soc_lb} | None}``."""

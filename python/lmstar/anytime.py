@@ -16,12 +16,16 @@ solves in 1.5 s. Once a solution exists, every round gets all the time left.
 What is proven. A search at inflation ``eps`` that completes (with the optimal or ``avoid``
 policy, or an external policy in ``tie-break`` mode) proves its solution within ``eps`` of the
 optimum, so the best solution so far is too; every solution is also within
-``sum_of_loss / soc_lb`` (``soc_lb``, the sum of the agents' shortest paths, bounds the optimum
-from below). :attr:`lmstar.SolveResult.proven_bound` is the smaller of the two, and ``1.0``
-(optimal) once an ``eps = 1`` round completes or the cost meets ``soc_lb``. A round that runs
+``sum_of_loss / lower_bound`` of it. The lower bound is the sum of the agents' shortest paths
+(``soc_lb``) until the first solution; then the run spends at most :data:`BOUND_SHARE` of the
+time left on the pairwise bound (:func:`pairwise_bound`: every pair of agents whose shortest
+paths meet, solved optimally alone, adds what it must lose to a matching; docs/architecture.md,
+"The certificate"), which is never below ``soc_lb``. :attr:`lmstar.SolveResult.proven_bound` is
+the smaller of the two bounds, and ``1.0`` (optimal) once an ``eps = 1`` round completes or the
+cost meets the lower bound; :attr:`lmstar.SolveResult.lower_bound` is the lower bound. A round that runs
 out of time, nodes, expansions or memory proves nothing and ends the run; one that proves the instance infeasible
 ends it with that status. In ``free`` mode the eps bound does not hold and only
-``sum_of_loss / soc_lb`` is claimed.
+``sum_of_loss / lower_bound`` is claimed.
 
 Rounds are independent searches (the distance tables are rebuilt: a few milliseconds on the
 shipped maps); docs/results.md, "Anytime", measures the schedule against one-shot runs.
@@ -36,16 +40,29 @@ import time
 from dataclasses import replace
 from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple
 
+from . import _lmstar
 from ._lmstar import InvalidInputError
 from .planner import BOUND_MODES, NATIVE_POLICIES, Search, SolveResult, proven_bound, solve_once
 
-__all__ = ["DEFAULT_SCHEDULE", "FIRST_SLICE", "iter_anytime", "schedule_for", "solve_anytime"]
+__all__ = ["BOUND_SHARE", "DEFAULT_SCHEDULE", "FIRST_SLICE", "iter_anytime", "pairwise_bound", "schedule_for",
+           "solve_anytime"]
 
 #: The inflations of an anytime run, in order (cut at the ``inflation`` asked for).
 DEFAULT_SCHEDULE: Tuple[float, ...] = (10.0, 3.0, 2.0, 1.5, 1.2, 1.1, 1.05, 1.0)
 
 #: Before the first solution, round ``k`` may use ``FIRST_SLICE * time_limit * 2**k`` seconds.
 FIRST_SLICE = 0.1
+
+#: The share of the time left, once an anytime run has a solution, that the pairwise bound may take.
+BOUND_SHARE = 0.2
+
+
+def pairwise_bound(grid: Any, starts: Any, goals: Any, seconds: Optional[float]) -> int:
+    """The pairwise lower bound on the optimal sum of loss (``lmstar._lmstar.lower_bound``)
+    within ``seconds`` (``None``: every pair); pairs left unsolved add nothing."""
+    if seconds is not None and seconds <= 0:
+        return 0
+    return int(_lmstar.lower_bound(grid, starts, goals, time_limit=seconds)["value"])
 
 
 def schedule_for(inflation: float) -> Tuple[float, ...]:
@@ -76,6 +93,7 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
     start = time.perf_counter()
     best: Optional[SolveResult] = None
     bound = math.inf
+    lower: Optional[int] = None  # the pairwise bound, once a solution exists
     improvements: List[Tuple[float, int, float]] = []
     work: Dict[str, float] = {"expanded": 0, "generated": 0, "policy_time_s": 0.0, "model_time_s": 0.0,
                               "predictions": 0, "policy_queries": 0, "policy_asked": 0, "policy_overrides": 0,
@@ -104,25 +122,39 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
         if improved:
             best = r
         assert best is not None and best.sum_of_loss is not None
-        new_bound = min(bound, eps if _keeps_bound(r) else math.inf,
-                        proven_bound(best.sum_of_loss, best.soc_lb, None) or math.inf)
+        keeps = eps if _keeps_bound(r) else math.inf
+        if lower is None:
+            # The first solution, with the distances as the lower bound; then the pairwise bound,
+            # with a share of the time left.
+            bound = min(keeps, proven_bound(best.sum_of_loss, best.soc_lb, None) or math.inf)
+            improvements.append((round(time.perf_counter() - start, 6), best.sum_of_loss, bound))
+            yield _combined(best, last, bound, improvements, work, start, best.soc_lb)
+            if bound <= 1.0:
+                return
+            left = None if time_limit is None else time_limit - (time.perf_counter() - start)
+            lower = max(best.soc_lb, pairwise_bound(grid, starts, goals, None if left is None else BOUND_SHARE * left))
+            improved = False
+        new_bound = min(bound, keeps, proven_bound(best.sum_of_loss, lower, None) or math.inf)
         if improved or new_bound < bound:
             bound = new_bound
             improvements.append((round(time.perf_counter() - start, 6), best.sum_of_loss, bound))
-            yield _combined(best, last, bound, improvements, work, start)
+            yield _combined(best, last, bound, improvements, work, start, lower)
         if bound <= 1.0:
             return  # proven optimal: nothing left to improve
     if best is None and last is not None:
-        yield _combined(last, last, None, improvements, work, start)
+        yield _combined(last, last, None, improvements, work, start, None)
     elif best is not None and last is not None and last is not best:
         # The run ended on an unsolved round: report its work too (the best solution is unchanged).
-        yield _combined(best, last, bound, improvements, work, start)
+        yield _combined(best, last, bound, improvements, work, start, lower)
 
 
 def _combined(best: SolveResult, last: SolveResult, bound: Optional[float],
-              improvements: List[Tuple[float, int, float]], work: Dict[str, float], start: float) -> SolveResult:
+              improvements: List[Tuple[float, int, float]], work: Dict[str, float], start: float,
+              lower: Optional[int]) -> SolveResult:
     counts = {k: (type(getattr(best, k)))(v) for k, v in work.items()}
-    return replace(best, anytime=True, proven_bound=bound, improvements=tuple(improvements),
+    if best.sum_of_loss is not None and bound is not None and bound <= 1.0:
+        lower = best.sum_of_loss  # proven optimal
+    return replace(best, anytime=True, proven_bound=bound, improvements=tuple(improvements), lower_bound=lower,
                    runtime_s=time.perf_counter() - start, memory_bytes=max(best.memory_bytes, last.memory_bytes),
                    max_collision_set=max(best.max_collision_set, last.max_collision_set), **counts)
 

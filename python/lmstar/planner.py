@@ -9,6 +9,7 @@ convert at the file boundary.) The policy rules are one object, :class:`lmstar.P
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
@@ -262,6 +263,13 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
     time_limit = s.time_limit
     if isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool) and time_limit == float("inf"):
         time_limit = None  # no limit
+    bound_s: Optional[float] = None  # LaCAM*'s anytime runs keep a share of the time for the pairwise bound
+    if planner == LACAM and s.anytime and time_limit is not None:
+        from .anytime import BOUND_SHARE
+
+        bound_s = BOUND_SHARE * float(time_limit)
+        time_limit = float(time_limit) - bound_s
+    began = time.perf_counter()
     native_search = replace(s, planner=planner, time_limit=time_limit, memory_limit=memory_limit_bytes(s.memory_limit),
                             seed=check_seed(s.seed), anytime=bool(s.anytime) and planner == LACAM)
     rules = replace(o, base_policy=base, policy_mode=mode or "free", gate_radius=gate, race=race,
@@ -294,6 +302,20 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
             if proven_optimal and extra["improvements"]:
                 t, c, _ = extra["improvements"][-1]
                 extra["improvements"] = extra["improvements"][:-1] + ((t, c, 1.0),)
+            if raw["status"] == "solved" and not proven_optimal:
+                from .anytime import pairwise_bound
+
+                left = (None if bound_s is None or time_limit is None
+                        else bound_s + float(time_limit) - (time.perf_counter() - began))
+                lower = max(raw["soc_lb"], pairwise_bound(grid, starts, goals, left))
+                tight = proven_bound(raw["sum_of_loss"], lower, None)
+                if tight is not None and tight < extra["proven_bound"]:
+                    extra["proven_bound"] = tight
+                    extra["improvements"] += ((round(time.perf_counter() - began, 6), raw["sum_of_loss"], tight),)
+                extra["lower_bound"] = lower
+                fields["runtime_s"] = time.perf_counter() - began
+    if raw["status"] == "solved" and "lower_bound" not in extra:
+        extra["lower_bound"] = raw["sum_of_loss"] if extra["proven_bound"] == 1.0 else raw["soc_lb"]
     return SolveResult(**fields, **extra)
 
 

@@ -69,7 +69,11 @@ class SolveResult:
     ``proven_bound`` (solved results only) is what the run proves about ``sum_of_loss``: it is at
     most ``proven_bound`` times the optimum; ``1.0`` means proven optimal. It is the smaller of the
     inflation (where the eps bound holds: the optimal and ``avoid`` policies, and external
-    policies in ``tie-break`` mode) and ``sum_of_loss / soc_lb``. An anytime run
+    policies in ``tie-break`` mode) and ``sum_of_loss / lower_bound``. ``lower_bound`` (solved
+    results only) is the run's proven lower bound on the optimal sum of loss: ``soc_lb``, the
+    solution's own cost once proven optimal, and for anytime runs the pairwise bound (each pair
+    of agents whose shortest paths meet solved alone; docs/architecture.md, "The certificate")
+    where it is higher. An anytime run
     (``anytime=True``, see :mod:`lmstar.anytime`) lists in ``improvements`` the
     ``(seconds since the start, sum_of_loss, proven bound)`` after every round that improved
     either, and reports the work (``expanded``, ``generated``, ``runtime_s``) of all its rounds.
@@ -105,6 +109,7 @@ class SolveResult:
     gate_radius: Optional[int] = None
     base_policy: Optional[str] = None
     proven_bound: Optional[float] = None
+    lower_bound: Optional[int] = None
     race_winner: Optional[str] = None
     anytime: bool = False
     improvements: Tuple[Tuple[float, int, float], ...] = ()
@@ -145,7 +150,8 @@ class SolveResult:
 
 def proven_bound(sum_of_loss: Optional[int], soc_lb: int, eps: Optional[float]) -> Optional[float]:
     """What a solution's cost proves: ``min(eps, sum_of_loss / soc_lb)`` (``eps=None`` where the
-    eps bound does not hold); ``None`` without a solution."""
+    eps bound does not hold; ``soc_lb`` may be any lower bound on the optimum, such as
+    :attr:`SolveResult.lower_bound`); ``None`` without a solution."""
     if sum_of_loss is None:
         return None
     ratio = 1.0 if sum_of_loss <= soc_lb else (sum_of_loss / soc_lb if soc_lb > 0 else float("inf"))

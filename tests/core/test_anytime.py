@@ -160,6 +160,8 @@ def test_rounds_are_time_sliced_until_a_first_solution(monkeypatch, shipped_rand
         return real(*args, inflation=inflation, time_limit=time_limit, **kwargs)
 
     monkeypatch.setattr(anytime, "solve_once", fake)
+    # (At N = 10 the pairwise bound proves eps 2's plan optimal and ends the run: left out here.)
+    monkeypatch.setattr(anytime, "pairwise_bound", lambda *args: 0)
     r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=20.0, inflation=1.5)
     assert_valid(grid, starts, goals, r)
     assert [e for e, _ in calls] == [10.0, 3.0, 2.0, 1.5]

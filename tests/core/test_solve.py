@@ -142,8 +142,8 @@ def test_result_has_the_spec_fields_and_round_trips_to_json(open_grid):
                           "expanded", "generated", "max_collision_set", "conflicts"]
     assert set(names[11:]) == {"conflict_cells", "policy_time_s", "policy_queries", "policy_asked", "subplanners",
                                "memory_bytes", "planner", "inflation", "policy", "model_time_s", "predictions",
-                               "cache_hits", "policy_mode", "gate_radius", "base_policy", "proven_bound", "anytime",
-                               "improvements", "seed",
+                               "cache_hits", "policy_mode", "gate_radius", "base_policy", "proven_bound", "lower_bound",
+                               "anytime", "improvements", "seed",
                                "search_cost", "policy_overrides", "coupled", "race_winner", "options"}
     assert (r.policy, r.model_time_s, r.predictions) == ("optimal", 0.0, 0)
     d = json.loads(json.dumps(r.to_dict()))

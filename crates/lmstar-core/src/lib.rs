@@ -16,6 +16,7 @@
 //!
 //! Inside the crate cells are `(row, col)` or dense indices `row * width + col`.
 
+pub mod bound;
 pub mod dist;
 pub mod error;
 pub mod gen;

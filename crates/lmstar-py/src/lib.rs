@@ -23,6 +23,7 @@ fn _lmstar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_AVOID_HORIZON", lmstar_core::policy::MAX_AVOID_HORIZON)?;
     errors::register(m)?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
+    m.add_function(wrap_pyfunction!(solve::lower_bound, m)?)?;
     m.add_function(wrap_pyfunction!(checks::validate, m)?)?;
     m.add_function(wrap_pyfunction!(checks::random_map, m)?)?;
     m.add_function(wrap_pyfunction!(checks::random_instance, m)?)?;

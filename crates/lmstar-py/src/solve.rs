@@ -268,6 +268,34 @@ pub fn solve<'py>(
     output_to_py(py, &inst, &result?, &opts, None)
 }
 
+/// The pairwise lower bound on the optimal sum of loss (lmstar-core's `bound`): a dict of
+/// `value`, `soc_lb`, `candidates` (pairs whose `phi_i` paths meet), `solved`, `matched`, `infeasible` and
+/// `complete`. `time_limit` (seconds, `None`: none) bounds the pairs' searches; pairs not
+/// solved in time add nothing, and the value stays a bound. Runs without the GIL.
+#[pyfunction]
+#[pyo3(signature = (grid, starts, goals, time_limit=None))]
+pub fn lower_bound<'py>(
+    grid: &Bound<'py, PyAny>,
+    starts: &Bound<'py, PyAny>,
+    goals: &Bound<'py, PyAny>,
+    time_limit: Option<f64>,
+) -> Result<Bound<'py, PyDict>> {
+    let py = grid.py();
+    let inst = instance_from_py(grid, starts, goals)?;
+    let deadline = time_limit_from(time_limit)?.map(|d| std::time::Instant::now() + d);
+    let tables = inst.dist_tables();
+    let lb = py.detach(|| lmstar_core::bound::pairwise_lower_bound(&inst, &tables, deadline, None))?;
+    let d = PyDict::new(py);
+    d.set_item("value", lb.value)?;
+    d.set_item("soc_lb", lb.soc_lb)?;
+    d.set_item("candidates", lb.candidates)?;
+    d.set_item("solved", lb.solved)?;
+    d.set_item("matched", lb.matched)?;
+    d.set_item("complete", lb.complete)?;
+    d.set_item("infeasible", lb.infeasible)?;
+    Ok(d)
+}
+
 /// The search thread's stack in bytes (reserved, not committed: pages are touched as used).
 const SEARCH_STACK: usize = 512 << 20;
 

@@ -77,6 +77,8 @@ class EvalRow:
     subplanners: Optional[int] = _f("measure")
     memory_bytes: Optional[int] = _f("measure")
     proven_bound: Optional[float] = _f("measure")
+    #: The proven lower bound on the optimal sum of loss (solved rows; `SolveResult.lower_bound`).
+    lower_bound: Optional[int] = _f("measure")
     improvements: Optional[List[List[float]]] = _f("measure")
     anytime: Optional[bool] = _f("measure")
     race_winner: Optional[str] = _f("measure")
