@@ -2,13 +2,13 @@
 the same instances with the same time limit (run: ``python benches/bench_lacam_order.py``).
 
 Orders: ``distance`` (``policy="optimal"``, plain LaCAM), ``model/tie-break`` (the distance
-first, the shipped model's scores break its ties) and ``model/free`` (the model's scores first,
-the distance breaks their ties); docs/architecture.md, "The LaCAM engine", says how an order is
-applied. Instances: the first N agents of every shipped scenario of the four 32 x 32 MovingAI
-maps (``-N``, default 200, 300, 400: the dense ones). Each order runs once per seed
-(``--seeds``, default 0,1: the seeded tie-break is the run-to-run noise) with ``-t`` seconds to
-its first solution, and, with ``--anytime-t T``, ``anytime=True`` for ``T`` seconds as well
-(``--orders`` picks the orders beside the distance).
+first, the shipped model's scores break its ties), ``model/free`` (the model's scores first, the
+distance breaks their ties) and ``avoid`` (its move first); docs/architecture.md, "The LaCAM
+engine", says how an order is applied. Instances: the first N agents of every shipped scenario
+of the four 32 x 32 MovingAI maps (``-N``, default 200, 300, 400: the dense ones). Each order
+runs once per seed (``--seeds``, default 0,1: the seeded tie-break is the run-to-run noise) with
+``-t`` seconds to its first solution, and, with ``--anytime-t T``, ``anytime=True`` for ``T``
+seconds as well (``--orders`` picks the orders beside the distance).
 
 Per N and order: instances solved (over all seeds), the median ``sum_of_loss / soc_lb`` of the
 first solution and its median time over the instances every order solved, and, paired per
@@ -35,6 +35,7 @@ ORDERS: Dict[str, Tuple[str, Optional[lmstar.PolicyOptions]]] = {
     "distance": ("optimal", None),
     "model/tie-break": ("model", lmstar.PolicyOptions(policy_mode="tie-break")),
     "model/free": ("model", lmstar.PolicyOptions(policy_mode="free")),
+    "avoid": ("avoid", None),
 }
 
 
@@ -78,7 +79,8 @@ def main() -> None:
     ap.add_argument("-t", type=float, default=5.0, help="time limit to the first solution (s)")
     ap.add_argument("--anytime-t", type=float, default=0.0, help="also run anytime for this long (0: not)")
     ap.add_argument("--seeds", default="0,1", help="LaCAM's seeds")
-    ap.add_argument("--orders", default=",".join(ORDERS), help="the orders to run (distance is always run)")
+    ap.add_argument("--orders", default="model/tie-break,model/free",
+                    help="the orders to run beside the distance (" + ", ".join(list(ORDERS)[1:]) + ")")
     ap.add_argument("--scenarios", type=int, default=None, help="the first K scenarios of each map (default: all)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     args = ap.parse_args()

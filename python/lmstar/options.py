@@ -80,8 +80,8 @@ class PolicyOptions:
              "is empty; bounded mode caps the key at eps * (g + h)). The search stays complete either way; "
              "a policy that leads nowhere stalls it with an infinite slack.")
     avoid_horizon: Optional[int] = option(
-        None, minimum=1, maximum=MAX_AVOID_HORIZON, policies=("avoid", "model", "callable"), planners=MSTAR,
-        base="avoid", label="horizon", metavar="STEPS", default_text="5",
+        None, minimum=1, maximum=MAX_AVOID_HORIZON, policies=("avoid", "model", "callable"),
+        planners=MSTAR + ("lacam",), base="avoid", label="horizon", metavar="STEPS", default_text="5",
         help="How many steps avoid looks ahead (1: the next step only). Every value keeps M*'s guarantees.")
     race: Optional[int] = option(
         None, minimum=0, neutral=0, policies=("avoid", "paths", "model", "callable"), planners=MSTAR,

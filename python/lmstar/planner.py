@@ -53,8 +53,8 @@ POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths", "model")
 #: optimum, optimal at ``eps = 1``).
 BOUND_MODES: Tuple[str, ...] = ("tie-break", "bounded")
 
-#: The named policies LaCAM* takes as PIBT's order (and callables; ``avoid`` is the M* family's).
-LACAM_POLICIES: Tuple[str, ...] = ("optimal", "paths", "model")
+#: The named policies LaCAM* takes as PIBT's order (and callables): all of them.
+LACAM_POLICIES: Tuple[str, ...] = ("optimal", "avoid", "paths", "model")
 
 #: A callable individual policy: ``policy(agents, positions, need) -> actions``.
 #: ``agents`` is ``int64 (n,)`` global agent ids, ``positions`` ``int64 (n, 2)`` their

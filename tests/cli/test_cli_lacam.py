@@ -43,7 +43,6 @@ def test_solve_lacam_anytime_lists_improvements(lmstar_cli, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--policy", "avoid"], ["lacam", "optimal, paths, model or a callable"]),
     (["--policy", "model", "--policy-mode", "bounded"], ["lacam", "bounded"]),
     (["-e", "1.5"], ["lacam", "inflation"]),
     (["--policy", "paths", "--race", "1"], ["race"]),

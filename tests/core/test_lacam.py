@@ -82,10 +82,11 @@ def test_anytime_improves_within_the_time_limit(shipped_random):
     assert r.runtime_s < 10
 
 
-def test_paths_policy_as_pibt_order(shipped_random):
+@pytest.mark.parametrize("policy", ["paths", "avoid"])
+def test_a_native_policy_as_pibt_order(shipped_random, policy):
     grid, starts, goals = lmstar.load_instance(*shipped_random, 100)
-    r = lmstar.solve(grid, starts, goals, planner="lacam", policy="paths")
-    assert r.policy == "paths"
+    r = lmstar.solve(grid, starts, goals, planner="lacam", policy=policy)
+    assert r.policy == policy
     assert_valid(grid, starts, goals, r)
 
 
@@ -139,7 +140,6 @@ def test_limits_are_results_not_errors(shipped_random):
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    (dict(policy="avoid"), ["lacam", "optimal, paths, model or a callable"]),
     (dict(policy="model", options=lmstar.PolicyOptions(policy_mode="bounded")), ["lacam", "bounded"]),
     (dict(policy="model", options=lmstar.PolicyOptions(base_policy="avoid")), ["lacam", "avoid"]),
     (dict(options=lmstar.PolicyOptions(gate_radius=2)), ["gate_radius", "'optimal'"]),

@@ -378,8 +378,7 @@ def test_lacam_rows_run_at_eps_1_and_take_no_m_star_options():
     assert anytime.solve_kwargs() == {"planner": "lacam", "policy": "paths", "anytime": True}
     model = tiny_config(planners=[{"planner": "lacam", "policy": "model", "policy_mode": "tie-break"}]).planners[0]
     assert model.solve_kwargs()["policy"] == "model"
-    for row, key in (({"planner": "lacam", "policy": "avoid"}, "policy"),
-                     ({"planner": "lacam", "policy": "paths", "race": 1}, "race"),
+    for row, key in (({"planner": "lacam", "policy": "paths", "race": 1}, "race"),
                      ({"planner": "lacam", "eps": [1.1]}, "eps")):
         with pytest.raises(lmstar.InvalidInputError, match=rf"planners\[0\]\.{key}"):
             tiny_config(planners=[row])

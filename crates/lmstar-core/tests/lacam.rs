@@ -39,7 +39,7 @@ fn anytime_lacam_reaches_the_optimum_and_says_so_on_random_tiny_instances() {
     for (k, case) in cases.iter().enumerate() {
         let want = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals);
         let inst = case.instance();
-        for base in [BasePolicy::Optimal, BasePolicy::Paths] {
+        for base in [BasePolicy::Optimal, BasePolicy::Paths, BasePolicy::Avoid] {
             let o = SolveOptions { policy: PolicyOptions { base, ..PolicyOptions::default() }, ..opts(true, k as u64) };
             let out = solve(&inst, &o, None).unwrap();
             match want {
@@ -128,12 +128,14 @@ fn random_dense_maps_are_solved_validly() {
 }
 
 #[test]
-fn lacam_rejects_an_inflation_and_the_avoid_order() {
+fn lacam_rejects_an_inflation_and_takes_avoid_as_its_order() {
     let inst = benchmark_instance(5);
     assert!(solve(&inst, &SolveOptions { inflation: 1.5, ..opts(false, 0) }, None).is_err());
     let avoid = SolveOptions {
         policy: PolicyOptions { base: BasePolicy::Avoid, ..PolicyOptions::default() },
         ..opts(false, 0)
     };
-    assert!(solve(&inst, &avoid, None).is_err());
+    valid(&inst, &solve(&inst, &avoid, None).unwrap());
+    let hundreds = benchmark_instance(200);
+    valid(&hundreds, &solve(&hundreds, &avoid, None).unwrap());
 }

@@ -7,7 +7,7 @@
 //!   through the known graph) that makes it eventually optimal in sum of loss;
 //! - [`pibt`]: PIBT with the swap technique, its candidates ordered by a [`pibt::Ranking`]: the
 //!   distance to the goal with a seeded tie-break (plain LaCAM), the `paths` policy's move first,
-//!   or an external policy's answers (the learned model, a callable), see [`order`].
+//!   or a policy's answers (`avoid`, the learned model, a callable), see [`order`].
 //!
 //! It runs through [`crate::mstar::solve`] with [`crate::PlannerKind::LaCAM`] and returns the
 //! same [`SolveOutput`]: `expanded` counts configuration-generator calls (high-level visits),
@@ -25,9 +25,9 @@ use crate::grid::Cell;
 use crate::instance::Instance;
 use crate::mstar::{SolveOptions, SolveOutput};
 use crate::policy::paths::Paths;
-use crate::policy::{BasePolicy, IndividualPolicy};
+use crate::policy::{BasePolicy, IndividualPolicy, PolicyMode};
 use crate::solution;
-use order::{PathsOrder, PolicyOrder};
+use order::{AvoidPolicy, PathsOrder, PolicyOrder};
 use pibt::{DistanceOrder, Ranking};
 
 /// A ranking that needs no preparation, borrowed.
@@ -44,8 +44,8 @@ impl Ranking for Fixed<'_> {
 /// goal (checked by the caller).
 ///
 /// # Errors
-/// [`CoreError::InvalidArgument`] for an inflation other than 1, the `avoid` base policy (not a
-/// PIBT order) or bounded mode; [`CoreError::Cancelled`] when cancelled; the external policy's
+/// [`CoreError::InvalidArgument`] for an inflation other than 1, an external policy over the
+/// `avoid` base policy, or bounded mode; [`CoreError::Cancelled`] when cancelled; the external policy's
 /// errors.
 pub(crate) fn solve(
     instance: &Instance,
@@ -68,15 +68,19 @@ pub(crate) fn solve(
             paths = PathsOrder { grid, paths: Paths::plan(grid, tables, instance.starts()), tables };
             &paths
         }
-        BasePolicy::Avoid => {
+        BasePolicy::Avoid if policy.is_some() => {
             return Err(CoreError::InvalidArgument(
-                "lacam orders PIBT's candidates by distance (policy 'optimal'), by 'paths' or by an external \
-                 policy, not by 'avoid'"
-                    .into(),
+                "lacam takes an external policy over the distance order or 'paths', not over 'avoid'".into(),
             ))
         }
+        BasePolicy::Avoid => &DistanceOrder,
     };
     let found = match policy {
+        None if opts.policy.base == BasePolicy::Avoid => {
+            let mut avoid = AvoidPolicy::new(grid, tables, instance.starts(), opts.policy.avoid_horizon);
+            let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut avoid, PolicyMode::Free, None)?;
+            search::run(instance, tables, opts, &mut order)?
+        }
         None => search::run(instance, tables, opts, &mut Fixed(base))?,
         Some(p) => {
             let mut order =

@@ -1,5 +1,5 @@
-//! PIBT's candidate orders beyond the distance: the `paths` policy's move first, and an external
-//! policy (the learned model, a callable) asked once per configuration.
+//! PIBT's candidate orders beyond the distance: the `paths` policy's move first, and a policy
+//! asked once per configuration: `avoid`, the learned model, a callable.
 //!
 //! An external policy is asked, in one batch per high-level node, about the agents the gate lets
 //! through (another agent within [`crate::policy::PolicyOptions::gate_radius`] steps; every agent
@@ -23,6 +23,7 @@ use super::pibt::Ranking;
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
 use crate::grid::{Cell, Grid, NO_CELL};
+use crate::policy::avoid::Avoid;
 use crate::policy::paths::Paths;
 use crate::policy::{check_answer, Answer, IndividualPolicy, PolicyMode, PolicyStats, StampMap, UNSET};
 
@@ -37,6 +38,36 @@ impl Ranking for PathsOrder<'_> {
     #[inline]
     fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
         (u8::from(self.grid.moves(from)[a] != self.paths.next(self.tables, i, from)), 0)
+    }
+}
+
+/// `avoid` (the collision-aware choice among shortest moves, following the `paths` policy's paths
+/// where nothing is in the way) as PIBT's order: its move for every agent asked, first.
+pub(super) struct AvoidPolicy<'a> {
+    grid: &'a Grid,
+    tables: &'a [DistTable],
+    avoid: Avoid,
+    cells: Vec<Cell>,
+}
+
+impl<'a> AvoidPolicy<'a> {
+    pub(super) fn new(grid: &'a Grid, tables: &'a [DistTable], starts: &[Cell], horizon: u32) -> Self {
+        let mut avoid = Avoid::with_horizon(grid.num_cells(), horizon as usize);
+        avoid.coupled_reach = false; // no agent is coupled: every one is asked or ordered by distance
+        avoid.paths = Some(Paths::plan(grid, tables, starts));
+        AvoidPolicy { grid, tables, avoid, cells: Vec::new() }
+    }
+}
+
+impl IndividualPolicy for AvoidPolicy<'_> {
+    fn answer(&mut self, agents: &[u32], config: &[Cell], ask: &[u32], out: &mut [Answer]) -> Result<()> {
+        self.cells.clear();
+        self.cells.resize(ask.len(), NO_CELL);
+        self.avoid.moves(self.grid, self.tables, agents, config, ask, &mut self.cells);
+        for (o, &c) in out.iter_mut().zip(&self.cells) {
+            *o = Answer::Cell(c);
+        }
+        Ok(())
     }
 }
 
