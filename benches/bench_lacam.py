@@ -11,6 +11,9 @@ Two measurements, each with the baseline run in the same process on the same ins
 * ``anytime``: ``-t`` seconds each (default 5). Ours ``anytime=True``; LaCAM3 ``--no-multi-thread``
   (LaCAM* with its default refinement). Success and the median ``sum_of_loss / soc_lb``.
 
+``--policy`` sets our PIBT order (default ``optimal``: plain LaCAM's; ``avoid`` is the cheapest
+first solution, docs/results.md, "LaCAM*").
+
 Every solution, ours and LaCAM3's, is checked with lmstar's validator while timing (an invalid
 one aborts the run). Instances: the first N agents of every shipped scenario of the four 32 x 32
 MovingAI maps (a scenario with fewer than N agents is skipped and counted), and seeded random
@@ -90,8 +93,9 @@ def run_lacam3(binary: str, grid: Any, starts: Any, goals: Any, n: int, t: float
             "sum_of_loss": costs["sum_of_loss"], "soc_lb": costs["soc_lb"]}
 
 
-def run_ours(grid: Any, starts: Any, goals: Any, t: float, seed: int, anytime: bool) -> Dict[str, Any]:
-    r = lmstar.solve(grid, starts, goals, planner="lacam", time_limit=t, seed=seed, anytime=anytime)
+def run_ours(grid: Any, starts: Any, goals: Any, t: float, seed: int, anytime: bool,
+             policy: str = "optimal") -> Dict[str, Any]:
+    r = lmstar.solve(grid, starts, goals, planner="lacam", policy=policy, time_limit=t, seed=seed, anytime=anytime)
     if not r.solved:
         return {"ms": None, "sum_of_loss": None, "soc_lb": r.soc_lb, "status": r.status}
     report = lmstar.validate(grid, starts, goals, r.paths)
@@ -142,6 +146,7 @@ def main() -> None:
     ap.add_argument("--large-N", default="500,1000", help="agent counts on the larger maps")
     ap.add_argument("-t", type=float, default=None, help="time limit (default: 10 s first, 5 s anytime)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--policy", default="optimal", help="our LaCAM*'s policy (PIBT's order), e.g. avoid")
     ap.add_argument("--scenarios", type=int, default=None, help="the first K scenarios of each map (default: all)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     args = ap.parse_args()
@@ -151,7 +156,7 @@ def main() -> None:
     rows: List[Dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as d:
         for group, name, n, (grid, starts, goals) in instances(ns, ns_large, args.seed, args.scenarios):
-            ours = run_ours(grid, starts, goals, t, args.seed, args.mode == "anytime")
+            ours = run_ours(grid, starts, goals, t, args.seed, args.mode == "anytime", args.policy)
             peer = run_lacam3(args.lacam3, grid, starts, goals, n, t, args.seed, args.mode == "first", Path(d))
             rows.append({"group": group, "instance": name, "ours": ours, "lacam3": peer})
             print(f"  {name:<40} ours {ours['ms'] if ours['ms'] is None else round(ours['ms'], 1)} ms "
