@@ -26,6 +26,7 @@ use crate::error::Result;
 use crate::grid::Cell;
 use crate::instance::Instance;
 use crate::mstar::{solve_with_tables, PlannerKind, SolveOptions, Status};
+use crate::policy::{StampMap, UNSET};
 
 /// Nodes a pair's search may generate before it is given up (a pair that needs more adds nothing).
 pub const PAIR_NODE_LIMIT: u64 = 200_000;
@@ -67,23 +68,51 @@ fn phi_paths(instance: &Instance, tables: &[DistTable]) -> Vec<Vec<Cell>> {
         .collect()
 }
 
-/// The pairs `(i, j)`, `i < j`, whose paths meet: the same cell at the same step or a swap, each
-/// agent staying on its last cell after its path ends.
-fn meeting_pairs(paths: &[Vec<Cell>]) -> Vec<(usize, usize)> {
-    let at = |p: &Vec<Cell>, t: usize| p[t.min(p.len() - 1)];
-    let horizon = paths.iter().map(Vec::len).max().unwrap_or(0);
-    let mut pairs = Vec::new();
-    for i in 0..paths.len() {
-        for j in i + 1..paths.len() {
-            let (a, b) = (&paths[i], &paths[j]);
-            let meet = (0..horizon.max(1)).any(|t| {
-                at(a, t) == at(b, t) || (t + 1 < horizon && at(a, t) == at(b, t + 1) && at(a, t + 1) == at(b, t))
-            });
-            if meet {
-                pairs.push((i, j));
-            }
+/// Per step, the agents on each cell: the first one per cell, and a chain through the others.
+struct Occupancy {
+    first: StampMap,
+    then: Vec<u32>,
+}
+
+impl Occupancy {
+    fn fill(&mut self, cells: impl Iterator<Item = Cell>) {
+        self.first.clear();
+        for (i, c) in cells.enumerate() {
+            self.then[i] = self.first.get(c);
+            self.first.set(c, i as u32);
         }
     }
+    fn on(&self, c: Cell) -> impl Iterator<Item = usize> + '_ {
+        std::iter::successors(Some(self.first.get(c)), |&k| (k != UNSET).then(|| self.then[k as usize]))
+            .take_while(|&k| k != UNSET)
+            .map(|k| k as usize)
+    }
+}
+
+/// The pairs `(i, j)`, `i < j`, whose paths meet: the same cell at the same step or a swap, each
+/// agent staying on its last cell after its path ends. One pass per step over the agents on
+/// each cell at that step and the next (`cells` cells in the map).
+fn meeting_pairs(paths: &[Vec<Cell>], cells: usize) -> Vec<(usize, usize)> {
+    let at = |p: &Vec<Cell>, t: usize| p[t.min(p.len() - 1)];
+    let horizon = paths.iter().map(Vec::len).max().unwrap_or(0);
+    let empty = || Occupancy { first: StampMap::new(cells), then: vec![UNSET; paths.len()] };
+    let (mut now, mut next) = (empty(), empty());
+    let mut pairs = Vec::new();
+    now.fill(paths.iter().map(|p| at(p, 0)));
+    for t in 0..horizon {
+        next.fill(paths.iter().map(|p| at(p, t + 1)));
+        for (i, p) in paths.iter().enumerate() {
+            let c = at(p, t + 1);
+            // The same cell at step t + 1 (each pair once, from its later agent).
+            pairs.extend(next.on(c).filter(|&k| k < i).map(|k| (k, i)));
+            // A swap: an agent on i's next cell now moves onto i's cell.
+            let back = at(p, t);
+            pairs.extend(now.on(c).filter(|&k| k != i && at(&paths[k], t + 1) == back).map(|k| (k.min(i), k.max(i))));
+        }
+        std::mem::swap(&mut now, &mut next);
+    }
+    pairs.sort_unstable();
+    pairs.dedup();
     pairs
 }
 
@@ -100,7 +129,7 @@ pub fn pairwise_lower_bound(
 ) -> Result<LowerBound> {
     let d: Vec<u64> = instance.starts().iter().zip(tables).map(|(&s, t)| u64::from(t.dist(s))).collect();
     let soc_lb: u64 = d.iter().sum();
-    let pairs = meeting_pairs(&phi_paths(instance, tables));
+    let pairs = meeting_pairs(&phi_paths(instance, tables), instance.grid().num_cells());
     let mut gains: Vec<(u64, usize, usize)> = Vec::new();
     let mut solved = 0;
     let mut complete = true;
@@ -158,4 +187,57 @@ pub fn pairwise_lower_bound(
         }
     }
     Ok(LowerBound { value, soc_lb, candidates: pairs.len() as u64, solved, matched, complete, infeasible })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// Every pair against every step: the reference for [`meeting_pairs`].
+    fn meeting_pairs_brute(paths: &[Vec<Cell>]) -> Vec<(usize, usize)> {
+        let at = |p: &Vec<Cell>, t: usize| p[t.min(p.len() - 1)];
+        let horizon = paths.iter().map(Vec::len).max().unwrap_or(0);
+        let mut pairs = Vec::new();
+        for i in 0..paths.len() {
+            for j in i + 1..paths.len() {
+                let (a, b) = (&paths[i], &paths[j]);
+                if (0..horizon).any(|t| at(a, t) == at(b, t) || (at(a, t) == at(b, t + 1) && at(a, t + 1) == at(b, t)))
+                {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        pairs
+    }
+
+    #[test]
+    fn meeting_pairs_match_the_all_pairs_check_on_random_walks() {
+        let mut rng = Rng::new(3);
+        for _ in 0..300 {
+            let cells = 2 + (rng.next_u64() % 8) as u32;
+            let n = 1 + (rng.next_u64() % 6) as usize;
+            // Distinct starts, then random steps between neighbouring cells of a line.
+            let mut starts: Vec<Cell> = (0..cells).collect();
+            rng.shuffle(&mut starts);
+            let paths: Vec<Vec<Cell>> = starts[..n.min(cells as usize)]
+                .iter()
+                .map(|&s| {
+                    let len = 1 + (rng.next_u64() % 6) as usize;
+                    let mut p = vec![s];
+                    for _ in 1..len {
+                        let c = *p.last().unwrap();
+                        let step = match rng.next_u64() % 3 {
+                            0 if c > 0 => c - 1,
+                            1 if c + 1 < cells => c + 1,
+                            _ => c,
+                        };
+                        p.push(step);
+                    }
+                    p
+                })
+                .collect();
+            assert_eq!(meeting_pairs(&paths, cells as usize), meeting_pairs_brute(&paths), "{paths:?}");
+        }
+    }
 }

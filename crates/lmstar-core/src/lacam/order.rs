@@ -79,19 +79,18 @@ pub(super) struct PolicyOrder<'a, 'p> {
     policy: &'p mut dyn IndividualPolicy,
     mode: PolicyMode,
     gate_radius: Option<u32>,
-    /// Per node: per agent and action, `major << 4 | minor`, or [`BASE`] for the base order
-    /// (empty until the node is first prepared).
-    ranks: Vec<Box<[u8]>>,
-    /// The node whose ranks [`Ranking::rank`] reads.
-    current: usize,
-    /// Whether the current node was prepared before (a later generation from it).
+    /// The current node's ranks, per agent and action: `major << 4 | minor`, or [`BASE`] for
+    /// the base order. Only a node's first generation reads them (see the module documentation).
+    ranks: Vec<u8>,
+    /// Per node: whether it was prepared before.
+    prepared: Vec<bool>,
+    /// Whether the current node was prepared before (a later generation from it: the base order).
     revisit: bool,
     agents: Vec<u32>,
     ask: Vec<u32>,
     answers: Vec<Answer>,
     occ: StampMap,
     before: [StampMap; 2],
-    bytes: u64,
     pub(super) stats: PolicyStats,
 }
 
@@ -126,14 +125,13 @@ impl<'a, 'p> PolicyOrder<'a, 'p> {
             mode,
             gate_radius,
             ranks: Vec::new(),
-            current: 0,
+            prepared: Vec::new(),
             revisit: false,
             agents: (0..n as u32).collect(),
             ask: Vec::with_capacity(n),
             answers: Vec::with_capacity(n),
             occ: StampMap::new(cells),
             before: [StampMap::new(cells), StampMap::new(cells)],
-            bytes: 0,
             stats: PolicyStats::default(),
         })
     }
@@ -218,8 +216,8 @@ fn ranks_of(grid: &Grid, from: Cell, answer: Answer, mode: PolicyMode, out: &mut
 impl Ranking for PolicyOrder<'_, '_> {
     #[inline]
     fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
-        let r = self.ranks[self.current][i * 5 + a];
-        if r == BASE || self.revisit {
+        let r = if self.revisit { BASE } else { self.ranks[i * 5 + a] };
+        if r == BASE {
             self.base.rank(i, from, a)
         } else {
             (r >> 4, r & 15)
@@ -228,16 +226,17 @@ impl Ranking for PolicyOrder<'_, '_> {
 
     fn prepare(&mut self, id: u32, from: &[Cell], ancestors: [Option<&[Cell]>; 2]) -> Result<()> {
         let id = id as usize;
-        self.current = id;
-        if self.ranks.len() <= id {
-            self.ranks.resize_with(id + 1, || Box::new([]));
+        if self.prepared.len() <= id {
+            self.prepared.resize(id + 1, false);
         }
-        self.revisit = !self.ranks[id].is_empty();
+        self.revisit = self.prepared[id];
         if self.revisit {
             return Ok(());
         }
+        self.prepared[id] = true;
         let n = from.len();
-        let mut ranks = vec![BASE; n * 5].into_boxed_slice();
+        self.ranks.clear();
+        self.ranks.resize(n * 5, BASE);
         self.occ.clear();
         for (i, &c) in from.iter().enumerate() {
             self.occ.set(c, i as u32);
@@ -266,17 +265,15 @@ impl Ranking for PolicyOrder<'_, '_> {
             for (&i, &answer) in self.ask.iter().zip(&self.answers) {
                 check_answer(self.grid, i, from[i as usize], answer)?;
                 let i = i as usize;
-                if !ranks_of(self.grid, from[i], answer, self.mode, &mut ranks[i * 5..i * 5 + 5]) {
+                if !ranks_of(self.grid, from[i], answer, self.mode, &mut self.ranks[i * 5..i * 5 + 5]) {
                     self.stats.overrides += 1;
                 }
             }
         }
-        self.bytes += ranks.len() as u64;
-        self.ranks[id] = ranks;
         Ok(())
     }
 
     fn bytes(&self) -> u64 {
-        self.bytes + self.ranks.capacity() as u64 * std::mem::size_of::<Box<[u8]>>() as u64
+        (self.prepared.capacity() + self.ranks.capacity()) as u64
     }
 }

@@ -42,7 +42,7 @@ pub(crate) trait Ranking {
         Ok(())
     }
 
-    /// Bytes the ranking holds per node (counted in the search's memory).
+    /// Bytes the ranking holds (counted in the search's memory).
     fn bytes(&self) -> u64 {
         0
     }
