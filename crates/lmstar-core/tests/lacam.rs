@@ -141,9 +141,9 @@ fn the_refiner_lowers_the_first_solution_repeatably_under_an_expansion_limit() {
     let o = SolveOptions { time_limit: None, expansion_limit: Some(first.stats.expanded + 400), ..opts(true, 2) };
     let a = solve(&inst, &o, None).unwrap();
     valid(&inst, &a);
-    let (c0, c1) = (first.costs.unwrap().sum_of_loss, a.costs.unwrap().sum_of_loss);
+    // (Anytime LaCAM* starts from the spread pre-pass, so its first solution is its own.)
+    let (c0, c1) = (a.improvements.first().unwrap().1, a.costs.unwrap().sum_of_loss);
     assert!(c1 < c0, "400 expansions of refinement left the first solution's {c0} at {c1}");
-    assert_eq!(a.improvements.first().unwrap().1, c0, "the first solution is the first entry");
     assert!(a.improvements.windows(2).all(|w| w[1].1 < w[0].1));
     assert_eq!(a.improvements.last().unwrap().1, c1);
     let b = solve(&inst, &o, None).unwrap();

@@ -19,6 +19,9 @@ mod order;
 mod pibt;
 mod refine;
 mod search;
+mod spread;
+
+use std::time::Instant;
 
 use crate::dist::DistTable;
 use crate::error::{CoreError, Result};
@@ -30,6 +33,11 @@ use crate::policy::{BasePolicy, IndividualPolicy, PolicyMode};
 use crate::solution;
 use order::{AvoidPolicy, PathsOrder, PolicyOrder};
 use pibt::{DistanceOrder, Ranking};
+use spread::{Spread, SpreadPolicy};
+
+/// The spread pre-pass may take this part of the time limit at most (its first round ends
+/// when past it, with no spread; the later ones are skipped).
+const SPREAD_SHARE: u32 = 4;
 
 /// A ranking that needs no preparation, borrowed.
 struct Fixed<'a>(&'a dyn Ranking);
@@ -39,6 +47,19 @@ impl Ranking for Fixed<'_> {
     fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
         self.0.rank(i, from, a)
     }
+}
+
+/// The spread pre-pass for anytime LaCAM\* ([`spread`]): within [`SPREAD_SHARE`] of the time
+/// limit, and where its table takes at most a quarter of the memory limit; stopped by a cancel.
+fn spread(instance: &Instance, tables: &[DistTable], opts: &SolveOptions, t0: Instant) -> Option<Spread> {
+    let deadline = opts.time_limit.map(|d| t0 + d / SPREAD_SHARE);
+    let cancel = opts.cancel.clone();
+    let late = move || {
+        deadline.is_some_and(|d| Instant::now() >= d)
+            || cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+    };
+    let max_bytes = opts.memory_limit.map(|l| l / 4);
+    Spread::plan(instance.grid(), tables, instance.starts(), instance.goals(), max_bytes, &late)
 }
 
 /// Solves `instance` with LaCAM (see the module documentation). `tables[i]` leads to agent `i`'s
@@ -61,6 +82,7 @@ pub(crate) fn solve(
             opts.inflation
         )));
     }
+    let t0 = Instant::now();
     let grid = instance.grid();
     let paths;
     let base: &dyn Ranking = match opts.policy.base {
@@ -76,17 +98,26 @@ pub(crate) fn solve(
         }
         BasePolicy::Avoid => &DistanceOrder,
     };
+    // Anytime LaCAM* with the distance order starts from the spread pre-pass where it fits.
+    let spread = (opts.anytime && opts.policy.base == BasePolicy::Optimal && policy.is_none())
+        .then(|| spread(instance, tables, opts, t0))
+        .flatten();
     let found = match policy {
+        None if spread.is_some() => {
+            let mut sp = SpreadPolicy(spread.expect("checked"));
+            let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut sp, PolicyMode::Free, None)?;
+            search::run(instance, tables, opts, &mut order, t0)?
+        }
         None if opts.policy.base == BasePolicy::Avoid => {
             let mut avoid = AvoidPolicy::new(grid, tables, instance.starts(), opts.policy.avoid_horizon);
             let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut avoid, PolicyMode::Free, None)?;
-            search::run(instance, tables, opts, &mut order)?
+            search::run(instance, tables, opts, &mut order, t0)?
         }
-        None => search::run(instance, tables, opts, &mut Fixed(base))?,
+        None => search::run(instance, tables, opts, &mut Fixed(base), t0)?,
         Some(p) => {
             let mut order =
                 PolicyOrder::new(grid, instance.goals(), base, p, opts.policy.mode, opts.policy.gate_radius)?;
-            let mut found = search::run(instance, tables, opts, &mut order)?;
+            let mut found = search::run(instance, tables, opts, &mut order, t0)?;
             let ps = order.stats;
             (found.stats.policy_queries, found.stats.policy_asked) = (ps.queries, ps.asked);
             (found.stats.policy_overrides, found.stats.policy_time_s) = (ps.overrides, ps.time_s);

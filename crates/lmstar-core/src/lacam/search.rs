@@ -29,6 +29,12 @@ const NONE: u32 = u32::MAX;
 /// effort goes to the refiner (16 gained a little more than 4 at 300 agents).
 const REFINER_SHARE: u64 = 16;
 
+/// PIBT runs per successor in Monte-Carlo generation (anytime, until the first solution): the
+/// one of least edge cost + h is kept. Against one run, ten lowered the sum of loss after 5 s on
+/// 13 of 14 instances at 200-300 agents on the 32 x 32 maps (median 2.884 to 2.661 at 300) and by
+/// 4-9 % at 500-1,000 agents on room-64-64-8 and the warehouse; 20 and 40 gained no more.
+const MONTE_CARLO: usize = 10;
+
 /// A low-level constraint: the next cell of the first `depth` agents of its high-level node's
 /// order, as a chain of `(agent, cell)` links to its parent constraint.
 #[derive(Clone, Copy)]
@@ -103,10 +109,15 @@ impl Search<'_> {
         a.iter().zip(b).zip(goals).filter(|((&x, &y), &g)| !(x == g && y == g)).count() as u64
     }
 
+    /// Sum of the agents' distances to their goals.
+    fn h(&self, cfg: &[Cell]) -> u64 {
+        cfg.iter().zip(self.tables).map(|(&c, t)| u64::from(t.dist(c))).sum()
+    }
+
     fn add(&mut self, cfg: &[Cell], parent: u32, g: u64) -> u32 {
         let id = self.nodes.len() as u32;
         let goals = self.inst.goals();
-        let h = cfg.iter().zip(self.tables).map(|(&c, t)| u64::from(t.dist(c))).sum();
+        let h = self.h(cfg);
         let priority: Box<[f32]> = if parent == NONE {
             let scale = self.inst.grid().num_free().max(1) as f32;
             cfg.iter().zip(self.tables).map(|(&c, t)| t.dist(c) as f32 / scale).collect()
@@ -178,7 +189,7 @@ impl Search<'_> {
 }
 
 /// Runs LaCAM (first solution, `opts.anytime == false`) or LaCAM* (refined until optimal or a
-/// limit) with `ranking` as PIBT's candidate order.
+/// limit) with `ranking` as PIBT's candidate order; the time limit counts from `t0`.
 ///
 /// # Errors
 /// [`CoreError::Cancelled`] when `opts.cancel` is set.
@@ -187,8 +198,8 @@ pub(crate) fn run(
     tables: &[DistTable],
     opts: &SolveOptions,
     ranking: &mut dyn Ranking,
+    t0: Instant,
 ) -> Result<Found> {
-    let t0 = Instant::now();
     let deadline = opts.time_limit.map(|d| t0 + d);
     let n = instance.num_agents();
     let grid = instance.grid();
@@ -211,7 +222,7 @@ pub(crate) fn run(
     let mut improvements = Vec::new();
     let mut stats = Stats { generated: 1, ..Stats::default() }; // the start
     let mut pibt = Pibt::new(grid, n);
-    let (mut fixed, mut next) = (Vec::new(), Vec::with_capacity(n));
+    let (mut fixed, mut next, mut other) = (Vec::new(), Vec::with_capacity(n), Vec::with_capacity(n));
     let mut cells = [NO_CELL; 5];
     let mut status = None;
     if instance.starts() == goals {
@@ -293,6 +304,21 @@ pub(crate) fn run(
         let order = &s.nodes[top as usize].order;
         if !pibt.generate(grid, tables, &*ranking, &mut rng, from, order, &fixed, &mut next) {
             continue;
+        }
+        // Monte-Carlo generation (anytime, until the first solution): from a configuration's
+        // first generation, the best of several PIBT runs (their seeded ties differ).
+        if opts.anytime && goal_node == NONE && k.depth == 0 {
+            let score = |cfg: &[Cell]| s.edge(from, cfg) + s.h(cfg);
+            let mut best = score(&next);
+            for _ in 1..MONTE_CARLO {
+                if pibt.generate(grid, tables, &*ranking, &mut rng, from, order, &fixed, &mut other) {
+                    let sc = score(&other);
+                    if sc < best {
+                        best = sc;
+                        std::mem::swap(&mut next, &mut other);
+                    }
+                }
+            }
         }
         let cost = s.edge(s.config(top), &next);
         let g = s.nodes[top as usize].g + cost;
