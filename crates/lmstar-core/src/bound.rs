@@ -16,7 +16,16 @@
 //! inflation 1 within a node limit and the deadline (a pair not solved in time adds nothing, and
 //! the bound stays valid). The matching is greedy by the gain, largest first (any matching gives a
 //! valid bound).
+//!
+//! **Groups.** The same argument holds for any disjoint groups of agents: `C* >= soc_lb + sum
+//! over the groups of (OPT(G) - sum of d_k over G)`, and a group's gain is at least that of any
+//! matching inside it (the group's optimal plan, restricted to each pair, is a plan for the
+//! pair). So while time remains the matched pairs grow: a group takes in an agent whose `phi_i`
+//! path meets one of its members (with that agent's own group, if it has one) when the union,
+//! solved by ODrM\* at inflation 1, gains more than the two did apart, up to [`MAX_GROUP`]
+//! agents. The bound rises with the time it is given and is valid whenever it stops.
 
+use std::collections::HashMap;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -28,8 +37,17 @@ use crate::instance::Instance;
 use crate::mstar::{solve_with_tables, PlannerKind, SolveOptions, Status};
 use crate::policy::{StampMap, UNSET};
 
-/// Nodes a pair's search may generate before it is given up (a pair that needs more adds nothing).
+/// Nodes a pair's or a group's search may generate before it is given up (one that needs more
+/// adds nothing).
 pub const PAIR_NODE_LIMIT: u64 = 200_000;
+/// Nodes a union's search may generate while the groups grow: many small unions before a few
+/// large ones (with a deadline, the unions cut short are tried again at ten times it while time
+/// remains, up to [`PAIR_NODE_LIMIT`]).
+pub const GROUP_NODE_LIMIT: u64 = 20_000;
+/// Agents in a group at most.
+pub const MAX_GROUP: usize = 6;
+/// Without a deadline, unions tried per agent at most when growing the groups.
+const UNIONS_PER_AGENT: usize = 4;
 
 /// The pairwise bound and how it was reached.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -44,6 +62,10 @@ pub struct LowerBound {
     pub solved: u64,
     /// Pairs in the matching with a positive gain.
     pub matched: u64,
+    /// The bound from the matched pairs alone, before they grew into groups.
+    pub pairs_value: u64,
+    /// Groups of three or more agents in the bound.
+    pub groups: u64,
     /// Whether every candidate was solved (`false`: the deadline or a node limit cut it short).
     pub complete: bool,
     /// Whether some pair cannot reach its goals together: then the instance has no plan at all.
@@ -135,32 +157,8 @@ pub fn pairwise_lower_bound(
     let mut complete = true;
     let mut infeasible = false;
     for &(i, j) in &pairs {
-        let left = match deadline {
-            Some(end) => match end.checked_duration_since(Instant::now()) {
-                Some(left) if !left.is_zero() => Some(left),
-                _ => {
-                    complete = false;
-                    break;
-                }
-            },
-            None => None,
-        };
-        let pair = Instance::from_cells(
-            instance.grid_arc().clone(),
-            vec![instance.starts()[i], instance.starts()[j]],
-            vec![instance.goals()[i], instance.goals()[j]],
-        )?;
-        let opts = SolveOptions {
-            planner: PlannerKind::ODRMStar,
-            inflation: 1.0,
-            time_limit: left.map(|l| l.max(Duration::from_micros(1))),
-            node_limit: Some(PAIR_NODE_LIMIT),
-            cancel: cancel.clone(),
-            ..SolveOptions::default()
-        };
-        let out = solve_with_tables(&pair, &[tables[i].clone(), tables[j].clone()], &opts, None)?;
-        match (out.status, out.search_cost) {
-            (Status::Solved, Some(cost)) => {
+        match optimum(instance, tables, &[i, j], deadline, &cancel, PAIR_NODE_LIMIT)? {
+            Optimum::Cost(cost) => {
                 solved += 1;
                 let gain = cost.saturating_sub(d[i] + d[j]);
                 if gain > 0 {
@@ -168,25 +166,203 @@ pub fn pairwise_lower_bound(
                 }
             }
             // Two agents that cannot both arrive: the whole instance has no plan (any bound holds).
-            (Status::Infeasible, _) => {
+            Optimum::Infeasible => {
                 solved += 1;
                 infeasible = true;
             }
-            _ => complete = false,
+            Optimum::Unknown { late } => {
+                complete = false;
+                if late {
+                    break;
+                }
+            }
         }
     }
     gains.sort_by(|a, b| b.0.cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
     let mut used = vec![false; instance.num_agents()];
     let (mut value, mut matched) = (soc_lb, 0);
+    let mut groups = Vec::new();
     for (gain, i, j) in gains {
         if !used[i] && !used[j] {
             used[i] = true;
             used[j] = true;
             value += gain;
             matched += 1;
+            groups.push((vec![i, j], gain));
         }
     }
-    Ok(LowerBound { value, soc_lb, candidates: pairs.len() as u64, solved, matched, complete, infeasible })
+    let pairs_value = value;
+    if !infeasible {
+        let limit = deadline.is_none().then_some(UNIONS_PER_AGENT * instance.num_agents());
+        value += grow(instance, tables, &d, &pairs, &mut groups, deadline, &cancel, limit)?;
+    }
+    let groups = groups.iter().filter(|g| g.0.len() > 2).count() as u64;
+    Ok(LowerBound {
+        value,
+        soc_lb,
+        candidates: pairs.len() as u64,
+        solved,
+        matched,
+        pairs_value,
+        groups,
+        complete,
+        infeasible,
+    })
+}
+
+/// What one group's search found.
+enum Optimum {
+    Cost(u64),
+    Infeasible,
+    /// Not solved: a limit, or the deadline or a cancel (`late`).
+    Unknown {
+        late: bool,
+    },
+}
+
+/// The optimal sum of loss of `agents` alone (ODrM\* at inflation 1), within the node limit and
+/// `deadline`.
+fn optimum(
+    instance: &Instance,
+    tables: &[DistTable],
+    agents: &[usize],
+    deadline: Option<Instant>,
+    cancel: &Option<Arc<AtomicBool>>,
+    node_limit: u64,
+) -> Result<Optimum> {
+    let left = match deadline {
+        Some(end) => match end.checked_duration_since(Instant::now()) {
+            Some(left) if !left.is_zero() => Some(left),
+            _ => return Ok(Optimum::Unknown { late: true }),
+        },
+        None => None,
+    };
+    if cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+        return Ok(Optimum::Unknown { late: true });
+    }
+    let sub = Instance::from_cells(
+        instance.grid_arc().clone(),
+        agents.iter().map(|&k| instance.starts()[k]).collect(),
+        agents.iter().map(|&k| instance.goals()[k]).collect(),
+    )?;
+    let opts = SolveOptions {
+        planner: PlannerKind::ODRMStar,
+        inflation: 1.0,
+        time_limit: left.map(|l| l.max(Duration::from_micros(1))),
+        node_limit: Some(node_limit),
+        cancel: cancel.clone(),
+        ..SolveOptions::default()
+    };
+    let sub_tables: Vec<DistTable> = agents.iter().map(|&k| tables[k].clone()).collect();
+    let out = solve_with_tables(&sub, &sub_tables, &opts, None)?;
+    Ok(match (out.status, out.search_cost) {
+        (Status::Solved, Some(cost)) => Optimum::Cost(cost),
+        (Status::Infeasible, _) => Optimum::Infeasible,
+        (Status::Timeout, _) => Optimum::Unknown { late: true },
+        _ => Optimum::Unknown { late: cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) },
+    })
+}
+
+/// Grows `groups` (agents, gain) as the module documentation says, until a pass over them gains
+/// nothing, the deadline or a cancel, or `limit` unions tried; returns the gain added.
+#[allow(clippy::too_many_arguments)]
+fn grow(
+    instance: &Instance,
+    tables: &[DistTable],
+    d: &[u64],
+    pairs: &[(usize, usize)],
+    groups: &mut [(Vec<usize>, u64)],
+    deadline: Option<Instant>,
+    cancel: &Option<Arc<AtomicBool>>,
+    limit: Option<usize>,
+) -> Result<u64> {
+    let n = instance.num_agents();
+    let mut meets = vec![Vec::new(); n];
+    for &(i, j) in pairs {
+        meets[i].push(j);
+        meets[j].push(i);
+    }
+    const NONE: usize = usize::MAX;
+    let mut group_of = vec![NONE; n];
+    for (g, (agents, _)) in groups.iter().enumerate() {
+        for &k in agents {
+            group_of[k] = g;
+        }
+    }
+    // Unions tried, and whether the search settled them (solved, or infeasible).
+    let mut tried: HashMap<Vec<usize>, bool> = HashMap::new();
+    let mut added = 0;
+    // With a deadline, the unions a pass left at the node limit are tried again at ten times it.
+    let mut node_limit = GROUP_NODE_LIMIT;
+    loop {
+        let mut grew = false;
+        let mut cut = false;
+        // The largest gains first (ties: the group found first).
+        let mut order: Vec<usize> = (0..groups.len()).filter(|&g| !groups[g].0.is_empty()).collect();
+        order.sort_by_key(|&g| std::cmp::Reverse(groups[g].1));
+        for g in order {
+            if groups[g].0.is_empty() {
+                continue; // merged into another
+            }
+            let mut others: Vec<usize> = groups[g].0.iter().flat_map(|&a| meets[a].iter().copied()).collect();
+            // Single agents before groups (smaller unions solve sooner), then by index.
+            others.sort_unstable_by_key(|&k| (group_of[k] != NONE, k));
+            others.dedup();
+            for k in others {
+                if group_of[k] == g {
+                    continue;
+                }
+                let other = group_of[k];
+                let mut union = groups[g].0.clone();
+                match other {
+                    NONE => union.push(k),
+                    o => union.extend_from_slice(&groups[o].0),
+                }
+                if union.len() > MAX_GROUP {
+                    continue;
+                }
+                union.sort_unstable();
+                match tried.get(&union) {
+                    Some(true) => continue,
+                    Some(false) if node_limit == GROUP_NODE_LIMIT => continue,
+                    _ => {}
+                }
+                if limit.is_some_and(|l| tried.len() >= l) {
+                    return Ok(added);
+                }
+                let before = groups[g].1 + if other == NONE { 0 } else { groups[other].1 };
+                let found = optimum(instance, tables, &union, deadline, cancel, node_limit)?;
+                tried.insert(union.clone(), !matches!(found, Optimum::Unknown { .. }));
+                match found {
+                    Optimum::Cost(cost) => {
+                        let gain = cost.saturating_sub(union.iter().map(|&a| d[a]).sum());
+                        if gain > before {
+                            added += gain - before;
+                            if other != NONE {
+                                groups[other] = (Vec::new(), 0);
+                            }
+                            for &a in &union {
+                                group_of[a] = g;
+                            }
+                            groups[g] = (union, gain);
+                            grew = true;
+                            break; // its members changed: their neighbours next pass
+                        }
+                    }
+                    // (Only a pair proves the instance infeasible in the result; any bound holds.)
+                    Optimum::Infeasible => return Ok(added),
+                    Optimum::Unknown { late: true } => return Ok(added),
+                    Optimum::Unknown { late: false } => cut = true,
+                }
+            }
+        }
+        if !grew {
+            if !cut || deadline.is_none() || node_limit >= PAIR_NODE_LIMIT {
+                return Ok(added);
+            }
+            node_limit *= 10;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -57,3 +57,13 @@ fn a_corridor_where_one_agent_must_wait_raises_the_bound_by_the_wait() {
     assert_eq!(lb.candidates, 1);
     assert!(lb.value > lb.soc_lb, "{lb:?}");
 }
+
+#[test]
+fn pairs_grow_into_groups_that_raise_the_bound_on_a_shipped_map() {
+    // Sixty agents on a 32 x 32 map: some pairs' agents meet a third agent, and the groups
+    // solved together gain more than their pairs; the tiny-instance test above checks the
+    // grown bound against the brute-force optimum.
+    let inst = benchmark_instance(60);
+    let lb = pairwise_lower_bound(&inst, &inst.dist_tables(), None, None).unwrap();
+    assert!(lb.groups > 0 && lb.value > lb.pairs_value && lb.pairs_value > lb.soc_lb, "{lb:?}");
+}

@@ -269,8 +269,9 @@ pub fn solve<'py>(
 }
 
 /// The pairwise lower bound on the optimal sum of loss (lmstar-core's `bound`): a dict of
-/// `value`, `soc_lb`, `candidates` (pairs whose `phi_i` paths meet), `solved`, `matched`, `infeasible` and
-/// `complete`. `time_limit` (seconds, `None`: none) bounds the pairs' searches; pairs not
+/// `value`, `soc_lb`, `candidates` (pairs whose `phi_i` paths meet), `solved`, `matched`,
+/// `pairs_value` (the bound before the pairs grew into groups), `groups` (groups of three or more
+/// agents), `infeasible` and `complete`. `time_limit` (seconds, `None`: none) bounds the pairs' searches; pairs not
 /// solved in time add nothing, and the value stays a bound. Runs without the GIL.
 #[pyfunction]
 #[pyo3(signature = (grid, starts, goals, time_limit=None))]
@@ -291,6 +292,8 @@ pub fn lower_bound<'py>(
     d.set_item("candidates", lb.candidates)?;
     d.set_item("solved", lb.solved)?;
     d.set_item("matched", lb.matched)?;
+    d.set_item("pairs_value", lb.pairs_value)?;
+    d.set_item("groups", lb.groups)?;
     d.set_item("complete", lb.complete)?;
     d.set_item("infeasible", lb.infeasible)?;
     Ok(d)
