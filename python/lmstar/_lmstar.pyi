@@ -183,13 +183,16 @@ class _LowerBound(TypedDict):
     candidates: int
     solved: int
     matched: int
+    pairs_value: int
+    groups: int
     complete: bool
     infeasible: bool
 
 def lower_bound(
     grid: _Grid, starts: _CellsLike, goals: _CellsLike, time_limit: Optional[float] = None
 ) -> _LowerBound:
-    """The pairwise lower bound on the optimal sum of loss (docs/architecture.md, "The certificate")."""
+    """The pairwise lower bound on the optimal sum of loss, its matched pairs grown into groups while
+    ``time_limit`` lasts (docs/architecture.md, "The certificate")."""
 
 def validate(grid: _Grid, starts: _CellsLike, goals: _CellsLike, paths: _PathsLike) -> Dict[str, Any]:
     """``{"valid": bool, "violations": [str], "costs": {soc, sum_of_loss, makespan, soc_lb} | None}``."""

@@ -19,8 +19,9 @@ optimum, so the best solution so far is too; every solution is also within
 ``sum_of_loss / lower_bound`` of it. The lower bound is the sum of the agents' shortest paths
 (``soc_lb``) until the first solution; then the run spends at most :data:`BOUND_SHARE` of the
 time left on the pairwise bound (:func:`pairwise_bound`: every pair of agents whose shortest
-paths meet, solved optimally alone, adds what it must lose to a matching; docs/architecture.md,
-"The certificate"), which is never below ``soc_lb``. :attr:`lmstar.SolveResult.proven_bound` is
+paths meet, solved optimally alone, adds what it must lose to a matching, and the matched pairs
+then grow into groups while the time lasts; docs/architecture.md, "The certificate"), which is
+never below ``soc_lb``. :attr:`lmstar.SolveResult.proven_bound` is
 the smaller of the two bounds, and ``1.0`` (optimal) once an ``eps = 1`` round completes or the
 cost meets the lower bound; :attr:`lmstar.SolveResult.lower_bound` is the lower bound. A round that runs
 out of time, nodes, expansions or memory proves nothing and ends the run; one that proves the instance infeasible
@@ -59,7 +60,8 @@ BOUND_SHARE = 0.2
 
 def pairwise_bound(grid: Any, starts: Any, goals: Any, seconds: Optional[float]) -> int:
     """The pairwise lower bound on the optimal sum of loss (``lmstar._lmstar.lower_bound``)
-    within ``seconds`` (``None``: every pair); pairs left unsolved add nothing."""
+    within ``seconds`` (``None``: every pair, and a bounded growth into groups); pairs and groups
+    left unsolved add nothing."""
     if seconds is not None and seconds <= 0:
         return 0
     return int(_lmstar.lower_bound(grid, starts, goals, time_limit=seconds)["value"])

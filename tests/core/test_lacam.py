@@ -77,8 +77,10 @@ def test_anytime_improves_within_the_time_limit(shipped_random):
     r = lmstar.solve(grid, starts, goals, planner="lacam", anytime=True, time_limit=2.0)
     assert r.anytime and r.solved
     assert_valid(grid, starts, goals, r)
-    assert r.improvements and r.improvements[0][1] == first.sum_of_loss
-    assert r.sum_of_loss == r.improvements[-1][1] <= first.sum_of_loss
+    # (Its first solution is its own: the spread pre-pass and Monte-Carlo generation.)
+    costs = [c for _, c, _ in r.improvements]
+    assert costs and all(b <= a for a, b in zip(costs, costs[1:]))  # (the last: the bound tightens)
+    assert r.sum_of_loss == costs[-1] < first.sum_of_loss
     assert r.runtime_s < 10
 
 

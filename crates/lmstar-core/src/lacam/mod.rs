@@ -7,7 +7,10 @@
 //!   through the known graph) that makes it eventually optimal in sum of loss;
 //! - [`pibt`]: PIBT with the swap technique, its candidates ordered by a [`pibt::Ranking`]: the
 //!   distance to the goal with a seeded tie-break (plain LaCAM), the `paths` policy's move first,
-//!   or a policy's answers (`avoid`, the learned model, a callable), see [`order`].
+//!   or a policy's answers (`avoid`, the learned model, a callable), see [`order`];
+//! - [`spread`]: anytime with the distance order, each agent's preferred path (meeting the
+//!   others' least) ranked first;
+//! - [`refine`]: anytime, the large-neighbourhood search over the incumbent.
 //!
 //! It runs through [`crate::mstar::solve`] with [`crate::PlannerKind::LaCAM`] and returns the
 //! same [`SolveOutput`]: `expanded` counts configuration-generator calls (high-level visits),
