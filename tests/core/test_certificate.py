@@ -34,11 +34,23 @@ def test_the_pairwise_bound_never_passes_the_brute_force_optimum():
     raised = 0
     for grid, starts, goals, lb in _tiny_instances(5, 40):
         best = brute_force_sum_of_loss(grid, starts, goals)
-        assert lb["complete"] and lb["value"] >= lb["soc_lb"]
+        assert lb["complete"] and lb["value"] >= lb["pairs_value"] >= lb["soc_lb"]
         if best is not None:
             assert lb["value"] <= best, (starts, goals, lb)
         raised += lb["value"] > lb["soc_lb"]
     assert raised > 3, "agents that must give way raise the bound"
+
+
+def test_three_agents_through_one_corridor_gain_more_as_a_group_than_as_a_pair():
+    # A one-wide corridor with a bay at its middle; agents 0 and 1 swap ends and agent 2 crosses
+    # from the bay to the corridor: the best matching holds one pair, the group all three.
+    grid = np.array([[True, True, True, True, True], [False, False, True, False, False]])
+    starts, goals = [(0, 0), (0, 4), (1, 2)], [(0, 4), (0, 0), (0, 3)]
+    lb = _lmstar.lower_bound(grid, starts, goals)
+    best = brute_force_sum_of_loss(grid, starts, goals)
+    # The bay serves one agent at a time: the pair bound is 13, the three together the optimum.
+    assert lb["complete"] and lb["pairs_value"] == 13 and lb["groups"] == 1
+    assert lb["value"] == best == 25
 
 
 @pytest.mark.parametrize("planner", ["odrmstar", "lacam"])

@@ -109,8 +109,8 @@ impl Table {
 
 impl Spread {
     /// Plans the preferred paths, or `None` where the space-time table would take more than
-    /// `max_bytes` (or [`MAX_TABLE`] entries) or `late()` turns true in the first round (later
-    /// rounds are skipped once it is).
+    /// `max_bytes` (or [`MAX_TABLE`] entries), for more than 65,535 agents, or where `late()`
+    /// turns true in the first round (later rounds are skipped once it is).
     pub(crate) fn plan(
         grid: &Grid,
         tables: &[DistTable],
@@ -123,7 +123,8 @@ impl Spread {
         let cells = grid.num_cells();
         let horizon = (0..n).map(|i| tables[i].dist(starts[i]) + MARGIN + 1).max().unwrap_or(1) as usize;
         let entries = cells.checked_mul(horizon)?;
-        if entries > MAX_TABLE || max_bytes.is_some_and(|b| (entries * 6) as u64 > b) {
+        // (Per cell and time the table counts up to every agent in 16 bits.)
+        if n > usize::from(u16::MAX) || entries > MAX_TABLE || max_bytes.is_some_and(|b| (entries * 6) as u64 > b) {
             return None;
         }
         let mut table = Table {
