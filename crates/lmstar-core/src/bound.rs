@@ -237,7 +237,8 @@ fn optimum(
         },
         None => None,
     };
-    if cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+    let cancelled = || cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    if cancelled() {
         return Ok(Optimum::Unknown { late: true });
     }
     let sub = Instance::from_cells(
@@ -259,7 +260,7 @@ fn optimum(
         (Status::Solved, Some(cost)) => Optimum::Cost(cost),
         (Status::Infeasible, _) => Optimum::Infeasible,
         (Status::Timeout, _) => Optimum::Unknown { late: true },
-        _ => Optimum::Unknown { late: cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) },
+        _ => Optimum::Unknown { late: cancelled() },
     })
 }
 

@@ -106,8 +106,8 @@ pub(crate) fn solve(
         .then(|| spread(instance, tables, opts, t0))
         .flatten();
     let found = match policy {
-        None if spread.is_some() => {
-            let mut sp = SpreadPolicy(spread.expect("checked"));
+        None if let Some(spread) = spread => {
+            let mut sp = SpreadPolicy(spread);
             let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut sp, PolicyMode::Free, None)?;
             search::run(instance, tables, opts, &mut order, t0)?
         }

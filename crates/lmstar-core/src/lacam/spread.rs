@@ -52,18 +52,23 @@ struct Table {
 }
 
 impl Table {
+    /// Counts path `i`, and its rest on its goal (its last cell) from its arrival.
     fn add(&mut self, i: usize) {
-        for (t, &c) in self.paths[i].iter().enumerate() {
+        let path = &self.paths[i];
+        for (t, &c) in path.iter().enumerate() {
             let k = t * self.cells + c as usize;
             self.count[k] += 1;
             self.who[k] = i as u32;
         }
+        self.rest_from[path[path.len() - 1] as usize] = (path.len() - 1) as u32;
     }
 
     fn remove(&mut self, i: usize) {
-        for (t, &c) in self.paths[i].iter().enumerate() {
+        let path = &self.paths[i];
+        for (t, &c) in path.iter().enumerate() {
             self.count[t * self.cells + c as usize] -= 1;
         }
+        self.rest_from[path[path.len() - 1] as usize] = UNSET;
     }
 
     /// The other paths on `c` at `t` (a rest included).
@@ -147,12 +152,9 @@ impl Spread {
                 }
                 if round > 0 {
                     table.remove(i);
-                    table.rest_from[goals[i] as usize] = UNSET;
                 }
-                let path = dp.choose(grid, &tables[i], starts[i], goals[i], &table);
-                table.paths[i] = path;
+                table.paths[i] = dp.choose(grid, &tables[i], starts[i], goals[i], &table);
                 table.add(i);
-                table.rest_from[goals[i] as usize] = (table.paths[i].len() - 1) as u32;
             }
             let total: u64 = (0..n).map(|i| table.conflicts(i)).sum();
             let done = conflicts.last().is_some_and(|&c| total >= c) || total == 0;
@@ -185,14 +187,18 @@ impl Spread {
 /// One agent's programme: per time layer, the cells it can be on, each with its fewest
 /// conflicts so far and where it came from.
 struct Programme {
-    /// Cell -> its index in the layer being built, stamped by layer.
+    /// Cell -> its index in the layer being built, valid where stamped with `stamp`.
     slot: Vec<(u32, u32)>,
+    /// The layer being built, counted over every layer of every agent (so no slot is reset).
+    stamp: u32,
     layers: Vec<Vec<(Cell, u32, u32)>>,
+    /// Per time, the paths on the goal after it.
+    passing: Vec<u64>,
 }
 
 impl Programme {
     fn new(cells: usize) -> Programme {
-        Programme { slot: vec![(UNSET, 0); cells], layers: Vec::new() }
+        Programme { slot: vec![(UNSET, 0); cells], stamp: 0, layers: Vec::new(), passing: Vec::new() }
     }
 
     /// The path of fewest conflicts, then fewest steps, within the margin.
@@ -203,14 +209,16 @@ impl Programme {
         // (conflicts, time, index in its layer) of the best arrival to rest on the goal.
         let mut best: Option<(u64, usize, usize)> = None;
         // Paths on the goal after each time, counted from the end.
-        let mut passing = vec![0u64; board.horizon + 1];
+        let passing = &mut self.passing;
+        passing.clear();
+        passing.resize(board.horizon + 1, 0);
         for t in (0..board.horizon).rev() {
             passing[t] = passing[t + 1] + u64::from(board.count[t * board.cells + goal as usize]);
         }
         for t in 0..=limit as usize {
             for (k, &(c, conf, _)) in self.layers[t].iter().enumerate() {
                 if c == goal {
-                    let total = u64::from(conf) + passing[(t + 1).min(board.horizon)];
+                    let total = u64::from(conf) + self.passing[(t + 1).min(board.horizon)];
                     if best.is_none_or(|b| total < b.0) {
                         best = Some((total, t, k));
                     }
@@ -220,7 +228,8 @@ impl Programme {
                 break;
             }
             let mut layer = Vec::new();
-            let stamp = t as u32 + 1;
+            self.stamp += 1;
+            let stamp = self.stamp;
             for (k, &(c, conf, _)) in self.layers[t].iter().enumerate() {
                 for &m in grid.moves(c) {
                     if m == NO_CELL || t as u32 + 1 + table.dist(m) > limit {
@@ -240,10 +249,6 @@ impl Programme {
                 }
             }
             self.layers.push(layer);
-        }
-        // Stamps restart with the next agent.
-        for s in &mut self.slot {
-            s.0 = UNSET;
         }
         let (_, t, mut k) = best.expect("the goal is reachable in its distance");
         let mut path = vec![NO_CELL; t + 1];
