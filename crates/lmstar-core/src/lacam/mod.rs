@@ -52,6 +52,46 @@ impl Ranking for Fixed<'_> {
     }
 }
 
+/// An order that gives way to `base` when the search has spent its patience on it without a
+/// solution ([`Ranking::patience`]).
+struct UntilStalled<'a, 'p> {
+    order: PolicyOrder<'a, 'p>,
+    base: &'a dyn Ranking,
+    patience: u64,
+    off: bool,
+}
+
+impl Ranking for UntilStalled<'_, '_> {
+    #[inline]
+    fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
+        if self.off {
+            self.base.rank(i, from, a)
+        } else {
+            self.order.rank(i, from, a)
+        }
+    }
+
+    fn prepare(&mut self, id: u32, from: &[Cell], ancestors: [Option<&[Cell]>; 2]) -> Result<()> {
+        if self.off {
+            Ok(())
+        } else {
+            self.order.prepare(id, from, ancestors)
+        }
+    }
+
+    fn bytes(&self) -> u64 {
+        self.order.bytes()
+    }
+
+    fn patience(&self) -> u64 {
+        self.patience
+    }
+
+    fn give_up(&mut self) {
+        self.off = true;
+    }
+}
+
 /// The spread pre-pass for anytime LaCAM\* ([`spread`]): within [`SPREAD_SHARE`] of the time
 /// limit, and where its table takes at most a quarter of the memory limit; stopped by a cancel.
 fn spread(instance: &Instance, tables: &[DistTable], opts: &SolveOptions, t0: Instant) -> Option<Spread> {
@@ -107,9 +147,10 @@ pub(crate) fn solve(
         .flatten();
     let found = match policy {
         None if let Some(spread) = spread => {
+            let patience = spread.patience();
             let mut sp = SpreadPolicy(spread);
-            let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut sp, PolicyMode::Free, None)?;
-            search::run(instance, tables, opts, &mut order, t0)?
+            let order = PolicyOrder::new(grid, instance.goals(), base, &mut sp, PolicyMode::Free, None)?;
+            search::run(instance, tables, opts, &mut UntilStalled { order, base, patience, off: false }, t0)?
         }
         None if opts.policy.base == BasePolicy::Avoid => {
             let mut avoid = AvoidPolicy::new(grid, tables, instance.starts(), opts.policy.avoid_horizon);

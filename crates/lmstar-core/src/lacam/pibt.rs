@@ -55,6 +55,17 @@ pub(crate) trait Ranking {
     fn bytes(&self) -> u64 {
         0
     }
+
+    /// The generator calls (high-level expansions) the search may make before its first
+    /// solution with this ranking as it is; then it calls [`Ranking::give_up`] once and starts
+    /// again from the start.
+    fn patience(&self) -> u64 {
+        u64::MAX
+    }
+
+    /// Drops whatever the ranking adds to the base order (called once, see
+    /// [`Ranking::patience`]).
+    fn give_up(&mut self) {}
 }
 
 /// Distance order alone (plain LaCAM).

@@ -143,6 +143,15 @@ impl Search<'_> {
         id
     }
 
+    /// Forgets every node and constraint (the memory counted goes with them).
+    fn restart(&mut self) {
+        self.configs.clear();
+        self.nodes.clear();
+        self.index.clear();
+        self.constraints.truncate(1);
+        self.bytes = 0;
+    }
+
     /// The constraint `c` as `(agent, cell)` pairs.
     fn fixed(&self, mut c: u32, out: &mut Vec<(u32, Cell)>) {
         out.clear();
@@ -232,6 +241,7 @@ pub(crate) fn run(
     // The refiner, once there is a solution to refine, and LaCAM*'s work since then.
     let mut refiner: Option<Refiner> = None;
     let mut lacam_work = 0u64;
+    let mut gave_up = false;
     while let Some(&top) = open.last() {
         if goal_node != NONE && !opts.anytime {
             break;
@@ -270,6 +280,15 @@ pub(crate) fn run(
         {
             status = Some(Status::MemoryLimit);
             break;
+        }
+        if goal_node == NONE && !gave_up && stats.expanded >= ranking.patience() {
+            gave_up = true;
+            // Past the ranking's patience: start again from the start with the base order (the
+            // configurations known so far were found with the order given up; the counts go on).
+            ranking.give_up();
+            s.restart();
+            open = vec![s.add(instance.starts(), NONE, 0)];
+            continue;
         }
         stats.expanded += 1;
         if refiner.is_some() {
@@ -383,4 +402,55 @@ pub(crate) fn run(
         (None, false) => (None, None),
     };
     Ok(Found { status, joint_path, search_cost, optimal: solved && exhausted, improvements, stats })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::grid::Grid;
+
+    /// Waits first: from any configuration its first successor is itself.
+    struct Stubborn {
+        patience: u64,
+        off: bool,
+    }
+
+    impl Ranking for Stubborn {
+        fn rank(&self, _i: usize, _from: Cell, a: usize) -> (u8, u8) {
+            (u8::from(!self.off && a != 0), 0)
+        }
+
+        fn patience(&self) -> u64 {
+            self.patience
+        }
+
+        fn give_up(&mut self) {
+            self.off = true;
+        }
+    }
+
+    fn expanded(patience: u64) -> (Status, u64, bool) {
+        let grid = Arc::new(Grid::from_ascii(&["......", "......", "......", "......"]).unwrap());
+        let inst = Instance::from_cells(grid, vec![0, 5, 18, 23], vec![23, 18, 5, 0]).unwrap();
+        let tables = inst.dist_tables();
+        let opts = SolveOptions::default();
+        let mut ranking = Stubborn { patience, off: false };
+        let found = run(&inst, &tables, &opts, &mut ranking, Instant::now()).unwrap();
+        (found.status, found.stats.expanded, ranking.off)
+    }
+
+    #[test]
+    fn a_ranking_past_its_patience_gives_way_and_the_search_starts_again() {
+        let (status, stubborn, off) = expanded(u64::MAX);
+        assert_eq!((status, off), (Status::Solved, false));
+        let (status, patient, off) = expanded(3);
+        assert_eq!((status, off), (Status::Solved, true));
+        // Three configurations with waits first, then the distance order from the start: a few
+        // configurations more than the 8 steps to the goals (15 in all with the default seed),
+        // where waits first all along take hundreds (642).
+        assert!(patient <= 3 + 20, "{patient}");
+        assert!(stubborn > 10 * patient, "{stubborn} vs {patient}");
+    }
 }

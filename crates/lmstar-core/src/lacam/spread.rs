@@ -9,6 +9,17 @@
 //! re-plan each against all the others, for at most [`ROUNDS`] rounds or until a round removes no
 //! conflict.
 //!
+//! A path never waits (it may step back and forth). PIBT follows a path's cells, not its times,
+//! so a wait that dodges a conflict in time is a dodge PIBT does not make; with waits a dodge in
+//! time cost one step, less than any way round (two or more), and the programme waited. Without
+//! them a dodge in time costs as much as the shortest way round. On warehouse-10-20-10-2-1 with
+//! 1,000 agents this took the sum of loss after 5 s from 1.78-1.85 to 1.65-1.73 times the lower
+//! bound, and the first solution from about 2 s to 1.2-2.1 s (docs/results.md, "LaCAM\*").
+//!
+//! Paths that keep agents apart can also lead PIBT into a livelock where shortest moves would
+//! not (one maze at 300 agents found no solution in 10 s): [`Spread::patience`] bounds the
+//! configurations the search spends with the spread before its first solution.
+//!
 //! PIBT orders an agent's candidates by whether the move is its path's next move from its cell
 //! (where the path visits that cell), then by the distance: agents that would crowd the same
 //! corridors on shortest paths take parallel ones, which makes the first solution cheaper on
@@ -27,12 +38,17 @@ pub(crate) const MARGIN: u32 = 10;
 pub(crate) const ROUNDS: usize = 3;
 /// Space-time cells the pre-pass may hold (cells times its horizon); above, no spread.
 const MAX_TABLE: usize = 1 << 23;
+/// Generator calls per step of the horizon the search may spend with the spread before its
+/// first solution ([`Spread::patience`]); where it finds one, it takes about one per step.
+const PATIENCE: u64 = 8;
 
 /// Per agent and cell, the next cell of the agent's preferred path (see the module
 /// documentation).
 pub(crate) struct Spread {
     next: FxHashMap<u64, Cell>,
     cells: u64,
+    /// The longest path allowed: the largest distance plus the margin, plus one.
+    horizon: usize,
     /// Conflicts among the preferred paths after each round.
     #[cfg_attr(not(test), allow(dead_code))]
     conflicts: Vec<u64>,
@@ -174,7 +190,14 @@ impl Spread {
             // Its last visit to its goal is its arrival to rest there.
             next.remove(&(i as u64 * cells as u64 + u64::from(goals[i])));
         }
-        Some(Spread { next, cells: cells as u64, conflicts })
+        Some(Spread { next, cells: cells as u64, horizon, conflicts })
+    }
+
+    /// The generator calls the search may make with the spread's order before it finds its
+    /// first solution; past them it starts again with the distance order alone: [`PATIENCE`]
+    /// per step of the horizon.
+    pub(crate) fn patience(&self) -> u64 {
+        PATIENCE * self.horizon as u64
     }
 
     /// Agent `i`'s preferred next cell from `from`, if its path passes `from`.
@@ -231,14 +254,12 @@ impl Programme {
             self.stamp += 1;
             let stamp = self.stamp;
             for (k, &(c, conf, _)) in self.layers[t].iter().enumerate() {
-                for &m in grid.moves(c) {
+                // Moves only (no wait: see the module documentation).
+                for &m in &grid.moves(c)[1..] {
                     if m == NO_CELL || t as u32 + 1 + table.dist(m) > limit {
                         continue;
                     }
-                    let mut cost = conf + board.vertex(m, t + 1);
-                    if m != c {
-                        cost += board.swap(c, m, t);
-                    }
+                    let cost = conf + board.vertex(m, t + 1) + board.swap(c, m, t);
                     let s = &mut self.slot[m as usize];
                     if s.0 != stamp {
                         *s = (stamp, layer.len() as u32);
@@ -313,6 +334,32 @@ mod tests {
         assert!(a.len() + b.len() <= 5 + 7, "the other detours by two steps");
         let middle = |p: &[Cell]| p[1..p.len() - 1].iter().all(|&c| (5..10).contains(&c));
         assert!(!(middle(&a) && middle(&b)), "both stayed on row 1");
+    }
+
+    #[test]
+    fn a_crossing_is_dodged_without_waiting() {
+        // Agent 1 crosses the centre at time 1 on its way down the middle column; agent 0 goes
+        // along the middle row. A one-step wait would dodge it (three steps); without waits the
+        // dodge takes two steps more than the distance: round the centre, or back and forth.
+        let grid = Grid::from_ascii(&["...", "...", "..."]).unwrap();
+        let inst = Instance::from_cells(Arc::new(grid.clone()), vec![3, 1], vec![5, 7]).unwrap();
+        let tables = inst.dist_tables();
+        let (cells, horizon) = (grid.num_cells(), 2 + MARGIN as usize + 1);
+        let mut board = Table {
+            cells,
+            horizon,
+            count: vec![0; cells * horizon],
+            who: vec![UNSET; cells * horizon],
+            rest_from: vec![UNSET; cells],
+            paths: vec![Vec::new(), vec![1, 4, 7]],
+        };
+        board.add(1);
+        let path = Programme::new(cells).choose(&grid, &tables[0], 3, 5, &board);
+        board.paths[0] = path.clone();
+        board.add(0);
+        assert_eq!(board.conflicts(0), 0, "{path:?}");
+        assert_eq!(path.len(), 5, "{path:?}");
+        assert!(path.windows(2).all(|w| w[0] != w[1]), "a wait: {path:?}");
     }
 
     #[test]
