@@ -178,3 +178,18 @@ fn lacam_rejects_an_inflation_and_takes_avoid_as_its_order() {
     let hundreds = benchmark_instance(200);
     valid(&hundreds, &solve(&hundreds, &avoid, None).unwrap());
 }
+
+#[test]
+fn anytime_lacam_on_a_maze_where_the_spread_without_waits_stalls_still_solves_early() {
+    // maze-32-32-4 scenario 1 at 300 agents: PIBT led by preferred paths that never wait finds
+    // no solution in 250,000 generator calls; the search stops at the spread's patience (904
+    // calls here) and starts again with paths that may wait, which solve it within the limit.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/movingai");
+    let grid = Arc::new(lmstar_core::io::read_map(format!("{dir}/maze-32-32-4.map")).unwrap());
+    let scen = format!("{dir}/maze-32-32-4-random-1.scen");
+    let entries = lmstar_core::io::read_scen(&scen).unwrap();
+    let inst = lmstar_core::io::scen_instance(grid, &entries, 300, scen.as_ref()).unwrap();
+    let out = solve(&inst, &SolveOptions { expansion_limit: Some(4_000), ..opts(true, 0) }, None).unwrap();
+    valid(&inst, &out);
+    assert!(out.stats.expanded <= 4_000);
+}

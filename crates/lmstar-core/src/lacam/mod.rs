@@ -52,57 +52,68 @@ impl Ranking for Fixed<'_> {
     }
 }
 
-/// An order that gives way to `base` when the search has spent its patience on it without a
-/// solution ([`Ranking::patience`]).
-struct UntilStalled<'a, 'p> {
-    order: PolicyOrder<'a, 'p>,
-    base: &'a dyn Ranking,
-    patience: u64,
-    off: bool,
-}
-
-impl Ranking for UntilStalled<'_, '_> {
-    #[inline]
-    fn rank(&self, i: usize, from: Cell, a: usize) -> (u8, u8) {
-        if self.off {
-            self.base.rank(i, from, a)
-        } else {
-            self.order.rank(i, from, a)
-        }
-    }
-
-    fn prepare(&mut self, id: u32, from: &[Cell], ancestors: [Option<&[Cell]>; 2]) -> Result<()> {
-        if self.off {
-            Ok(())
-        } else {
-            self.order.prepare(id, from, ancestors)
-        }
-    }
-
-    fn bytes(&self) -> u64 {
-        self.order.bytes()
-    }
-
-    fn patience(&self) -> u64 {
-        self.patience
-    }
-
-    fn give_up(&mut self) {
-        self.off = true;
-    }
-}
-
-/// The spread pre-pass for anytime LaCAM\* ([`spread`]): within [`SPREAD_SHARE`] of the time
-/// limit, and where its table takes at most a quarter of the memory limit; stopped by a cancel.
-fn spread(instance: &Instance, tables: &[DistTable], opts: &SolveOptions, t0: Instant) -> Option<Spread> {
-    let deadline = opts.time_limit.map(|d| t0 + d / SPREAD_SHARE);
+/// The spread pre-pass for anytime LaCAM\* ([`spread`]), its paths with or without waits:
+/// within [`SPREAD_SHARE`] of the time limit from `from`, and where its table takes at most a
+/// quarter of the memory limit; stopped by a cancel.
+fn spread(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    from: Instant,
+    waits: bool,
+) -> Option<Spread> {
+    let deadline = opts.time_limit.map(|d| from + d / SPREAD_SHARE);
     let cancel = opts.cancel.clone();
     let late = move || {
         deadline.is_some_and(|d| Instant::now() >= d)
             || cancel.as_ref().is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
     };
     let max_bytes = opts.memory_limit.map(|l| l / 4);
-    Spread::plan(instance.grid(), tables, instance.starts(), instance.goals(), max_bytes, &late)
+    Spread::plan(instance.grid(), tables, instance.starts(), instance.goals(), waits, max_bytes, &late)
+}
+
+/// The search with the spread's paths first in PIBT's order, stopped (stalled) past `patience`
+/// generator calls without a solution.
+fn with_spread(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    spread: Spread,
+    patience: u64,
+    t0: Instant,
+) -> Result<search::Found> {
+    let mut sp = SpreadPolicy(spread);
+    let mut order =
+        PolicyOrder::new(instance.grid(), instance.goals(), &DistanceOrder, &mut sp, PolicyMode::Free, None)?;
+    order.patience = patience;
+    search::run(instance, tables, opts, &mut order, t0)
+}
+
+/// Anytime LaCAM\* with the spread: paths without waits first; where the search stalls with
+/// them ([`Spread::patience`]), again from the start with paths that may wait (or the distance
+/// order where that spread does not fit), the counts and limits going on.
+fn spread_search(
+    instance: &Instance,
+    tables: &[DistTable],
+    opts: &SolveOptions,
+    spread: Spread,
+    t0: Instant,
+) -> Result<search::Found> {
+    let patience = spread.patience();
+    let first = with_spread(instance, tables, opts, spread, patience, t0)?;
+    if !first.stalled {
+        return Ok(first);
+    }
+    let mut rest = opts.clone();
+    rest.expansion_limit = opts.expansion_limit.map(|l| l.saturating_sub(first.stats.expanded));
+    rest.node_limit = opts.node_limit.map(|l| l.saturating_sub(first.stats.generated));
+    let mut again = match self::spread(instance, tables, &rest, Instant::now(), true) {
+        Some(waiting) => with_spread(instance, tables, &rest, waiting, u64::MAX, t0)?,
+        None => search::run(instance, tables, &rest, &mut Fixed(&DistanceOrder), t0)?,
+    };
+    again.stats.expanded += first.stats.expanded;
+    again.stats.generated += first.stats.generated;
+    Ok(again)
 }
 
 /// Solves `instance` with LaCAM (see the module documentation). `tables[i]` leads to agent `i`'s
@@ -143,15 +154,10 @@ pub(crate) fn solve(
     };
     // Anytime LaCAM* with the distance order starts from the spread pre-pass where it fits.
     let spread = (opts.anytime && opts.policy.base == BasePolicy::Optimal && policy.is_none())
-        .then(|| spread(instance, tables, opts, t0))
+        .then(|| spread(instance, tables, opts, t0, false))
         .flatten();
     let found = match policy {
-        None if let Some(spread) = spread => {
-            let patience = spread.patience();
-            let mut sp = SpreadPolicy(spread);
-            let order = PolicyOrder::new(grid, instance.goals(), base, &mut sp, PolicyMode::Free, None)?;
-            search::run(instance, tables, opts, &mut UntilStalled { order, base, patience, off: false }, t0)?
-        }
+        None if let Some(spread) = spread => spread_search(instance, tables, opts, spread, t0)?,
         None if opts.policy.base == BasePolicy::Avoid => {
             let mut avoid = AvoidPolicy::new(grid, tables, instance.starts(), opts.policy.avoid_horizon);
             let mut order = PolicyOrder::new(grid, instance.goals(), base, &mut avoid, PolicyMode::Free, None)?;

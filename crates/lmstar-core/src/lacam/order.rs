@@ -92,6 +92,8 @@ pub(super) struct PolicyOrder<'a, 'p> {
     occ: StampMap,
     before: [StampMap; 2],
     pub(super) stats: PolicyStats,
+    /// [`Ranking::patience`] (unbounded unless set).
+    pub(super) patience: u64,
 }
 
 /// A rank that defers to the base order.
@@ -133,6 +135,7 @@ impl<'a, 'p> PolicyOrder<'a, 'p> {
             occ: StampMap::new(cells),
             before: [StampMap::new(cells), StampMap::new(cells)],
             stats: PolicyStats::default(),
+            patience: u64::MAX,
         })
     }
 
@@ -275,5 +278,9 @@ impl Ranking for PolicyOrder<'_, '_> {
 
     fn bytes(&self) -> u64 {
         (self.prepared.capacity() + self.ranks.capacity()) as u64
+    }
+
+    fn patience(&self) -> u64 {
+        self.patience
     }
 }

@@ -56,16 +56,11 @@ pub(crate) trait Ranking {
         0
     }
 
-    /// The generator calls (high-level expansions) the search may make before its first
-    /// solution with this ranking as it is; then it calls [`Ranking::give_up`] once and starts
-    /// again from the start.
+    /// The generator calls (high-level expansions) the search may make with this ranking
+    /// before its first solution; past them it stops, stalled (the caller may try another).
     fn patience(&self) -> u64 {
         u64::MAX
     }
-
-    /// Drops whatever the ranking adds to the base order (called once, see
-    /// [`Ranking::patience`]).
-    fn give_up(&mut self) {}
 }
 
 /// Distance order alone (plain LaCAM).

@@ -71,6 +71,9 @@ pub(crate) struct Found {
     pub search_cost: Option<u64>,
     /// Whether the search proved the solution optimal (the open set ran dry with it).
     pub optimal: bool,
+    /// Whether the search stopped at the ranking's patience ([`Ranking::patience`]) without a
+    /// solution (its status then means nothing).
+    pub stalled: bool,
     /// `(seconds since the start, sum of loss)` at the first solution and every improvement.
     pub improvements: Vec<(f64, u64)>,
     pub stats: Stats,
@@ -141,15 +144,6 @@ impl Search<'_> {
         self.nodes.push(Node { parent, g, h, order: order.into(), priority, queue, succ: Vec::new() });
         self.bytes += (std::mem::size_of::<Node>() + self.n * 12 + 16) as u64;
         id
-    }
-
-    /// Forgets every node and constraint (the memory counted goes with them).
-    fn restart(&mut self) {
-        self.configs.clear();
-        self.nodes.clear();
-        self.index.clear();
-        self.constraints.truncate(1);
-        self.bytes = 0;
     }
 
     /// The constraint `c` as `(agent, cell)` pairs.
@@ -241,7 +235,7 @@ pub(crate) fn run(
     // The refiner, once there is a solution to refine, and LaCAM*'s work since then.
     let mut refiner: Option<Refiner> = None;
     let mut lacam_work = 0u64;
-    let mut gave_up = false;
+    let mut stalled = false;
     while let Some(&top) = open.last() {
         if goal_node != NONE && !opts.anytime {
             break;
@@ -281,14 +275,9 @@ pub(crate) fn run(
             status = Some(Status::MemoryLimit);
             break;
         }
-        if goal_node == NONE && !gave_up && stats.expanded >= ranking.patience() {
-            gave_up = true;
-            // Past the ranking's patience: start again from the start with the base order (the
-            // configurations known so far were found with the order given up; the counts go on).
-            ranking.give_up();
-            s.restart();
-            open = vec![s.add(instance.starts(), NONE, 0)];
-            continue;
+        if goal_node == NONE && stats.expanded >= ranking.patience() {
+            stalled = true;
+            break;
         }
         stats.expanded += 1;
         if refiner.is_some() {
@@ -392,6 +381,7 @@ pub(crate) fn run(
         + s.index.capacity() as u64 * 4;
     let solved = goal_node != NONE;
     let exhausted = status.is_none() && open.is_empty();
+    // (A stalled search proves nothing: its status is a placeholder.)
     let status = if solved { Status::Solved } else { status.unwrap_or(Status::Infeasible) };
     // The refiner's paths where they are cheaper than LaCAM*'s own goal node's.
     // (A refiner exists only once LaCAM* has a goal node.)
@@ -401,7 +391,7 @@ pub(crate) fn run(
         (None, true) => (Some(s.path_to(goal_node)), Some(s.nodes[goal_node as usize].g)),
         (None, false) => (None, None),
     };
-    Ok(Found { status, joint_path, search_cost, optimal: solved && exhausted, improvements, stats })
+    Ok(Found { status, joint_path, search_cost, optimal: solved && exhausted, stalled, improvements, stats })
 }
 
 #[cfg(test)]
@@ -412,45 +402,33 @@ mod tests {
     use crate::grid::Grid;
 
     /// Waits first: from any configuration its first successor is itself.
-    struct Stubborn {
-        patience: u64,
-        off: bool,
-    }
+    struct Stubborn(u64);
 
     impl Ranking for Stubborn {
         fn rank(&self, _i: usize, _from: Cell, a: usize) -> (u8, u8) {
-            (u8::from(!self.off && a != 0), 0)
+            (u8::from(a != 0), 0)
         }
 
         fn patience(&self) -> u64 {
-            self.patience
-        }
-
-        fn give_up(&mut self) {
-            self.off = true;
+            self.0
         }
     }
 
-    fn expanded(patience: u64) -> (Status, u64, bool) {
+    fn run_with(patience: u64) -> Found {
         let grid = Arc::new(Grid::from_ascii(&["......", "......", "......", "......"]).unwrap());
         let inst = Instance::from_cells(grid, vec![0, 5, 18, 23], vec![23, 18, 5, 0]).unwrap();
         let tables = inst.dist_tables();
-        let opts = SolveOptions::default();
-        let mut ranking = Stubborn { patience, off: false };
-        let found = run(&inst, &tables, &opts, &mut ranking, Instant::now()).unwrap();
-        (found.status, found.stats.expanded, ranking.off)
+        run(&inst, &tables, &SolveOptions::default(), &mut Stubborn(patience), Instant::now()).unwrap()
     }
 
     #[test]
-    fn a_ranking_past_its_patience_gives_way_and_the_search_starts_again() {
-        let (status, stubborn, off) = expanded(u64::MAX);
-        assert_eq!((status, off), (Status::Solved, false));
-        let (status, patient, off) = expanded(3);
-        assert_eq!((status, off), (Status::Solved, true));
-        // Three configurations with waits first, then the distance order from the start: a few
-        // configurations more than the 8 steps to the goals (15 in all with the default seed),
-        // where waits first all along take hundreds (642).
-        assert!(patient <= 3 + 20, "{patient}");
-        assert!(stubborn > 10 * patient, "{stubborn} vs {patient}");
+    fn a_search_past_its_rankings_patience_stops_stalled() {
+        let found = run_with(u64::MAX);
+        assert_eq!((found.status, found.stalled), (Status::Solved, false));
+        let stubborn = found.stats.expanded;
+        assert!(stubborn > 30, "waits first took {stubborn} generator calls");
+        let found = run_with(30);
+        assert!(found.stalled && found.joint_path.is_none());
+        assert_eq!(found.stats.expanded, 30);
     }
 }

@@ -16,9 +16,10 @@
 //! 1,000 agents this took the sum of loss after 5 s from 1.78-1.85 to 1.65-1.73 times the lower
 //! bound, and the first solution from about 2 s to 1.2-2.1 s (docs/results.md, "LaCAM\*").
 //!
-//! Paths that keep agents apart can also lead PIBT into a livelock where shortest moves would
-//! not (one maze at 300 agents found no solution in 10 s): [`Spread::patience`] bounds the
-//! configurations the search spends with the spread before its first solution.
+//! Paths that never wait can also lead PIBT into a livelock on a maze (one at 300 agents found
+//! no solution in 10 s): [`Spread::patience`] bounds the generator calls the search spends with
+//! them before its first solution; past it the search starts again with paths that may wait
+//! (`super::spread_search`).
 //!
 //! PIBT orders an agent's candidates by whether the move is its path's next move from its cell
 //! (where the path visits that cell), then by the distance: agents that would crowd the same
@@ -129,7 +130,8 @@ impl Table {
 }
 
 impl Spread {
-    /// Plans the preferred paths, or `None` where the space-time table would take more than
+    /// Plans the preferred paths (with `waits`, paths may wait; see the module documentation),
+    /// or `None` where the space-time table would take more than
     /// `max_bytes` (or [`MAX_TABLE`] entries), for more than 65,535 agents, or where `late()`
     /// turns true in the first round (later rounds are skipped once it is).
     pub(crate) fn plan(
@@ -137,6 +139,7 @@ impl Spread {
         tables: &[DistTable],
         starts: &[Cell],
         goals: &[Cell],
+        waits: bool,
         max_bytes: Option<u64>,
         late: &dyn Fn() -> bool,
     ) -> Option<Spread> {
@@ -169,7 +172,7 @@ impl Spread {
                 if round > 0 {
                     table.remove(i);
                 }
-                table.paths[i] = dp.choose(grid, &tables[i], starts[i], goals[i], &table);
+                table.paths[i] = dp.choose(grid, &tables[i], starts[i], goals[i], waits, &table);
                 table.add(i);
             }
             let total: u64 = (0..n).map(|i| table.conflicts(i)).sum();
@@ -194,8 +197,7 @@ impl Spread {
     }
 
     /// The generator calls the search may make with the spread's order before it finds its
-    /// first solution; past them it starts again with the distance order alone: [`PATIENCE`]
-    /// per step of the horizon.
+    /// first solution: [`PATIENCE`] per step of the horizon.
     pub(crate) fn patience(&self) -> u64 {
         PATIENCE * self.horizon as u64
     }
@@ -225,7 +227,15 @@ impl Programme {
     }
 
     /// The path of fewest conflicts, then fewest steps, within the margin.
-    fn choose(&mut self, grid: &Grid, table: &DistTable, start: Cell, goal: Cell, board: &Table) -> Vec<Cell> {
+    fn choose(
+        &mut self,
+        grid: &Grid,
+        table: &DistTable,
+        start: Cell,
+        goal: Cell,
+        waits: bool,
+        board: &Table,
+    ) -> Vec<Cell> {
         let limit = table.dist(start) + MARGIN;
         self.layers.clear();
         self.layers.push(vec![(start, 0, UNSET)]);
@@ -254,12 +264,15 @@ impl Programme {
             self.stamp += 1;
             let stamp = self.stamp;
             for (k, &(c, conf, _)) in self.layers[t].iter().enumerate() {
-                // Moves only (no wait: see the module documentation).
-                for &m in &grid.moves(c)[1..] {
+                // (Action 0 is the wait.)
+                for &m in &grid.moves(c)[usize::from(!waits)..] {
                     if m == NO_CELL || t as u32 + 1 + table.dist(m) > limit {
                         continue;
                     }
-                    let cost = conf + board.vertex(m, t + 1) + board.swap(c, m, t);
+                    let mut cost = conf + board.vertex(m, t + 1);
+                    if m != c {
+                        cost += board.swap(c, m, t);
+                    }
                     let s = &mut self.slot[m as usize];
                     if s.0 != stamp {
                         *s = (stamp, layer.len() as u32);
@@ -326,7 +339,7 @@ mod tests {
         let grid = Arc::new(Grid::from_ascii(&[".....", ".....", "....."]).unwrap());
         let inst = Instance::from_cells(grid.clone(), vec![5, 9], vec![9, 5]).unwrap();
         let tables = inst.dist_tables();
-        let s = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), None, &|| false).unwrap();
+        let s = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), false, None, &|| false).unwrap();
         assert_eq!(*s.conflicts.last().unwrap(), 0, "{:?}", s.conflicts);
         let a = follow(&s, 0, 5, 9);
         let b = follow(&s, 1, 9, 5);
@@ -354,12 +367,16 @@ mod tests {
             paths: vec![Vec::new(), vec![1, 4, 7]],
         };
         board.add(1);
-        let path = Programme::new(cells).choose(&grid, &tables[0], 3, 5, &board);
+        let path = Programme::new(cells).choose(&grid, &tables[0], 3, 5, false, &board);
         board.paths[0] = path.clone();
         board.add(0);
         assert_eq!(board.conflicts(0), 0, "{path:?}");
         assert_eq!(path.len(), 5, "{path:?}");
         assert!(path.windows(2).all(|w| w[0] != w[1]), "a wait: {path:?}");
+        // Where paths may wait, it waits one step.
+        board.remove(0);
+        let path = Programme::new(cells).choose(&grid, &tables[0], 3, 5, true, &board);
+        assert_eq!(path, vec![3, 3, 4, 5]);
     }
 
     #[test]
@@ -371,8 +388,8 @@ mod tests {
             let grid = Arc::new(random_map(16, 16, 0.2, &mut rng));
             let Ok(inst) = random_instance(grid.clone(), 30 + 5 * k, &mut rng) else { continue };
             let tables = inst.dist_tables();
-            let s = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), None, &|| false).unwrap();
-            let again = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), None, &|| false).unwrap();
+            let s = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), false, None, &|| false).unwrap();
+            let again = Spread::plan(&grid, &tables, inst.starts(), inst.goals(), false, None, &|| false).unwrap();
             assert_eq!(s.next, again.next, "the same instance gives the same paths");
             assert!(s.conflicts.last() <= s.conflicts.first(), "re-planning added conflicts: {:?}", s.conflicts);
             for (i, table) in tables.iter().enumerate() {
