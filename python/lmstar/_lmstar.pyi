@@ -152,6 +152,7 @@ def solve(
     rules: _RuleArgs,
     policy: Optional[Callable[[_Pairs, _Pairs, _Pairs], Any]] = None,
     model: Optional["NativeModel"] = None,
+    cost_bound: Optional[int] = None,
 ) -> _SolveOutput:
     """Solves an instance; returns the fields of ``lmstar.SolveResult`` as a dict.
 
@@ -173,6 +174,10 @@ def solve(
     LaCAM*: ``seed`` drives its random choices, ``anytime`` refines its first solution until
     proven optimal or a limit (``engine_improvements``: ``(seconds, sum_of_loss)`` per
     improvement; ``proven_optimal``: the search was exhausted with its solution).
+    ``cost_bound`` (the M* family; LaCAM ignores it): an incumbent's sum of loss; the search
+    drops every node whose ``g + h`` reaches it and so finds only cheaper solutions, its status
+    ``infeasible`` where none is left (at inflation 1, with a policy that keeps the bound, a
+    proof that the incumbent is optimal).
     """
 
 class _LowerBound(TypedDict):

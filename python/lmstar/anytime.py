@@ -11,7 +11,10 @@ slice hands over to the next inflation instead of ending the run (the last round
 time left). M*'s time to a first solution is heavy-tailed and not monotone in the inflation:
 over the ODrM* policy sweep (docs/results.md) every eps-10 run that solved did so within 0.1 s
 of a 10 s limit, and on maze-32-32-4 random-2, N = 40, eps 10 and 3 time out at 5 s while eps 2
-solves in 1.5 s. Once a solution exists, every round gets all the time left.
+solves in 1.5 s. Once a solution exists, every round gets all the time left and prunes at its
+sum of loss (``solve_once(..., incumbent=)``): it finds only cheaper solutions, and an
+``eps = 1`` round that finds none proves the incumbent optimal; an inflated round that finds
+none hands over to the next inflation (docs/architecture.md, "The certificate").
 
 What is proven. A search at inflation ``eps`` that completes (with the optimal or ``avoid``
 policy, or an external policy in ``tie-break`` mode) proves its solution within ``eps`` of the
@@ -21,11 +24,12 @@ optimum, so the best solution so far is too; every solution is also within
 time left on the pairwise bound (:func:`pairwise_bound`: every pair of agents whose shortest
 paths meet, solved optimally alone, adds what it must lose to a matching, and the matched pairs
 then grow into groups while the time lasts; docs/architecture.md, "The certificate"), which is
-never below ``soc_lb``. :attr:`lmstar.SolveResult.proven_bound` is
-the smaller of the two bounds, and ``1.0`` (optimal) once an ``eps = 1`` round completes or the
-cost meets the lower bound; :attr:`lmstar.SolveResult.lower_bound` is the lower bound. A round that runs
-out of time, nodes, expansions or memory proves nothing and ends the run; one that proves the instance infeasible
-ends it with that status. In ``free`` mode the eps bound does not hold and only
+never below ``soc_lb``. :attr:`lmstar.SolveResult.proven_bound` is the smaller of the two
+bounds, and ``1.0`` (optimal) once an ``eps = 1`` round completes (with a cheaper solution, or
+with none below the incumbent) or the cost meets the lower bound;
+:attr:`lmstar.SolveResult.lower_bound` is the lower bound. A round that runs out of time, nodes,
+expansions or memory proves nothing and ends the run; a first round that proves the instance
+infeasible ends it with that status. In ``free`` mode the eps bound does not hold and only
 ``sum_of_loss / lower_bound`` is claimed.
 
 Rounds are independent searches (the distance tables are rebuilt: a few milliseconds on the
@@ -111,12 +115,21 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
         if best is None and time_limit is not None and left_s is not None and index < len(rounds) - 1:
             round_s = min(left_s, FIRST_SLICE * time_limit * 2 ** index)  # time-sliced until a first solution
         r = solve_once(grid, starts, goals, search, inflation=eps, time_limit=round_s, node_limit=left_nodes,
-                       expansion_limit=left_expansions)
+                       expansion_limit=left_expansions, incumbent=None if best is None else best.sum_of_loss)
         last = r
         for k in work:
             work[k] += getattr(r, k)
         if r.status == "timeout" and best is None and round_s is not None and left_s is not None and round_s < left_s:
             continue  # its slice ran out: the next inflation gets a longer one
+        if r.status == "infeasible" and best is not None:
+            # Pruned at the incumbent, the round found nothing cheaper: at eps 1 (with a policy
+            # that keeps the bound) a proof that the incumbent is optimal.
+            if eps <= 1.0 and _keeps_bound(r):
+                bound = 1.0
+                improvements.append((round(time.perf_counter() - start, 6), best.sum_of_loss or 0, bound))
+                yield _combined(best, last, bound, improvements, work, start, lower)
+                return
+            continue
         if r.status != "solved":
             break  # out of time, nodes, expansions or memory (nothing proven), or infeasible (proven)
         assert r.sum_of_loss is not None

@@ -192,11 +192,13 @@ def solve(
 
 
 def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike, search: Optional[Search] = None,
-               **changes: Any) -> SolveResult:
+               *, incumbent: Optional[int] = None, **changes: Any) -> SolveResult:
     """One search: :func:`solve` without the M* family's anytime rounds, for ``search`` (a
     :class:`Search`; ``None``: the defaults) with ``changes`` (:class:`Search` fields, the
     keywords of :func:`solve`) applied. ``anytime`` applies to ``planner="lacam"`` only, whose
-    refinement is one search."""
+    refinement is one search. ``incumbent`` (the M* family): a known solution's sum of loss; the
+    search then drops every node whose ``g + h`` reaches it, finds only cheaper solutions, and
+    reports ``"infeasible"`` where there is none (docs/architecture.md, "The certificate")."""
     s = Search(**changes) if search is None else replace(search, **changes)
     o = s.options
     if not isinstance(o, PolicyOptions):
@@ -274,7 +276,10 @@ def solve_once(grid: npt.NDArray[np.bool_], starts: CellsLike, goals: CellsLike,
                             seed=check_seed(s.seed), anytime=bool(s.anytime) and planner == LACAM)
     rules = replace(o, base_policy=base, policy_mode=mode or "free", gate_radius=gate, race=race,
                     fallback_slack=None if slack is None else float(slack), phi_prior=float(prior))
-    raw = _lmstar.solve(grid, starts, goals, native_search, rules, policy=callable_policy, model=native)
+    if incumbent is not None and not (isinstance(incumbent, int) and incumbent >= 0):
+        raise InvalidInputError(f"incumbent must be a sum of loss (an integer >= 0) or None, got {incumbent!r}")
+    raw = _lmstar.solve(grid, starts, goals, native_search, rules, policy=callable_policy, model=native,
+                        cost_bound=None if planner == LACAM else incumbent)
     fields: Dict[str, Any] = dict(raw)
     engine_improvements = fields.pop("engine_improvements")
     proven_optimal = fields.pop("proven_optimal")

@@ -175,3 +175,23 @@ def test_rounds_are_time_sliced_until_a_first_solution(monkeypatch, shipped_rand
     r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, inflation=1.5)
     assert calls[0] == (10.0, None) and r.status == "timeout"  # the fake's eps-10 "timeout" ends it
 
+
+
+def test_rounds_prune_at_the_incumbent_and_an_empty_eps_one_round_proves_it():
+    """``solve_once(..., incumbent=C)``: only solutions cheaper than C; at eps 1 none left when
+    C is the brute-force optimum (the proof an anytime run takes as ``proven_bound`` 1)."""
+    from lmstar.planner import solve_once
+
+    checked = 0
+    for starts, goals, opt in _tiny_instances(20, seed=8):
+        if opt is None:
+            continue
+        at = solve_once(ROOM, starts, goals, planner="odrmstar", incumbent=opt)
+        assert at.status == "infeasible" and not at.paths
+        above = solve_once(ROOM, starts, goals, planner="odrmstar", incumbent=opt + 1)
+        assert above.status == "solved" and above.sum_of_loss == opt
+        assert_valid(ROOM, starts, goals, above)
+        checked += 1
+    assert checked >= 10
+    with pytest.raises(lmstar.InvalidInputError, match="incumbent"):
+        solve_once(ROOM, [(0, 0)], [(0, 4)], incumbent=-1)

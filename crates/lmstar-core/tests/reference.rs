@@ -87,3 +87,43 @@ fn same_input_gives_same_paths_and_counts() {
         }
     }
 }
+
+#[test]
+fn a_cost_bound_at_the_optimum_proves_it_and_one_above_finds_it() {
+    // Pruned at the optimum (nodes with g + h >= it dropped), an eps = 1 search has nothing left:
+    // the proof that no cheaper solution exists. One above, it finds the optimum itself. At
+    // eps 10 a solution found under a bound is valid and below it; but an inflated search may
+    // end with none where one exists (its sub-plans are not optimal, so the recursive variants
+    // need not pass the cheaper joint plans): there exhaustion proves nothing.
+    let cases = random_cases(200, 13);
+    let (mut proved, mut loose_solved, mut loose_none) = (0, 0, 0);
+    for (k, case) in cases.iter().enumerate() {
+        let Some(opt) = reference_optimum(case.h, case.w, &case.free, &case.starts, &case.goals) else { continue };
+        let inst = case.instance();
+        for planner in PlannerKind::ALL {
+            let at = SolveOptions { cost_bound: Some(opt), ..opts(planner, 1.0) };
+            assert_eq!(solve(&inst, &at, None).unwrap().status, Status::Infeasible, "case {k} {planner:?}");
+            let above = SolveOptions { cost_bound: Some(opt + 1), ..opts(planner, 1.0) };
+            let out = solve(&inst, &above, None).unwrap();
+            assert_eq!(out.status, Status::Solved, "case {k} {planner:?}");
+            assert_eq!(out.costs.unwrap().sum_of_loss, opt, "case {k} {planner:?}");
+            let loose = SolveOptions { cost_bound: Some(opt + 3), ..opts(planner, 10.0) };
+            let out = solve(&inst, &loose, None).unwrap();
+            match out.status {
+                Status::Solved => {
+                    assert!(validate(&inst, &out.paths).is_valid());
+                    assert!(out.costs.unwrap().sum_of_loss < opt + 3, "case {k} {planner:?}");
+                    loose_solved += 1;
+                }
+                status => {
+                    assert_eq!(status, Status::Infeasible, "case {k} {planner:?}");
+                    loose_none += 1;
+                }
+            }
+            proved += 1;
+        }
+    }
+    eprintln!("{proved} proofs; at eps 10: {loose_solved} solved under the bound, {loose_none} none");
+    assert!(proved > 400, "{proved} runs");
+    assert!(loose_solved > proved / 2, "{loose_solved} of {proved}");
+}

@@ -194,9 +194,11 @@ impl RuleArgs {
 /// learned policy's own: infinity, 20 in bounded mode). Returns a dict of the result, whose
 /// `search_cost` is the sum of loss accumulated by the search (the goal node's `g`, `None`
 /// unless solved); running out of time, nodes, expansions or memory is a status, not an error.
-/// `memory_limit` counts bytes of the search graph, as `memory_bytes` does.
+/// `memory_limit` counts bytes of the search graph, as `memory_bytes` does. `cost_bound`: the
+/// M* family finds only solutions of a smaller sum of loss (`SolveOptions::cost_bound`).
 #[pyfunction]
-#[pyo3(signature = (grid, starts, goals, search, rules, policy=None, model=None))]
+#[pyo3(signature = (grid, starts, goals, search, rules, policy=None, model=None, cost_bound=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn solve<'py>(
     grid: &Bound<'py, PyAny>,
     starts: &Bound<'py, PyAny>,
@@ -205,6 +207,7 @@ pub fn solve<'py>(
     rules: RuleArgs,
     policy: Option<&Bound<'py, PyAny>>,
     model: Option<PyRef<'py, NativeModel>>,
+    cost_bound: Option<u64>,
 ) -> Result<Bound<'py, PyDict>> {
     let py = grid.py();
     let inflation = search.inflation;
@@ -223,6 +226,7 @@ pub fn solve<'py>(
         seed: search.seed,
         anytime: search.anytime,
         race: rules.race()?,
+        cost_bound,
     };
     let phi_prior = rules.phi_prior.unwrap_or(0.0);
     let fallback_slack = rules.fallback_slack;

@@ -149,6 +149,12 @@ pub struct SolveOptions {
     /// ends the search, instead of returning it at once. The M* family ignores it (its anytime
     /// mode is a schedule of searches, run from Python). Default `false`.
     pub anytime: bool,
+    /// M* family only: an incumbent's sum of loss. The top-level search drops every node whose
+    /// `g + h` reaches it (`h`, the sum of the agents' distances, never overestimates), so it
+    /// finds only cheaper solutions; exhausted, it reports [`Status::Infeasible`]: at inflation
+    /// 1 (with a policy that keeps the bound) a proof that none is cheaper, the incumbent
+    /// optimal. LaCAM ignores it. Default `None`.
+    pub cost_bound: Option<u64>,
 }
 
 impl Default for SolveOptions {
@@ -168,6 +174,7 @@ impl Default for SolveOptions {
             race_parallel: false,
             seed: 0,
             anytime: false,
+            cost_bound: None,
         }
     }
 }

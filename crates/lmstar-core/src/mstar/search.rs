@@ -182,6 +182,8 @@ pub(super) struct Ctx<'a, 'p> {
     pub recursive: bool,
     pub od: bool,
     eps: f64,
+    /// The top level drops nodes whose `g + h` reaches this ([`SolveOptions::cost_bound`]).
+    cost_bound: u64,
     /// Raise sub-planners' `h` after each exact query ([`SolveOptions::learn_heuristic`] at
     /// eps = 1).
     pub learn: bool,
@@ -240,7 +242,17 @@ impl Ctx<'_, '_> {
         }
     }
 
+    /// Whether node `id` of `p` can lead to no solution below the cost bound (top level only).
+    #[inline]
+    fn beyond_bound(&self, p: &Planner, id: u32) -> bool {
+        let node = &p.store.nodes[id];
+        p.top && u64::from(node.g) + u64::from(node.h) >= self.cost_bound
+    }
+
     fn push(&mut self, p: &mut Planner, id: u32) -> SResult<()> {
+        if self.beyond_bound(p, id) {
+            return Ok(());
+        }
         if p.heap.len() == p.heap.capacity() {
             self.grow_heap(p)?;
         }
@@ -321,6 +333,9 @@ impl Ctx<'_, '_> {
 
     /// Queues node `v` for an expansion with the base policy (see [`Ctx::search`]).
     pub(super) fn push_fallback(&self, p: &mut Planner, v: u32) {
+        if self.beyond_bound(p, v) {
+            return;
+        }
         let node = p.store.nodes[v];
         p.seq += 1;
         p.fallback.push(HeapEntry::new(self.fallback_key(&node), node.h, v, p.seq));

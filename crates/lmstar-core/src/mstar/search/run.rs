@@ -77,6 +77,7 @@ pub(in crate::mstar) fn run_turns(
         recursive: opts.planner.recursive(),
         od: opts.planner.od(),
         eps: opts.inflation,
+        cost_bound: opts.cost_bound.unwrap_or(u64::MAX),
         learn: opts.learn_heuristic && opts.inflation == 1.0,
         deadline: opts.time_limit.map(|d| t0 + d),
         node_limit: opts.node_limit.unwrap_or(u64::MAX),
