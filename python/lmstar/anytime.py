@@ -5,6 +5,12 @@ schedule (:data:`DEFAULT_SCHEDULE`: 10, 3, 2, 1.5, 1.2, 1.1, 1.05, 1, cut at the
 asked for), each with the time, nodes and expansions that remain (and the same memory limit:
 a round frees its search graph when it ends), and returns the best solution found.
 
+The first incumbent comes from the other engine: LaCAM's first solution (``planner="lacam"``,
+within the first slice; milliseconds at these sizes, where M* may take seconds), so the M*
+rounds search only for cheaper solutions and a run has a solution wherever LaCAM finds one
+quickly; the result then says ``planner="lacam"`` until an M* round improves on it. Where LaCAM
+finds none in its slice, the rounds run as without it.
+
 Until the first solution exists, the rounds are time-sliced: round ``k`` (from 0) gets at most
 ``FIRST_SLICE * time_limit * 2**k`` (:data:`FIRST_SLICE` = 0.1), and one that runs out of its
 slice hands over to the next inflation instead of ending the run (the last round gets all the
@@ -49,8 +55,8 @@ from . import _lmstar
 from ._lmstar import InvalidInputError
 from .planner import BOUND_MODES, NATIVE_POLICIES, Search, SolveResult, proven_bound, solve_once
 
-__all__ = ["BOUND_SHARE", "DEFAULT_SCHEDULE", "FIRST_SLICE", "iter_anytime", "pairwise_bound", "schedule_for",
-           "solve_anytime"]
+__all__ = ["BOUND_SHARE", "DEFAULT_SCHEDULE", "FIRST_SLICE", "SEED_WITH_LACAM", "iter_anytime", "pairwise_bound",
+           "schedule_for", "solve_anytime"]
 
 #: The inflations of an anytime run, in order (cut at the ``inflation`` asked for).
 DEFAULT_SCHEDULE: Tuple[float, ...] = (10.0, 3.0, 2.0, 1.5, 1.2, 1.1, 1.05, 1.0)
@@ -60,6 +66,10 @@ FIRST_SLICE = 0.1
 
 #: The share of the time left, once an anytime run has a solution, that the pairwise bound may take.
 BOUND_SHARE = 0.2
+
+#: Whether a run starts from LaCAM's first solution as its incumbent (docs/architecture.md, "The
+#: certificate").
+SEED_WITH_LACAM = True
 
 
 def pairwise_bound(grid: Any, starts: Any, goals: Any, seconds: Optional[float]) -> int:
@@ -105,7 +115,10 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
                               "predictions": 0, "policy_queries": 0, "policy_asked": 0, "policy_overrides": 0,
                               "cache_hits": 0}
     last: Optional[SolveResult] = None
-    for index, eps in enumerate(rounds):
+    # Round -1 is LaCAM's first solution (milliseconds where M* may take seconds, within the
+    # first slice): the first incumbent, so that the M* rounds search only for cheaper ones.
+    plan: List[Tuple[int, float]] = ([(-1, 1.0)] if SEED_WITH_LACAM else []) + list(enumerate(rounds))
+    for index, eps in plan:
         left_s = None if time_limit is None else time_limit - (time.perf_counter() - start)
         left_nodes = None if node_limit is None else node_limit - int(work["generated"])
         left_expansions = None if expansion_limit is None else expansion_limit - int(work["expanded"])
@@ -113,12 +126,19 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
             break  # (the first round always runs, and checks the limits)
         round_s = left_s
         if best is None and time_limit is not None and left_s is not None and index < len(rounds) - 1:
-            round_s = min(left_s, FIRST_SLICE * time_limit * 2 ** index)  # time-sliced until a first solution
-        r = solve_once(grid, starts, goals, search, inflation=eps, time_limit=round_s, node_limit=left_nodes,
-                       expansion_limit=left_expansions, incumbent=None if best is None else best.sum_of_loss)
+            round_s = min(left_s, FIRST_SLICE * time_limit * 2 ** max(index, 0))  # time-sliced until a first solution
+        if index < 0:
+            r = solve_once(grid, starts, goals, Search(planner="lacam", time_limit=round_s, node_limit=left_nodes,
+                                                       expansion_limit=left_expansions,
+                                                       memory_limit=search.memory_limit, seed=search.seed))
+        else:
+            r = solve_once(grid, starts, goals, search, inflation=eps, time_limit=round_s, node_limit=left_nodes,
+                           expansion_limit=left_expansions, incumbent=None if best is None else best.sum_of_loss)
         last = r
         for k in work:
             work[k] += getattr(r, k)
+        if index < 0 and r.status in ("timeout", "node_limit", "expansion_limit", "memory_limit"):
+            continue  # no incumbent from LaCAM: the M* rounds as without it
         if r.status == "timeout" and best is None and round_s is not None and left_s is not None and round_s < left_s:
             continue  # its slice ran out: the next inflation gets a longer one
         if r.status == "infeasible" and best is not None:
@@ -137,7 +157,7 @@ def iter_anytime(grid: Any, starts: Any, goals: Any, search: Optional[Search] = 
         if improved:
             best = r
         assert best is not None and best.sum_of_loss is not None
-        keeps = eps if _keeps_bound(r) else math.inf
+        keeps = eps if index >= 0 and _keeps_bound(r) else math.inf
         if lower is None:
             # The first solution, with the distances as the lower bound; then the pairwise bound,
             # with a share of the time left.

@@ -59,12 +59,12 @@ def test_the_proven_bound_holds_against_the_brute_force_optimum(planner):
 def test_a_limited_run_returns_its_best_solution_with_a_bound_it_proved(shipped_random):
     grid, starts, goals = lmstar.load_instance(*shipped_random, 40)
     r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=None, node_limit=40_000)
-    one_shot = lmstar.solve(grid, starts, goals, inflation=10.0, time_limit=None, node_limit=40_000)
+    first = lmstar.solve(grid, starts, goals, planner="lacam", time_limit=None, node_limit=40_000)
     assert_valid(grid, starts, goals, r)
-    assert r.anytime and r.status == "solved" and len(r.improvements) >= 1
-    # The first round is the one-shot eps-10 search: the same first solution.
-    assert r.improvements[0][1] == one_shot.sum_of_loss
-    assert r.sum_of_loss <= one_shot.sum_of_loss
+    assert r.anytime and r.status == "solved" and len(r.improvements) >= 2
+    # The first incumbent is LaCAM's first solution; the M* rounds find cheaper ones.
+    assert r.improvements[0][1] == first.sum_of_loss
+    assert r.sum_of_loss < first.sum_of_loss and r.planner == "odrmstar"
     assert r.proven_bound == pytest.approx(min(b for _, _, b in r.improvements))
     assert 1.0 <= r.proven_bound <= min(10.0, r.sum_of_loss / r.soc_lb) + 1e-12
     assert r.generated <= 40_000 + 5 * 40  # the limit is shared by the rounds (one expansion of slack)
@@ -160,6 +160,8 @@ def test_rounds_are_time_sliced_until_a_first_solution(monkeypatch, shipped_rand
         return real(*args, inflation=inflation, time_limit=time_limit, **kwargs)
 
     monkeypatch.setattr(anytime, "solve_once", fake)
+    # (LaCAM's first solution would be the incumbent at once: no slicing. Left out here.)
+    monkeypatch.setattr(anytime, "SEED_WITH_LACAM", False)
     # (At N = 10 the pairwise bound proves eps 2's plan optimal and ends the run: left out here.)
     monkeypatch.setattr(anytime, "pairwise_bound", lambda *args: 0)
     r = lmstar.solve(grid, starts, goals, anytime=True, time_limit=20.0, inflation=1.5)

@@ -52,7 +52,14 @@ def test_the_expansion_limit_bounds_the_work(hard):
         lmstar.solve(*hard, expansion_limit=2.5)  # type: ignore[arg-type]
 
 
-def test_anytime_passes_the_limits_on(hard):
+def test_anytime_passes_the_limits_on(hard, monkeypatch):
+    import lmstar.anytime as anytime
+
+    # LaCAM's first solution is the incumbent when M* runs out of memory...
+    r = lmstar.solve(*hard, planner="mstar", anytime=True, memory_limit=2 << 20, time_limit=30)
+    assert r.anytime and r.status == "solved" and r.planner == "lacam"
+    # ... and without it the run ends with M*'s status.
+    monkeypatch.setattr(anytime, "SEED_WITH_LACAM", False)
     r = lmstar.solve(*hard, planner="mstar", anytime=True, memory_limit=2 << 20, time_limit=30)
     assert r.anytime and r.status == "memory_limit"
     r = lmstar.solve(*hard, anytime=True, expansion_limit=2000, time_limit=30)
