@@ -13,8 +13,8 @@
 //! so a wait that dodges a conflict in time is a dodge PIBT does not make; with waits a dodge in
 //! time cost one step, less than any way round (two or more), and the programme waited. Without
 //! them a dodge in time costs as much as the shortest way round. On warehouse-10-20-10-2-1 with
-//! 1,000 agents this took the sum of loss after 5 s from 1.78-1.85 to 1.65-1.73 times the lower
-//! bound, and the first solution from about 2 s to 1.2-2.1 s (docs/results.md, "LaCAM\*").
+//! 1,000 agents this took the sum of loss after 5 s from 1.78-1.85 to 1.65-1.71 times the lower
+//! bound, and the first solution from about 2 s to about 1.1 s (docs/results.md, "LaCAM\*").
 //!
 //! Paths that never wait can also lead PIBT into a livelock on a maze (one at 300 agents found
 //! no solution in 10 s): [`Spread::patience`] bounds the generator calls the search spends with
