@@ -69,6 +69,18 @@ struct Table {
 }
 
 impl Table {
+    /// An empty table for `n` agents' paths, `horizon` times of `cells` cells.
+    fn new(cells: usize, horizon: usize, n: usize) -> Table {
+        Table {
+            cells,
+            horizon,
+            count: vec![0; cells * horizon],
+            who: vec![UNSET; cells * horizon],
+            rest_from: vec![UNSET; cells],
+            paths: vec![Vec::new(); n],
+        }
+    }
+
     /// Counts path `i`, and its rest on its goal (its last cell) from its arrival.
     fn add(&mut self, i: usize) {
         let path = &self.paths[i];
@@ -151,14 +163,7 @@ impl Spread {
         if n > usize::from(u16::MAX) || entries > MAX_TABLE || max_bytes.is_some_and(|b| (entries * 6) as u64 > b) {
             return None;
         }
-        let mut table = Table {
-            cells,
-            horizon,
-            count: vec![0; cells * horizon],
-            who: vec![UNSET; cells * horizon],
-            rest_from: vec![UNSET; cells],
-            paths: vec![Vec::new(); n],
-        };
+        let mut table = Table::new(cells, horizon, n);
         let mut dp = Programme::new(cells);
         let mut conflicts = Vec::new();
         for round in 0..ROUNDS {
@@ -358,14 +363,8 @@ mod tests {
         let inst = Instance::from_cells(Arc::new(grid.clone()), vec![3, 1], vec![5, 7]).unwrap();
         let tables = inst.dist_tables();
         let (cells, horizon) = (grid.num_cells(), 2 + MARGIN as usize + 1);
-        let mut board = Table {
-            cells,
-            horizon,
-            count: vec![0; cells * horizon],
-            who: vec![UNSET; cells * horizon],
-            rest_from: vec![UNSET; cells],
-            paths: vec![Vec::new(), vec![1, 4, 7]],
-        };
+        let mut board = Table::new(cells, horizon, 2);
+        board.paths[1] = vec![1, 4, 7];
         board.add(1);
         let path = Programme::new(cells).choose(&grid, &tables[0], 3, 5, false, &board);
         board.paths[0] = path.clone();
